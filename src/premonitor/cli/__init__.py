@@ -1,0 +1,1 @@
+"""The ``premonitor`` command line: one module per subcommand."""
