@@ -71,6 +71,9 @@ class VehicleModel(Protocol):
     def state_from_track(self, x, y, vx, vy) -> np.ndarray:
         """Model state ``[..., n_state]`` from ENU position and velocity."""
 
+    def pose(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position ``[..., 2]``, heading (rad) and speed of model states."""
+
     def noise_from_track(self, sigma_position, sigma_velocity, speed) -> np.ndarray:
         """Per-component measurement standard deviations in model coordinates."""
 

@@ -45,6 +45,11 @@ class Dubins:
         x, y, vx, vy = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, vx, vy)))
         return np.stack([x, y, np.hypot(vx, vy), np.arctan2(vy, vx)], axis=-1)
 
+    def pose(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position ``[..., 2]``, heading and speed of states ``[..., 4]``."""
+        state = np.asarray(state, dtype=float)
+        return state[..., :2], state[..., 3], state[..., 2]
+
     def noise_from_track(self, sigma_position, sigma_velocity, speed) -> np.ndarray:
         """Standard deviations ``(x, y, v, psi)``; heading sigma = velocity sigma / speed."""
         sp, sv, v = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (sigma_position, sigma_velocity, speed)))

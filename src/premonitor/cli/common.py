@@ -1,0 +1,87 @@
+"""Argument helpers shared by subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from premonitor.io.errors import InputError
+
+
+def parse_horizons(text: str) -> tuple[float, ...]:
+    """``"2,4,6"`` -> ``(2.0, 4.0, 6.0)``; InputError on anything else."""
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError("--horizons", f"{text!r} is not a comma-separated list of seconds") from None
+    if not values or not all(math.isfinite(v) and v > 0 for v in values):
+        raise InputError("--horizons", f"{text!r}: horizons must be positive and finite")
+    return values
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be positive and finite")
+    return value
+
+
+def unit_float(text: str) -> float:
+    """argparse type: a float in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be in [0, 1]")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def open_output(path: str | None):
+    """``-`` -> stdout, a path -> a file opened for writing, None -> None."""
+    if path is None:
+        return None
+    if path == "-":
+        return sys.stdout
+    return open(path, "w", encoding="utf-8")
+
+
+def add_monitor_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by replay, demo and live."""
+    parser.add_argument("--horizons", default="2,4,6", help="prediction horizons in seconds (default 2,4,6)")
+    parser.add_argument("--method", choices=("sampling", "reach"), default="sampling",
+                        help="predictor: Monte-Carlo sampling or the precomputed reach table")
+    parser.add_argument("--table", help="reach table file (for --method reach)")
+    parser.add_argument("--epsilon", type=unit_float, default=0.3, help="epsilon transition weight (default 0.3)")
+    parser.add_argument("--threshold", type=unit_float, default=0.95, help="alarm threshold (default 0.95)")
+    parser.add_argument("--samples", type=positive_int, default=100,
+                        help="simulations per grid point for sampling (default 100)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the sampler (default 0)")
+    parser.add_argument("--sigma-position", type=positive_float, default=1.0,
+                        help="GPS position standard deviation in m when the track has none (default 1.0)")
+    parser.add_argument("--sigma-velocity", type=positive_float, default=0.5,
+                        help="GPS velocity standard deviation in m/s when the track has none (default 0.5)")
+
+
+def settings_from_args(args):
+    """MonitorSettings from parsed :func:`add_monitor_arguments` options."""
+    from premonitor.monitor.factory import MonitorSettings
+    return MonitorSettings(method=args.method, horizons=parse_horizons(args.horizons), epsilon=args.epsilon,
+                           threshold=args.threshold, samples_per_point=args.samples, seed=args.seed,
+                           sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table)

@@ -1,0 +1,112 @@
+"""What the monitor reports per tick.
+
+Status values (``TickResult.status``):
+
+* ``OK``: the filter updated and the predictor answered.
+* ``RESET``: the filter (re)started from its prior (first measurement, or after a
+  gap longer than ``max_gap``); the prediction uses the prior ``p0``.
+* ``MODEL_MISMATCH``: no grid point explains the measurement; the filter reset
+  to ``p0`` and the prediction uses it.
+* ``SKIPPED``: the measurement was not used (non-finite value, repeated or
+  earlier timestamp); no prediction, the filter is unchanged.
+* ``UNKNOWN``: no sound prediction could be made (for example a speed outside
+  the reach table); probabilities are null and alarms are null.
+
+A consumer must treat anything but a prediction with ``alarm == False`` as
+"not known to be safe".
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Status(enum.Enum):
+    """Per-tick status of the monitor."""
+
+    OK = "OK"
+    SKIPPED = "SKIPPED"
+    RESET = "RESET"
+    MODEL_MISMATCH = "MODEL_MISMATCH"
+    UNKNOWN = "UNKNOWN"
+
+
+def _nullable(values: np.ndarray | None, cast=float):
+    if values is None:
+        return None
+    return [[None if (isinstance(v, float) and math.isnan(v)) else cast(v) for v in row] for row in values.tolist()]
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """One tick of the monitor.
+
+    Attributes
+    ----------
+    index : int
+        Measurement number (0-based, every measurement counts).
+    t : float
+        Measurement time (s).
+    status : Status
+    reason : str
+        Why the status is not OK (empty otherwise).
+    horizons : tuple of float
+        Horizons in seconds.
+    obstacles : tuple of str
+        Obstacle names.
+    probability : numpy.ndarray or None
+        ``(H, O)`` collision-probability figure at the horizon (the paper's
+        question); an upper bound for the reach predictor.
+    probability_within : numpy.ndarray or None
+        ``(H, O)`` figure for "any step up to the horizon".
+    alarm, alarm_within : numpy.ndarray or None
+        ``(H, O)`` bool, probability >= threshold.
+    input_mode, input_mean : tuple of float or None
+        Posterior mode and mean of the input (CT: turn rate, rad/s).
+    predictor : str
+        Predictor name and how it answered (``reach``, ``reach:online_fallback``, ...).
+    posterior : numpy.ndarray or None
+        ``(K,)`` input weights the prediction used (not written by :meth:`to_dict`).
+    """
+
+    index: int
+    t: float
+    status: Status
+    reason: str
+    horizons: tuple[float, ...]
+    obstacles: tuple[str, ...]
+    probability: np.ndarray | None
+    probability_within: np.ndarray | None
+    alarm: np.ndarray | None
+    alarm_within: np.ndarray | None
+    input_mode: tuple[float, ...] | None
+    input_mean: tuple[float, ...] | None
+    predictor: str
+    posterior: np.ndarray | None = None
+
+    @property
+    def any_alarm(self) -> bool:
+        """True if any horizon/obstacle pair alarms (at-horizon question)."""
+        return bool(self.alarm is not None and np.any(self.alarm))
+
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (NaN becomes null)."""
+        return {
+            "index": self.index,
+            "t": self.t if math.isfinite(self.t) else None,
+            "status": self.status.value,
+            "reason": self.reason,
+            "horizons": list(self.horizons),
+            "obstacles": list(self.obstacles),
+            "probability": _nullable(self.probability),
+            "probability_within": _nullable(self.probability_within),
+            "alarm": _nullable(self.alarm, bool),
+            "alarm_within": _nullable(self.alarm_within, bool),
+            "input_mode": None if self.input_mode is None else list(self.input_mode),
+            "input_mean": None if self.input_mean is None else list(self.input_mean),
+            "predictor": self.predictor,
+        }

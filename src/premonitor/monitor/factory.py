@@ -1,0 +1,71 @@
+"""Assemble a :class:`~premonitor.monitor.Monitor` from plain settings.
+
+Defaults (CT): 41 turn-rate grid points over [-0.5, 0.5] rad/s (ALFA turns reach
+15-25 deg/s = 0.26-0.44 rad/s), epsilon = 0.3, threshold = 0.95, horizons 2, 4,
+6 s at h = 0.4 s, GPS sigmas 1.0 m and 0.5 m/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
+from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.models import get_forward_model
+from premonitor.monitor.monitor import Monitor, MonitorConfig
+from premonitor.prediction.sampling import SamplingPredictor
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """Everything needed to build a monitor (see module docstring for defaults)."""
+
+    model: str = "ct"
+    method: str = "sampling"
+    h: float = 0.4
+    horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
+    epsilon: float = 0.3
+    threshold: float = 0.95
+    turn_rate_range: tuple[float, float] = (-0.5, 0.5)
+    grid_points: int = 41
+    samples_per_point: int = 100
+    seed: int = 0
+    sigma_position: float = 1.0
+    sigma_velocity: float = 0.5
+    max_gap: float = 2.0
+    table: str | None = None
+
+
+def default_grid(model: str, settings: MonitorSettings) -> InputGrid:
+    """The default input grid of ``model``."""
+    if model == "ct":
+        return InputGrid.linspace(*settings.turn_rate_range, settings.grid_points)
+    if model == "dubins":
+        return InputGrid.cell_centres((-0.5, -0.5), (0.5, 0.5), (20, 20))
+    raise ValueError(f"unknown model {model!r}")
+
+
+def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSettings(), grid: InputGrid | None = None,
+                  predictor=None) -> Monitor:
+    """Build a monitor; ``predictor`` overrides ``settings.method`` when given."""
+    forward = get_forward_model(settings.model)
+    grid = grid or default_grid(settings.model, settings)
+    if settings.model == "ct":
+        noise = (settings.sigma_position, settings.sigma_velocity) * 2
+    else:
+        noise = (settings.sigma_position, settings.sigma_position, settings.sigma_velocity, 0.05)
+    filt = GridBayesFilter(forward.model, grid, FilterConfig(epsilon=settings.epsilon, measurement_noise=noise,
+                                                             max_gap=settings.max_gap))
+    if predictor is None:
+        if settings.method == "sampling":
+            predictor = SamplingPredictor(forward, settings.h, settings.samples_per_point, settings.seed)
+        elif settings.method == "reach":
+            from premonitor.table import load_table_predictor
+            if settings.table is None:
+                raise ValueError("--method reach needs --table TABLE")
+            predictor = load_table_predictor(settings.table, forward_model=forward, h=settings.h, grid=grid)
+        else:
+            raise ValueError(f"unknown method {settings.method!r} (sampling or reach)")
+    config = MonitorConfig(horizons=settings.horizons, threshold=settings.threshold,
+                           sigma_position=settings.sigma_position, sigma_velocity=settings.sigma_velocity)
+    return Monitor(filt, predictor, obstacles, config)
