@@ -75,6 +75,7 @@ class ObstacleSet:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "_vertices", self._stack())
 
     def __len__(self) -> int:
         return len(self.obstacles)
@@ -85,7 +86,10 @@ class ObstacleSet:
 
     @property
     def vertices(self) -> np.ndarray:
-        """``(O, V, 2)`` vertices, shorter polygons padded by repeating their last vertex."""
+        """``(O, V, 2)`` vertices, shorter polygons padded by repeating their last vertex (read-only)."""
+        return self._vertices
+
+    def _stack(self) -> np.ndarray:
         if not self.obstacles:
             return np.zeros((0, 3, 2))
         vmax = max(len(o.vertices) for o in self.obstacles)
@@ -94,6 +98,7 @@ class ObstacleSet:
             n = len(o.vertices)
             out[i, :n] = o.vertices
             out[i, n:] = o.vertices[-1]
+        out.flags.writeable = False
         return out
 
     def in_body_frame(self, origin, heading) -> np.ndarray:

@@ -99,3 +99,51 @@ def convex_polygons_intersect(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     tol = _TIE * scale * 4.0
     separated = (pa.max(axis=-1) < pb.min(axis=-1) - tol) | (pb.max(axis=-1) < pa.min(axis=-1) - tol)
     return ~np.any(separated, axis=-1)
+
+
+def edge_half_planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outward edge normals ``[..., V, 2]`` and offsets ``[..., V]`` (``n_i . v_i``) of CCW polygons."""
+    vertices = np.asarray(vertices, dtype=float)
+    normals = _edge_normals(vertices)
+    return normals, np.einsum("...vk,...vk->...v", normals, vertices)
+
+
+def polygon_scales(vertices: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per polygon ``max |coordinate| + 1`` and ``max |normal component| + 1`` (tie-tolerance scales)."""
+    return np.max(np.abs(vertices), axis=(-2, -1)) + 1.0, np.max(np.abs(normals), axis=(-2, -1)) + 1.0
+
+
+def tie_tolerance(scale_a, nscale_a, scale_b, nscale_b):
+    """Tolerance of a half-plane test between two polygons: ``256 eps x coordinate scale x normal scale``.
+
+    It bounds the rounding of a projection ``n . w`` and of an offset ``n . v``
+    (a few operations each), of the rotation that moved an obstacle into the
+    body frame (a few ULP of its coordinates) and of the edge normals
+    themselves, with a wide margin.
+    """
+    return _TIE * 4.0 * np.maximum(scale_a, scale_b) * np.maximum(nscale_a, nscale_b)
+
+
+def meet_by_half_planes(a_vertices: np.ndarray, a_normals: np.ndarray, a_offsets: np.ndarray,
+                        b_vertices: np.ndarray, b_normals: np.ndarray, b_offsets: np.ndarray) -> np.ndarray:
+    """Pairwise test of CCW convex polygons with precomputed half planes.
+
+    Two disjoint convex polygons always have a separating line through an edge
+    of one of them, with the other polygon strictly outside that edge; so the
+    pair meets unless, for some edge of either polygon, every vertex of the
+    other lies beyond it by more than :func:`tie_tolerance`.  All arguments
+    share their leading axes (one row per pair); see :func:`edge_half_planes`.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        True where the polygons meet (conservative at ties).
+    """
+    sa, na = polygon_scales(a_vertices, a_normals)
+    sb, nb = polygon_scales(b_vertices, b_normals)
+    tol = tie_tolerance(sa, na, sb, nb)[..., None]
+    proj_b = np.einsum("...vk,...wk->...vw", a_normals, b_vertices).min(axis=-1)
+    beyond_a = np.any(proj_b > a_offsets + tol, axis=-1)
+    proj_a = np.einsum("...wk,...vk->...wv", b_normals, a_vertices).min(axis=-1)
+    beyond_b = np.any(proj_a > b_offsets + tol, axis=-1)
+    return ~(beyond_a | beyond_b)

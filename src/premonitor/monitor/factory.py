@@ -47,8 +47,22 @@ def default_grid(model: str, settings: MonitorSettings) -> InputGrid:
 
 def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSettings(), grid: InputGrid | None = None,
                   predictor=None) -> Monitor:
-    """Build a monitor; ``predictor`` overrides ``settings.method`` when given."""
+    """Build a monitor; ``predictor`` overrides ``settings.method`` when given.
+
+    With ``method="reach"`` the table decides the input grid and the forward
+    model; a table for another model or time step is refused.
+    """
     forward = get_forward_model(settings.model)
+    if predictor is None and settings.method == "reach":
+        from premonitor.table.predictor import load_table_predictor
+        if settings.table is None:
+            raise ValueError("--method reach needs --table TABLE")
+        predictor = load_table_predictor(settings.table, expect_model=settings.model, h=settings.h)
+        grid = InputGrid(predictor.grid_points)
+    elif predictor is None and settings.method == "sampling":
+        predictor = SamplingPredictor(forward, settings.h, settings.samples_per_point, settings.seed)
+    elif predictor is None:
+        raise ValueError(f"unknown method {settings.method!r} (sampling or reach)")
     grid = grid or default_grid(settings.model, settings)
     if settings.model == "ct":
         noise = (settings.sigma_position, settings.sigma_velocity) * 2
@@ -56,16 +70,6 @@ def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSet
         noise = (settings.sigma_position, settings.sigma_position, settings.sigma_velocity, 0.05)
     filt = GridBayesFilter(forward.model, grid, FilterConfig(epsilon=settings.epsilon, measurement_noise=noise,
                                                              max_gap=settings.max_gap))
-    if predictor is None:
-        if settings.method == "sampling":
-            predictor = SamplingPredictor(forward, settings.h, settings.samples_per_point, settings.seed)
-        elif settings.method == "reach":
-            from premonitor.table import load_table_predictor
-            if settings.table is None:
-                raise ValueError("--method reach needs --table TABLE")
-            predictor = load_table_predictor(settings.table, forward_model=forward, h=settings.h, grid=grid)
-        else:
-            raise ValueError(f"unknown method {settings.method!r} (sampling or reach)")
     config = MonitorConfig(horizons=settings.horizons, threshold=settings.threshold,
                            sigma_position=settings.sigma_position, sigma_velocity=settings.sigma_velocity)
     return Monitor(filt, predictor, obstacles, config)

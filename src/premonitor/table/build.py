@@ -1,0 +1,121 @@
+"""Building a reach table: cells in fixed chunks, on a process pool or a Dask cluster.
+
+Cells are (speed cell, grid point) pairs, grouped into chunks of
+:data:`CHUNK_SPEED_CELLS` speed cells x all grid points.  The chunking does not
+depend on the number of workers or on the engine, and each chunk is one
+deterministic call of :func:`~premonitor.reachability.compute_reach_sets`, so
+the table is bitwise identical however it is computed.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from premonitor.table.spec import TableSpec
+from premonitor.table.store import ReachTable
+
+CHUNK_SPEED_CELLS = 8
+
+
+def _chunks(spec: TableSpec) -> list[tuple[int, int]]:
+    bounds = list(range(0, spec.speed_cells, CHUNK_SPEED_CELLS)) + [spec.speed_cells]
+    return list(zip(bounds[:-1], bounds[1:]))
+
+
+def compute_chunk(spec_json: str, first: int, stop: int) -> dict[str, np.ndarray]:
+    """Reach sets of speed cells ``first:stop`` x all grid points (runs on a worker)."""
+    import json
+    from premonitor.reachability import ReachConfig, compute_reach_sets
+    spec = TableSpec.from_dict(json.loads(spec_json))
+    grid = spec.input_grid().points
+    edges = spec.speed_edges()
+    k = len(grid)
+    speeds = np.repeat(np.arange(first, stop), k)
+    sets = compute_reach_sets(spec.forward_model(), edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)),
+                              steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
+                              config=ReachConfig(max_generators=spec.max_generators))
+    shape = (stop - first, k)
+    return {name: getattr(sets, name).reshape(shape + getattr(sets, name).shape[1:])
+            for name in ("vertices", "hull_low", "hull_high", "input_low", "input_high")}
+
+
+def precompute(spec: TableSpec, workers: int = 1, scheduler: str | None = None, progress: bool | None = None,
+               client=None) -> ReachTable:
+    """Compute the reach table of ``spec``.
+
+    Parameters
+    ----------
+    spec : TableSpec
+    workers : int
+        Local worker processes (1 = in this process).  Ignored with a scheduler.
+    scheduler : str, optional
+        Address of a running Dask distributed scheduler (``tcp://host:port``);
+        chunks are submitted there.
+    progress : bool, optional
+        Show a tqdm progress bar (default: only when stderr is a terminal).
+    client : dask.distributed.Client, optional
+        An existing client (used instead of ``scheduler``).
+
+    Returns
+    -------
+    ReachTable
+    """
+    from tqdm import tqdm
+    if workers < 1:
+        raise ValueError("workers must be >= 1")
+    chunks = _chunks(spec)
+    spec_json = spec.to_json()
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=len(chunks), desc="reach table", unit="chunk", disable=not show, file=sys.stderr)
+    results: list[dict | None] = [None] * len(chunks)
+    try:
+        if client is not None or scheduler is not None:
+            results = _run_dask(spec_json, chunks, scheduler, client, bar)
+        elif workers == 1:
+            for i, (a, b) in enumerate(chunks):
+                results[i] = compute_chunk(spec_json, a, b)
+                bar.update()
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = [pool.submit(compute_chunk, spec_json, a, b) for a, b in chunks]
+                for i, f in enumerate(futures):
+                    results[i] = f.result()
+                    bar.update()
+    finally:
+        bar.close()
+    return _assemble(spec, results)
+
+
+def _run_dask(spec_json, chunks, scheduler, client, bar):
+    from dask.distributed import Client, as_completed
+    own = client is None
+    client = client or Client(scheduler)
+    try:
+        futures = [client.submit(compute_chunk, spec_json, a, b, pure=False) for a, b in chunks]
+        index = {f.key: i for i, f in enumerate(futures)}
+        results = [None] * len(chunks)
+        for future in as_completed(futures):
+            results[index[future.key]] = future.result()
+            bar.update()
+        return results
+    finally:
+        if own:
+            client.close()
+
+
+def _assemble(spec: TableSpec, results: list[dict]) -> ReachTable:
+    vmax = max(r["vertices"].shape[-2] for r in results)
+    parts = []
+    for r in results:
+        v = r["vertices"]
+        if v.shape[-2] < vmax:  # pad by repeating the last vertex (never separates)
+            pad = np.repeat(v[..., -1:, :], vmax - v.shape[-2], axis=-2)
+            v = np.concatenate([v, pad], axis=-2)
+        parts.append(v)
+    cat = {name: np.concatenate([r[name] for r in results], axis=0)
+           for name in ("hull_low", "hull_high", "input_low", "input_high")}
+    return ReachTable(spec, np.ascontiguousarray(np.concatenate(parts, axis=0)), grid_points=spec.input_grid().points,
+                      speed_edges=spec.speed_edges(), **cat)

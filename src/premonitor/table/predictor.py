@@ -1,0 +1,129 @@
+"""Run-time prediction from a reach table (paper Section V-B).
+
+Per measurement: speed and heading from the measured velocity; the speed cell
+that contains the speed; the obstacles moved into that body frame (one
+transform per obstacle); every stored set of the steps needed tested against
+every obstacle (bounding-box prefilter, then an exact half-plane test on the
+candidate pairs, conservative at ties); collision bound = sum of the posterior
+weights of grid points with a meeting set.
+
+Coverage: the heading is the direction of the measured velocity, so the body-
+frame lateral velocity and the position offset of the measurement are zero and
+lie inside the table's boxes by construction; what can fall outside is the
+speed.  A speed outside the table is computed online with the same engine and
+spec (status ``online_fallback``) unless ``online_fallback=False``, in which case
+the answer is UNKNOWN.  Non-finite states are UNKNOWN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.geometry.tests import edge_half_planes, polygon_scales
+from premonitor.prediction.base import Prediction, PredictionStatus, weights_of_hits
+from premonitor.table.kernels import table_hits
+from premonitor.table.store import ReachTable, load_table
+
+
+def _set_arrays(verts: np.ndarray) -> tuple:
+    """Half planes, bounding boxes and tolerance scales of sets ``verts[..., V, 2]``."""
+    normals, offsets = edge_half_planes(verts)
+    bbox = np.concatenate([verts.min(axis=-2), verts.max(axis=-2)], axis=-1)
+    scale, nscale = polygon_scales(verts, normals)
+    return verts, normals, offsets, np.ascontiguousarray(bbox), scale, nscale
+
+
+@dataclass
+class TablePredictor:
+    """Reach-table predictor.
+
+    Parameters
+    ----------
+    table : ReachTable
+    online_fallback : bool
+        Compute reach sets online for speeds outside the table (else UNKNOWN).
+    max_online_speed : float
+        Speeds above this are UNKNOWN even with the fallback (m/s).
+    """
+
+    table: ReachTable
+    online_fallback: bool = True
+    max_online_speed: float = 100.0
+    name: str = "reach"
+    _rows: dict = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        spec = self.table.spec
+        self.h = spec.h
+        self.steps = spec.steps
+        self.forward_model = spec.forward_model()
+        self.grid_points = self.table.grid_points
+        s, k, n, p, v, _ = self.table.vertices.shape
+        self._shape = (n, k, p)
+        # rows ordered (step, grid point, piece) so the sets of steps 1..m are a prefix
+        verts = np.ascontiguousarray(self.table.vertices.transpose(0, 2, 1, 3, 4, 5).reshape(s, n * k * p, v, 2))
+        self._sets = _set_arrays(verts)   # each (S, R, ...)
+
+    # ------------------------------------------------------------------ helpers
+    def _cell_arrays(self, speed: float):
+        cell = self.table.speed_cell(speed)
+        if cell is not None:
+            return tuple(a[cell] for a in self._sets), None
+        if not self.online_fallback or not (0.0 <= speed <= self.max_online_speed):
+            return None
+        from premonitor.reachability import ReachConfig, compute_reach_sets
+        spec = self.table.spec
+        k = len(self.grid_points)
+        sets = compute_reach_sets(self.forward_model, np.full(k, speed), np.full(k, speed + spec.speed_cell),
+                                  self.grid_points, steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
+                                  config=ReachConfig(max_generators=spec.max_generators))
+        n, _, p = self._shape
+        verts = np.ascontiguousarray(sets.vertices.transpose(1, 0, 2, 3, 4).reshape(n * k * p, *sets.vertices.shape[-2:]))
+        return _set_arrays(verts), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
+
+    def hits(self, origin, heading, speed: float, obstacles: ObstacleSet, steps: int):
+        """``(steps, K, O)`` bool: grid point's set at each step meets each obstacle; or None if not covered."""
+        arrays = self._cell_arrays(speed)
+        if arrays is None:
+            return None, None
+        sets, detail = arrays
+        n, k, p = self._shape
+        out = np.zeros((steps, k, len(obstacles)), dtype=np.bool_)
+        table_hits(*sets, steps * k * p, k, p, obstacles.vertices, float(origin[0]), float(origin[1]),
+                   float(np.cos(heading)), float(np.sin(heading)), out)
+        return out, detail
+
+    def predict(self, state: np.ndarray, grid_points: np.ndarray, weights: np.ndarray,
+                obstacles: ObstacleSet, horizon_steps: tuple[int, ...]) -> Prediction:
+        """Collision-probability upper bounds from the table (see module docstring)."""
+        if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
+            return Prediction.unknown(horizon_steps, len(obstacles), "filter grid differs from the table's grid")
+        if max(horizon_steps) > self.steps:
+            return Prediction.unknown(horizon_steps, len(obstacles),
+                                      f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
+        state = np.asarray(state, dtype=float)
+        if not np.all(np.isfinite(state)):
+            return Prediction.unknown(horizon_steps, len(obstacles), "non-finite state")
+        origin, heading, speed = self.forward_model.model.pose(state)
+        hits, detail = self.hits(origin, float(heading), float(speed), obstacles, max(horizon_steps))
+        if hits is None:
+            return Prediction.unknown(horizon_steps, len(obstacles),
+                                      f"speed {float(speed):.2f} m/s outside the table "
+                                      f"[{self.table.speed_edges[0]:g}, {self.table.speed_edges[-1]:g}] m/s")
+        idx = np.asarray(horizon_steps) - 1
+        within = np.logical_or.accumulate(hits, axis=0)
+        status = PredictionStatus.OK if detail is None else PredictionStatus.ONLINE_FALLBACK
+        return Prediction(tuple(horizon_steps), weights_of_hits(weights, hits[idx]),
+                          weights_of_hits(weights, within[idx]), status, detail or "")
+
+
+def load_table_predictor(path, expect_model: str | None = None, h: float | None = None,
+                         online_fallback: bool = True) -> TablePredictor:
+    """Load a table (verified, see :func:`~premonitor.table.store.load_table`) as a predictor.
+
+    A table for another model than ``expect_model`` or another step than ``h`` is refused.
+    """
+    return TablePredictor(load_table(path, expect_model=expect_model, expect_h=h), online_fallback=online_fallback)

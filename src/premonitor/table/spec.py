@@ -1,0 +1,213 @@
+"""What a reach table covers: the :class:`TableSpec`.
+
+Loadable from TOML::
+
+    model = "ct"            # or "dubins"
+    h = 0.4                 # s
+    steps = 15              # every step 1..steps is stored
+    degree = 2
+    split = 1
+    speed_min = 0.0         # m/s
+    speed_max = 30.0
+    speed_cell = 0.1
+    [inputs]                # one entry per input of the model
+    turn_rate = { low = -0.5, high = 0.5, count = 21 }
+    [forward]               # forward-model parameters (defaults: the model's)
+    velocity_disturbance = 0.3
+    turn_rate_drift = 0.045
+    position_box = 0.1
+    lateral_velocity_box = 0.1
+
+Input axes are inclusive ``linspace(low, high, count)`` grids; the table's grid
+is their product (first input slowest), and the monitor's filter uses exactly
+this grid.  ``grid = "cell_centres"`` at top level uses cell centres instead
+(Example 5.2's 20 x 20 grid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from premonitor.estimation.grid import InputGrid
+from premonitor.io.errors import InputError
+from premonitor.models import CTForwardParameters, DubinsForwardParameters, get_forward_model, get_model
+
+_FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParameters}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """Everything a reach table depends on.
+
+    Attributes
+    ----------
+    model : str
+        ``"ct"`` or ``"dubins"``.
+    h : float
+        Step (s).
+    steps : int
+        Steps stored (1..steps).
+    degree, split : int
+        Taylor-model degree and pieces per step.
+    speed_min, speed_max, speed_cell : float
+        Speed range covered (m/s) and cell width.
+    inputs : tuple of (name, low, high, count)
+        One grid axis per model input.
+    forward : tuple of (name, value)
+        Forward-model parameters (the model's defaults fill what is missing).
+    grid : str
+        ``"linspace"`` (inclusive end points) or ``"cell_centres"``.
+    max_generators : int
+        Zonotope generators per polygon (vertices = 2 x this).
+    """
+
+    model: str = "ct"
+    h: float = 0.4
+    steps: int = 15
+    degree: int = 2
+    split: int = 1
+    speed_min: float = 0.0
+    speed_max: float = 30.0
+    speed_cell: float = 0.1
+    inputs: tuple[tuple[str, float, float, int], ...] = (("turn_rate", -0.5, 0.5, 21),)
+    forward: tuple[tuple[str, float], ...] = ()
+    grid: str = "linspace"
+    max_generators: int = 12
+
+    def __post_init__(self) -> None:
+        model = get_model(self.model)
+        names = tuple(a[0] for a in self.inputs)
+        if names != model.input_names:
+            raise ValueError(f"inputs must be {model.input_names} for model {self.model!r}, got {names}")
+        for name, low, high, count in self.inputs:
+            if not (math.isfinite(low) and math.isfinite(high) and low <= high and int(count) == count and count >= 1):
+                raise ValueError(f"input {name!r}: need finite low <= high and an integer count >= 1")
+        if not (self.h > 0 and math.isfinite(self.h)):
+            raise ValueError("h must be positive")
+        if int(self.steps) != self.steps or self.steps < 1:
+            raise ValueError("steps must be an integer >= 1")
+        if self.degree not in (1, 2, 3):
+            raise ValueError("degree must be 1, 2 or 3")
+        if not (0 <= self.speed_min < self.speed_max and self.speed_cell > 0):
+            raise ValueError("need 0 <= speed_min < speed_max and speed_cell > 0")
+        n = (self.speed_max - self.speed_min) / self.speed_cell
+        if abs(n - round(n)) > 1e-6:
+            raise ValueError("(speed_max - speed_min) must be a whole number of speed cells")
+        if self.grid not in ("linspace", "cell_centres"):
+            raise ValueError("grid must be 'linspace' or 'cell_centres'")
+        known = {f.name for f in dataclasses.fields(_FORWARD_PARAMETERS[self.model])}
+        unknown = [k for k, _ in self.forward if k not in known]
+        if unknown:
+            raise ValueError(f"unknown forward-model parameter(s) {unknown} for {self.model!r} (known: {sorted(known)})")
+        self.forward_parameters()  # validates values
+
+    # ------------------------------------------------------------------ derived
+    def forward_parameters(self):
+        """The forward-model parameter dataclass."""
+        return _FORWARD_PARAMETERS[self.model](**dict(self.forward))
+
+    def forward_model(self):
+        """The forward model the table was computed for."""
+        return get_forward_model(self.model, self.forward_parameters())
+
+    @property
+    def speed_cells(self) -> int:
+        return int(round((self.speed_max - self.speed_min) / self.speed_cell))
+
+    def speed_edges(self) -> np.ndarray:
+        """``(S + 1,)`` speed cell edges."""
+        return self.speed_min + np.arange(self.speed_cells + 1) * self.speed_cell
+
+    def input_grid(self) -> InputGrid:
+        """The input grid (product of the axes, first input slowest)."""
+        if self.grid == "linspace":
+            axes = [np.linspace(low, high, int(count)) for _, low, high, count in self.inputs]
+            mesh = np.meshgrid(*axes, indexing="ij")
+            return InputGrid(np.stack([m.ravel() for m in mesh], axis=-1))
+        return InputGrid.cell_centres([a[1] for a in self.inputs], [a[2] for a in self.inputs],
+                                      [int(a[3]) for a in self.inputs])
+
+    @property
+    def cells(self) -> int:
+        return self.speed_cells * len(self.input_grid())
+
+    # ------------------------------------------------------------------ (de)serialisation
+    def to_dict(self) -> dict:
+        full = dataclasses.asdict(self.forward_parameters())
+        return {"model": self.model, "h": self.h, "steps": self.steps, "degree": self.degree, "split": self.split,
+                "speed_min": self.speed_min, "speed_max": self.speed_max, "speed_cell": self.speed_cell,
+                "inputs": {n: {"low": lo, "high": hi, "count": int(c)} for n, lo, hi, c in self.inputs},
+                "forward": full, "grid": self.grid, "max_generators": self.max_generators}
+
+    def to_json(self) -> str:
+        """Canonical JSON (sorted keys) of the full spec, forward defaults filled in."""
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "spec") -> "TableSpec":
+        try:
+            model = doc.get("model", "ct")
+            inputs_doc = doc.get("inputs")
+            if inputs_doc is None:
+                inputs = TableSpec.inputs if model == "ct" else DUBINS_INPUTS
+            else:
+                inputs = tuple((name, float(v["low"]), float(v["high"]), int(v["count"])) for name, v in inputs_doc.items())
+            forward = tuple(sorted((str(k), float(v)) for k, v in (doc.get("forward") or {}).items()))
+            scalars = {k: doc[k] for k in ("h", "steps", "degree", "split", "speed_min", "speed_max", "speed_cell",
+                                           "grid", "max_generators") if k in doc}
+            unknown = set(doc) - set(scalars) - {"model", "inputs", "forward"}
+            if unknown:
+                raise ValueError(f"unknown key(s) {sorted(unknown)}")
+            for k in ("steps", "degree", "split", "max_generators"):
+                if k in scalars:
+                    scalars[k] = int(scalars[k])
+            for k in ("h", "speed_min", "speed_max", "speed_cell"):
+                if k in scalars:
+                    scalars[k] = float(scalars[k])
+            return cls(model=model, inputs=inputs, forward=forward, **scalars)
+        except (ValueError, TypeError, KeyError, AttributeError) as exc:
+            raise InputError(source, f"invalid table spec: {exc}") from None
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "TableSpec":
+        """Read a spec from a TOML file (see module docstring)."""
+        path = Path(path)
+        try:
+            doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError(str(path), "file not found") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(str(path), f"invalid TOML: {exc}") from None
+        return cls.from_dict(doc, str(path))
+
+
+DUBINS_INPUTS = (("u_v", -0.5, 0.5, 20), ("u_psi", -0.5, 0.5, 20))
+
+PRESETS: dict[str, TableSpec] = {
+    # The paper's CT setup: h = 0.4 s, Ex. 5.1 bounds, 0.1 m/s cells over [0, 30] m/s.  Turn-rate grid
+    # [-0.5, 0.5] rad/s in 21 points (0.05 rad/s apart, straight flight exactly on the grid): the ALFA
+    # flights turn at up to 15-25 deg/s = 0.26-0.44 rad/s (shared/data/README.md; docs/table.md).
+    "paper-ct": TableSpec(),
+    # Example 5.2's Dubins setup: h = 0.5 s, 20 x 20 cell-centre grid over [-0.5, 0.5]^2, 8 steps (4 s),
+    # speeds [0, 5] m/s in 0.25 m/s cells: 20 x 400 = 8000 sets.
+    "dubins": TableSpec(model="dubins", h=0.5, steps=8, speed_min=0.0, speed_max=5.0, speed_cell=0.25,
+                        inputs=DUBINS_INPUTS, grid="cell_centres"),
+    # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
+    "small-ct": TableSpec(speed_min=5.0, speed_max=25.0, speed_cell=0.5,
+                          inputs=(("turn_rate", -0.5, 0.5, 11),)),
+}
+
+
+def preset(name: str) -> TableSpec:
+    """A built-in spec by name (see :data:`PRESETS`)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise InputError("--preset", f"unknown preset {name!r} (known: {', '.join(PRESETS)})") from None
