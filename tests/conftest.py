@@ -8,7 +8,7 @@ from premonitor.models import CoordinatedTurn
 
 
 def constant_turn_track(turn_rate, speed=18.0, steps=60, h=0.4, sigma_position=0.0, sigma_velocity=0.0,
-                        seed=0, heading=0.3, turn_rate_fn=None) -> tuple[Track, np.ndarray]:
+                        seed=0, heading=0.3, turn_rate_fn=None, with_sigmas=True) -> tuple[Track, np.ndarray]:
     """A CT track (true states) and noisy measurements of it; returns (noisy track, true states)."""
     model = CoordinatedTurn()
     state = np.array([100.0, speed * np.cos(heading), -50.0, speed * np.sin(heading)])
@@ -22,8 +22,8 @@ def constant_turn_track(turn_rate, speed=18.0, steps=60, h=0.4, sigma_position=0
     noisy = states + rng.normal(size=states.shape) * [sigma_position, sigma_velocity, sigma_position, sigma_velocity]
     t = np.arange(steps) * h
     n = len(t)
-    track = Track(t, noisy[:, 0], noisy[:, 2], noisy[:, 1], noisy[:, 3],
-                  np.full(n, max(sigma_position, 1e-3)), np.full(n, max(sigma_velocity, 1e-3)), name="synthetic")
+    sigmas = (np.full(n, max(sigma_position, 1e-3)), np.full(n, max(sigma_velocity, 1e-3))) if with_sigmas else (None, None)
+    track = Track(t, noisy[:, 0], noisy[:, 2], noisy[:, 1], noisy[:, 3], *sigmas, name="synthetic")
     return track, states
 
 

@@ -50,16 +50,10 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n", 1)[1] if __doc__ else None,
         formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     add_monitor_arguments(parser)
-    parser.set_defaults(method=None)
+    parser.set_defaults(method="reach")
     parser.add_argument("--figure", default="premonitor-demo.png", help="figure to write (default premonitor-demo.png)")
     parser.add_argument("--jsonl", metavar="OUT", help="also write one JSON object per tick to OUT")
     parser.set_defaults(func=run)
-
-
-def _reached(track, obstacle) -> float | None:
-    from premonitor.geometry.tests import points_in_convex_polygons
-    inside = points_in_convex_polygons(np.stack([track.x, track.y], axis=-1), obstacle.vertices[None])[:, 0]
-    return float(track.t[np.argmax(inside)]) if inside.any() else None
 
 
 def run(args) -> int:
@@ -67,8 +61,9 @@ def run(args) -> int:
     from premonitor.monitor.factory import build_monitor
     from premonitor.monitor.monitor import summarize
 
-    if args.method is None:
-        args.method = "sampling"
+    if args.method == "reach" and args.table is None:
+        from premonitor.table.cache import cached_preset_table
+        args.table = str(cached_preset_table("paper-ct"))
     settings = settings_from_args(args)
     with resources.as_file(demo_track_path()) as path:
         track = read_track(path)
@@ -84,52 +79,68 @@ def run(args) -> int:
     summary = summarize(results)
     print(f"premonitor demo: {len(track)} measurements of the ALFA Carbon-Z flight ({track.t[-1] - track.t[0]:.1f} s), "
           f"{len(obstacles)} obstacles, predictor {monitor.predictor.name}, "
-          f"{1e3 * elapsed / max(1, len(results)):.1f} ms per tick")
+          f"{1e3 * elapsed / max(1, len(results)):.2f} ms per tick")
     print(f"statuses: {summary['status_counts']}")
-    print("on-path obstacles (a collision 4 s after placement): first alarm vs arrival")
     names = obstacles.names
-    for j, o in enumerate(obstacles.obstacles):
-        arrival = _reached(track, o)
-        alarms = [r.t for r in results if r.alarm is not None and r.alarm[:, j].any()]
-        first = alarms[0] if alarms else None
-        if o.name.startswith("on"):
-            lead = f"{arrival - first:.1f} s ahead" if (first is not None and arrival is not None) else "no warning"
-            arrival_text = "not reached" if arrival is None else f"t={arrival:.1f}"
-            first_text = "none" if first is None else f"t={first:.1f}"
-            print(f"  {o.name:>5}: first alarm {first_text:>8}, reached {arrival_text:>11}: {lead}")
-    off_alarms = sum(1 for j, n in enumerate(names) if n.startswith("off")
-                     for r in results if r.alarm is not None and r.alarm[:, j].any())
-    print(f"off-path obstacles (50 m to the side): {off_alarms} alarmed ticks in all")
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from premonitor.plotting import plot_replay
-        samples, weights = _samples_for_figure(monitor, track, results)
-        fig = plot_replay(track, results, obstacles, samples=samples, sample_weights=weights,
-                          horizon_steps=monitor.steps)
-        fig.savefig(args.figure, dpi=120)
-        plt.close(fig)
-        print(f"figure: {args.figure}")
-    except ImportError as exc:  # pragma: no cover
-        print(f"no figure ({exc})")
+    times = np.array([r.t for r in results])
+    alarm = np.array([np.zeros((len(monitor.steps), len(names)), bool) if r.alarm is None else r.alarm
+                      for r in results])                                            # (ticks, H, O)
+    arrivals = _arrivals(track)
+    on = [j for j, n in enumerate(names) if n.startswith("on")]
+    off = [j for j, n in enumerate(names) if n.startswith("off")]
+    print("horizon  on-path obstacles flagged at arrival - horizon   off-path ticks with an alarm")
+    for hi, horizon in enumerate(monitor.config.horizons):
+        flagged = sum(bool(alarm[int(np.argmin(np.abs(times - (arrivals[names[j]] - horizon)))), hi, j]) for j in on)
+        print(f"  {horizon:4.1f} s  {flagged:>3} of {len(on):<38} {int(alarm[:, hi, off].any(axis=1).sum()):>4} of {len(results)}")
+    leads = []
+    for j in on:
+        arrival = arrivals[names[j]]
+        window = (times >= arrival - max(monitor.config.horizons) - 1e-9) & (times <= arrival) & alarm[:, :, j].any(axis=1)
+        leads.append(f"{names[j]} {arrival - times[window].min():.1f} s" if window.any() else f"{names[j]} none")
+    print("earliest warning before arrival: " + ", ".join(leads))
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from premonitor.plotting import plot_replay
+    samples, weights, sets = _futures_for_figure(monitor, track, results)
+    fig = plot_replay(track, results, obstacles, samples=samples, sample_weights=weights,
+                      horizon_steps=monitor.steps, reach_sets=sets)
+    fig.savefig(args.figure, dpi=120)
+    plt.close(fig)
+    print(f"figure: {args.figure}")
     return 0
 
 
-def _samples_for_figure(monitor, track, results):
-    """World-frame sampled futures at a mid-flight tick in a turn (for the figure)."""
+def _arrivals(track, every: float = 20.0, start: float = 12.0, lead: float = 4.0) -> dict[str, float]:
+    """Arrival time of each on-path obstacle of :func:`demo_obstacles`."""
+    out = {}
+    for k, tc in enumerate(np.arange(start, track.t[-1] - lead, every)):
+        i = int(np.argmin(np.abs(track.t - (tc + lead))))
+        out[f"on{k}"] = float(track.t[i])
+    return out
+
+
+def _futures_for_figure(monitor, track, results):
+    """At the tick of the strongest estimated turn: sampled futures and, for the reach predictor, its sets."""
     from premonitor.geometry.transforms import to_world_frame
+    from premonitor.models import get_forward_model
     from premonitor.prediction.sampling import SamplingPredictor
-    candidates = [r for r in results if r.input_mode is not None and r.t > 20 and r.t < track.t[-1] - 10]
+    candidates = [r for r in results if r.input_mean is not None and 20 < r.t < track.t[-1] - 10]
     if not candidates:
-        return None, None
+        return None, None, None
     pick = max(candidates, key=lambda r: abs(r.input_mean[0]))
     i = pick.index
     model = monitor.filter.model
     state = model.state_from_track(track.x[i], track.y[i], track.vx[i], track.vy[i])
     origin, heading, speed = model.pose(state)
     sampler = monitor.predictor if isinstance(monitor.predictor, SamplingPredictor) else \
-        SamplingPredictor(__import__("premonitor.models", fromlist=["get_forward_model"]).get_forward_model(model.name),
-                          monitor.predictor.h, 100, 0)
+        SamplingPredictor(get_forward_model(model.name), monitor.predictor.h, 100, 0)
     body = sampler.simulate(float(speed), monitor.filter.grid.points, max(monitor.steps))
-    return to_world_frame(body, origin, heading), pick.posterior
+    sets = None
+    table = getattr(monitor.predictor, "table", None)
+    if table is not None:
+        cell = table.speed_cell(float(speed))
+        if cell is not None:
+            verts = table.vertices[cell][:, np.asarray(monitor.steps) - 1]          # (K, H, P, V, 2)
+            sets = (to_world_frame(verts, origin, heading), pick.posterior)
+    return to_world_frame(body, origin, heading), pick.posterior, sets

@@ -1,7 +1,8 @@
 """Assemble a :class:`~premonitor.monitor.Monitor` from plain settings.
 
-Defaults (CT): 41 turn-rate grid points over [-0.5, 0.5] rad/s (ALFA turns reach
-15-25 deg/s = 0.26-0.44 rad/s), epsilon = 0.3, threshold = 0.95, horizons 2, 4,
+Defaults (CT): the ``paper-ct`` table's grid, 21 turn rates over [-0.6, 0.6]
+rad/s (the 99th percentile of |turn rate| on the ALFA flights is 0.61 rad/s),
+epsilon = 0.3, threshold = 0.95, horizons 2, 4,
 6 s at h = 0.4 s, GPS sigmas 1.0 m and 0.5 m/s.
 """
 
@@ -26,8 +27,8 @@ class MonitorSettings:
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
     epsilon: float = 0.3
     threshold: float = 0.95
-    turn_rate_range: tuple[float, float] = (-0.5, 0.5)
-    grid_points: int = 41
+    turn_rate_range: tuple[float, float] = (-0.6, 0.6)
+    grid_points: int = 21
     samples_per_point: int = 100
     seed: int = 0
     sigma_position: float = 1.0

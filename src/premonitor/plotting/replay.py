@@ -51,6 +51,28 @@ def plot_samples(positions, horizon_steps=(5, 10, 15), ax=None, weights=None):
     return drawn
 
 
+def plot_reach_sets(vertices, weights, ax=None, min_weight: float = 1e-3):
+    """Fill reach-set polygons ``vertices (K, H, P, V, 2)`` shaded by posterior ``weights (K,)``.
+
+    Darker = more probable (as the paper's Fig. 4); sets of grid points below
+    ``min_weight`` are not drawn.  Returns the patches.
+    """
+    from matplotlib.patches import Polygon
+    ax = _axes(ax)
+    weights = np.asarray(weights, dtype=float)
+    top = max(float(weights.max()), 1e-12)
+    patches = []
+    for k in np.argsort(weights):
+        if weights[k] < min_weight:
+            continue
+        grey = str(0.85 - 0.65 * weights[k] / top)
+        for polygon in vertices[k].reshape(-1, *vertices.shape[-2:]):
+            patch = Polygon(polygon, closed=True, facecolor=grey, edgecolor="0.4", lw=0.3, alpha=0.35)
+            ax.add_patch(patch)
+            patches.append(patch)
+    return patches
+
+
 def turn_rate_from_track(track) -> tuple[np.ndarray, np.ndarray]:
     """Measured turn rate (rad/s) from successive velocity headings: (midpoint times, rates)."""
     heading = np.unwrap(np.arctan2(track.vy, track.vx))
@@ -81,8 +103,11 @@ def plot_turn_rate(results, track=None, ax=None):
     return lines
 
 
-def plot_replay(track, results, obstacles, samples=None, sample_weights=None, horizon_steps=(5, 10, 15)):
-    """Two-panel figure: map (track, obstacles, optional samples) and turn-rate estimate.
+def plot_replay(track, results, obstacles, samples=None, sample_weights=None, horizon_steps=(5, 10, 15),
+                reach_sets=None):
+    """Two-panel figure: map (track, obstacles, optional samples and reach sets) and turn-rate estimate.
+
+    ``reach_sets`` is ``(vertices (K, H, P, V, 2), weights (K,))`` in the world frame.
 
     Returns
     -------
@@ -94,12 +119,15 @@ def plot_replay(track, results, obstacles, samples=None, sample_weights=None, ho
     for r in results:
         if r.alarm is not None:
             alarmed.update(name for name, a in zip(r.obstacles, r.alarm.any(axis=0)) if a)
+    if reach_sets is not None:
+        plot_reach_sets(*reach_sets, ax=ax_map)
     plot_track(track, ax=ax_map)
     plot_obstacles(obstacles, ax=ax_map, alarmed=alarmed)
     if samples is not None:
         plot_samples(samples, horizon_steps, ax=ax_map, weights=sample_weights)
     ax_map.legend(fontsize=7, loc="best", markerscale=5)
-    ax_map.set_title(f"{track.name}: track, obstacles (red = alarmed)")
+    from pathlib import Path
+    ax_map.set_title(f"{Path(track.name).name}: obstacles (red = alarmed), futures at one tick", fontsize=9)
     plot_turn_rate(results, track, ax=ax_rate)
     ax_rate.set_title("turn-rate posterior")
     fig.tight_layout()

@@ -7,11 +7,11 @@ Loadable from TOML::
     steps = 15              # every step 1..steps is stored
     degree = 2
     split = 1
-    speed_min = 0.0         # m/s
+    speed_min = 2.0         # m/s
     speed_max = 30.0
     speed_cell = 0.1
     [inputs]                # one entry per input of the model
-    turn_rate = { low = -0.5, high = 0.5, count = 21 }
+    turn_rate = { low = -0.6, high = 0.6, count = 21 }
     [forward]               # forward-model parameters (defaults: the model's)
     velocity_disturbance = 0.3
     turn_rate_drift = 0.045
@@ -73,10 +73,10 @@ class TableSpec:
     steps: int = 15
     degree: int = 2
     split: int = 1
-    speed_min: float = 0.0
+    speed_min: float = 2.0
     speed_max: float = 30.0
     speed_cell: float = 0.1
-    inputs: tuple[tuple[str, float, float, int], ...] = (("turn_rate", -0.5, 0.5, 21),)
+    inputs: tuple[tuple[str, float, float, int], ...] = (("turn_rate", -0.6, 0.6, 21),)
     forward: tuple[tuple[str, float], ...] = ()
     grid: str = "linspace"
     max_generators: int = 12
@@ -191,9 +191,10 @@ class TableSpec:
 DUBINS_INPUTS = (("u_v", -0.5, 0.5, 20), ("u_psi", -0.5, 0.5, 20))
 
 PRESETS: dict[str, TableSpec] = {
-    # The paper's CT setup: h = 0.4 s, Ex. 5.1 bounds, 0.1 m/s cells over [0, 30] m/s.  Turn-rate grid
-    # [-0.5, 0.5] rad/s in 21 points (0.05 rad/s apart, straight flight exactly on the grid): the ALFA
-    # flights turn at up to 15-25 deg/s = 0.26-0.44 rad/s (shared/data/README.md; docs/table.md).
+    # The paper's CT setup: h = 0.4 s, Ex. 5.1 bounds, 0.1 m/s cells over [2, 30] m/s (280 cells, as the
+    # paper's 5600 = 280 x 20).  Turn-rate grid [-0.6, 0.6] rad/s in 21 points (0.06 rad/s apart, straight
+    # flight exactly on the grid): the 99th percentile of |turn rate| over the ALFA no-failure flights is
+    # 0.61 rad/s (docs/table.md gives the command).  280 x 21 = 5880 sets.
     "paper-ct": TableSpec(),
     # Example 5.2's Dubins setup: h = 0.5 s, 20 x 20 cell-centre grid over [-0.5, 0.5]^2, 8 steps (4 s),
     # speeds [0, 5] m/s in 0.25 m/s cells: 20 x 400 = 8000 sets.
@@ -201,7 +202,7 @@ PRESETS: dict[str, TableSpec] = {
                         inputs=DUBINS_INPUTS, grid="cell_centres"),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
     "small-ct": TableSpec(speed_min=5.0, speed_max=25.0, speed_cell=0.5,
-                          inputs=(("turn_rate", -0.5, 0.5, 11),)),
+                          inputs=(("turn_rate", -0.6, 0.6, 11),)),
 }
 
 
