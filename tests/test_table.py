@@ -46,7 +46,7 @@ def test_world_frame_and_body_frame_verdicts_agree(small_table):
     table = load_table(small_table)
     predictor = TablePredictor(table)
     rng = np.random.default_rng(9)
-    checked = disagreements = 0
+    checked = disagreements = pruned = 0
     for _ in range(20):
         origin = rng.uniform(-500, 500, size=2)
         heading = rng.uniform(-np.pi, np.pi)
@@ -55,13 +55,25 @@ def test_world_frame_and_body_frame_verdicts_agree(small_table):
         obstacles = ObstacleSet(tuple(square(cx, cy, rng.uniform(2, 20), f"o{i}") for i, (cx, cy) in enumerate(centres)))
         hits, _ = predictor.hits(origin, heading, speed, obstacles, table.spec.steps)
         cell = table.speed_cell(speed)
-        world_sets = to_world_frame(table.vertices[cell], origin, heading)       # (K, N, P, V, 2)
-        ref = convex_polygons_intersect(world_sets[:, :, :, None], obstacles.vertices[None, None, None]).any(axis=2)
-        ref = ref.transpose(1, 0, 2)
+        # a stored set is polygon & hull box: it meets an obstacle iff both do (tests/kernels docstring)
+        verts = table.vertices[cell]                                              # (K, N, P, V, 2)
+        hull_lo, hull_hi = table.hull_low[cell][..., [0, 2]], table.hull_high[cell][..., [0, 2]]   # (K, N, 2)
+        lo = np.maximum(verts.min(axis=-2), hull_lo[:, :, None])
+        hi = np.minimum(verts.max(axis=-2), hull_hi[:, :, None])
+        boxes = np.stack([lo, np.stack([hi[..., 0], lo[..., 1]], -1), hi, np.stack([lo[..., 0], hi[..., 1]], -1)], -2)
+        world_sets = to_world_frame(verts, origin, heading)
+        world_boxes = to_world_frame(boxes, origin, heading)
+        ob = obstacles.vertices[None, None, None]
+        ref = (convex_polygons_intersect(world_sets[:, :, :, None], ob) &
+               convex_polygons_intersect(world_boxes[:, :, :, None], ob)).any(axis=2).transpose(1, 0, 2)
+        polygon_only = convex_polygons_intersect(world_sets[:, :, :, None], ob).any(axis=2).transpose(1, 0, 2)
+        assert np.all(polygon_only | ~hits), "the hull box can only remove meetings"
+        pruned += int((polygon_only & ~hits).sum())
         checked += ref.size
         disagreements += int((hits != ref).sum())
         assert np.all(hits | ~ref), "the table said 'no' where the world-frame test meets"
     assert checked > 10000 and disagreements == 0
+    assert pruned > 0  # the hull box does tighten some long-horizon sets
 
 
 def test_numba_kernel_matches_numpy_half_plane_test():
@@ -183,3 +195,25 @@ def test_spec_toml_round_trip_and_errors(tmp_path):
     path.write_text('model = "ct"\n[forward]\nwind = 3\n')
     with pytest.raises(InputError, match="wind"):
         TableSpec.from_toml(path)
+
+
+def test_bounds_kernel_equals_hits_then_weights(small_table):
+    """The early-exit bounds kernel gives what the full hit table gives."""
+    from premonitor.table.kernels import weighted_bounds
+    table = load_table(small_table)
+    predictor = TablePredictor(table)
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        speed = rng.uniform(6, 24)
+        heading = rng.uniform(-3, 3)
+        state = np.array([10.0, speed * np.cos(heading), -5.0, speed * np.sin(heading)])
+        obstacles = ObstacleSet(tuple(square(*(np.array([10.0, -5.0]) + rng.uniform(-120, 120, 2)), 5.0, f"o{i}")
+                                      for i in range(6)))
+        weights = rng.dirichlet(np.ones(len(table.grid_points)))
+        steps = (5, 10, 15)
+        p = predictor.predict(state, table.grid_points, weights, obstacles, steps)
+        hits, _ = predictor.hits((10.0, -5.0), heading, speed, obstacles, 15)
+        at, within = np.empty((3, 6)), np.empty((3, 6))
+        weighted_bounds(hits, weights, np.array(steps), at, within)
+        np.testing.assert_allclose(p.at_horizon, at, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(p.within_horizon, within, rtol=1e-12, atol=1e-15)

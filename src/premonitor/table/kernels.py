@@ -1,11 +1,20 @@
 """Compiled (numba) inner loop of the reach-table intersection test.
 
-Same test as :func:`premonitor.geometry.tests.meet_by_half_planes` with the
-same tie tolerance (:func:`premonitor.geometry.tests.tie_tolerance`), written
-as loops so it can stop at the first separating edge and skip pairs already
-known to meet; a bounding-box prefilter (widened by the tolerance) rejects far
-pairs before the exact test.  Obstacles are moved into the body frame here,
-once per obstacle.  The cross-check against the numpy version is in
+A stored reach set is the convex polygon ``P`` *and* the position part ``B``
+of the state's interval hull: both contain every reachable position, so the
+set ``S = P & B`` does too.  A set and an obstacle ``O`` are declared apart
+only on a separation certificate, each sound on its own:
+
+* ``O`` beyond an edge half-plane of ``P`` (the half-plane test of
+  :func:`premonitor.geometry.tests.meet_by_half_planes`),
+* ``O`` outside the box ``box = B & bbox(P)`` (the prefilter),
+* ``P`` or the corners of ``box`` beyond an edge of ``O``.
+
+With ``B`` ignored this is exactly the SAT test of ``P`` and ``O``; with it,
+sets are tighter at long horizons, where the polygon is looser than the hull.
+Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  Loops stop at the
+first certificate and skip pairs already known to meet.  Obstacles are moved
+into the body frame here, once per obstacle.  The cross-check against the numpy version is in
 ``tests/test_table.py``.
 """
 
@@ -55,55 +64,155 @@ def _body_obstacles(world, x0, y0, c, s):
     return ob, on, oo, bbox, scale, nscale
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _boxes_apart(bbox, r, ob_bbox, o, tol):
+    """Obstacle ``o`` outside the box of set ``r`` by more than ``tol`` (the cheap certificate)."""
+    return (bbox[r, 0] > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > bbox[r, 2] + tol or
+            bbox[r, 1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > bbox[r, 3] + tol)
+
+
+@njit(cache=True, nogil=True)
+def _pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
+    """True unless a polygon or box-corner certificate (module docstring) holds for set ``r`` and obstacle ``o``.
+
+    Called only for pairs whose boxes are not apart (:func:`_boxes_apart`).
+    """
+    n_v = verts.shape[1]
+    n_w = ob.shape[1]
+    # quick accept: a point of the obstacle (its vertex mean) inside the box and the polygon
+    # (an error here can only say "meets", which keeps the bound an upper bound)
+    cx = 0.0
+    cy = 0.0
+    for w in range(n_w):
+        cx += ob[o, w, 0]
+        cy += ob[o, w, 1]
+    cx /= n_w
+    cy /= n_w
+    if bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
+        inside = True
+        for i in range(n_v):
+            if normals[r, i, 0] * cx + normals[r, i, 1] * cy > offsets[r, i]:
+                inside = False
+                break
+        if inside:
+            return True
+    for i in range(n_v):
+        nx = normals[r, i, 0]
+        ny = normals[r, i, 1]
+        lowest = np.inf
+        for w in range(n_w):
+            value = nx * ob[o, w, 0] + ny * ob[o, w, 1]
+            if value < lowest:
+                lowest = value
+        if lowest > offsets[r, i] + tol:
+            return False
+    for j in range(n_w):
+        nx = on[o, j, 0]
+        ny = on[o, j, 1]
+        limit = oo[o, j] + tol
+        corner = min(nx * bbox[r, 0] + ny * bbox[r, 1], nx * bbox[r, 2] + ny * bbox[r, 1],
+                     nx * bbox[r, 0] + ny * bbox[r, 3], nx * bbox[r, 2] + ny * bbox[r, 3])
+        if corner > limit:
+            return False
+        lowest = np.inf
+        for v in range(n_v):
+            value = nx * verts[r, v, 0] + ny * verts[r, v, 1]
+            if value < lowest:
+                lowest = value
+        if lowest > limit:
+            return False
+    return True
+
+
 @njit(cache=True, nogil=True)
 def table_hits(verts, normals, offsets, bbox, scale, nscale, rows, k_count, p_count, world, x0, y0, c, s, out):
     """Fill ``out[step, k, o]`` (bool, zeroed) for the first ``rows`` sets.
 
     Sets are rows ``(step, k, piece)`` of ``verts (R, V, 2)`` with normals,
-    offsets ``(R, V)``, bounding boxes ``(R, 4)`` (xmin, ymin, xmax, ymax) and
-    tolerance scales ``(R,)``.  ``world (O, Vo, 2)`` are the obstacles in the
-    world frame; the body frame has origin ``(x0, y0)`` and heading with
-    cosine ``c`` and sine ``s``.
+    offsets ``(R, V)``, boxes ``(R, 4)`` (xmin, ymin, xmax, ymax; the polygon's
+    bounding box intersected with the hull) and tolerance scales ``(R,)``.
+    ``world (O, Vo, 2)`` are the obstacles in the world frame; the body frame
+    has origin ``(x0, y0)`` and heading with cosine ``c`` and sine ``s``.
     """
     ob, on, oo, ob_bbox, ob_scale, ob_nscale = _body_obstacles(world, x0, y0, c, s)
-    n_v = verts.shape[1]
-    n_o = ob.shape[0]
-    n_w = ob.shape[1]
     for r in range(rows):
         step = r // (k_count * p_count)
         k = (r // p_count) % k_count
-        for o in range(n_o):
+        for o in range(ob.shape[0]):
             if out[step, k, o]:
                 continue
             tol = _TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
-            if (bbox[r, 0] > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > bbox[r, 2] + tol or
-                    bbox[r, 1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > bbox[r, 3] + tol):
-                continue
-            separated = False
-            for i in range(n_v):
-                nx = normals[r, i, 0]
-                ny = normals[r, i, 1]
-                limit = offsets[r, i] + tol
-                lowest = np.inf
-                for w in range(n_w):
-                    value = nx * ob[o, w, 0] + ny * ob[o, w, 1]
-                    if value < lowest:
-                        lowest = value
-                if lowest > limit:
-                    separated = True
-                    break
-            if not separated:
-                for j in range(n_w):
-                    nx = on[o, j, 0]
-                    ny = on[o, j, 1]
-                    limit = oo[o, j] + tol
-                    lowest = np.inf
-                    for v in range(n_v):
-                        value = nx * verts[r, v, 0] + ny * verts[r, v, 1]
-                        if value < lowest:
-                            lowest = value
-                    if lowest > limit:
-                        separated = True
-                        break
-            if not separated:
+            if not _boxes_apart(bbox, r, ob_bbox, o, tol) and _pair_meets(verts, normals, offsets, bbox, r,
+                                                                          ob, on, oo, o, tol):
                 out[step, k, o] = True
+
+
+@njit(cache=True, nogil=True)
+def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count, world, x0, y0, c, s,
+                 weights, horizon_steps, at, within):
+    """Collision bounds straight from the sets: ``at (H, O)`` and ``within (H, O)``.
+
+    For each grid point and obstacle the steps are scanned in order; after the
+    first meeting step only the horizon steps are still tested (the
+    within-horizon answer is known from then on).  Equal to
+    :func:`table_hits` followed by :func:`weighted_bounds`.
+    """
+    ob, on, oo, ob_bbox, ob_scale, ob_nscale = _body_obstacles(world, x0, y0, c, s)
+    n_h = horizon_steps.shape[0]
+    last = horizon_steps.max()
+    at[:, :] = 0.0
+    within[:, :] = 0.0
+    for k in range(k_count):
+        for o in range(ob.shape[0]):
+            first = -1
+            for step in range(last):
+                needed = first < 0
+                if not needed:
+                    for hi in range(n_h):
+                        if horizon_steps[hi] == step + 1:
+                            needed = True
+                if not needed:
+                    continue
+                meets = False
+                for piece in range(p_count):
+                    r = (step * k_count + k) * p_count + piece
+                    tol = _TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
+                    if not _boxes_apart(bbox, r, ob_bbox, o, tol) and _pair_meets(verts, normals, offsets, bbox, r,
+                                                                                  ob, on, oo, o, tol):
+                        meets = True
+                        break
+                if meets:
+                    if first < 0:
+                        first = step
+                    for hi in range(n_h):
+                        if horizon_steps[hi] == step + 1:
+                            at[hi, o] += weights[k]
+            if first >= 0:
+                for hi in range(n_h):
+                    if horizon_steps[hi] > first:
+                        within[hi, o] += weights[k]
+
+
+@njit(cache=True, nogil=True)
+def weighted_bounds(hits, weights, horizon_steps, at, within):
+    """Sum ``weights (K,)`` over grid points whose sets meet each obstacle.
+
+    ``hits (N, K, O)``; fills ``at (H, O)`` (set at step ``horizon_steps[h]``) and
+    ``within (H, O)`` (a set at any step up to it).
+    """
+    n_k = hits.shape[1]
+    n_o = hits.shape[2]
+    for hi in range(horizon_steps.shape[0]):
+        n = horizon_steps[hi]
+        for o in range(n_o):
+            total_at = 0.0
+            total_within = 0.0
+            for k in range(n_k):
+                if hits[n - 1, k, o]:
+                    total_at += weights[k]
+                for step in range(n):
+                    if hits[step, k, o]:
+                        total_within += weights[k]
+                        break
+            at[hi, o] = total_at
+            within[hi, o] = total_within

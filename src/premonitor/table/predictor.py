@@ -17,23 +17,38 @@ the answer is UNKNOWN.  Non-finite states are UNKNOWN.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.geometry.tests import edge_half_planes, polygon_scales
-from premonitor.prediction.base import Prediction, PredictionStatus, weights_of_hits
-from premonitor.table.kernels import table_hits
+from premonitor.prediction.base import Prediction, PredictionStatus
+from premonitor.table.kernels import table_bounds, table_hits
 from premonitor.table.store import ReachTable, load_table
 
 
-def _set_arrays(verts: np.ndarray) -> tuple:
-    """Half planes, bounding boxes and tolerance scales of sets ``verts[..., V, 2]``."""
+def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high: np.ndarray | None = None) -> tuple:
+    """Half planes, boxes and tolerance scales of sets ``verts[..., V, 2]``.
+
+    The box is the polygon's bounding box, intersected with the position hull
+    ``hull_low/high[..., 2]`` when given (see :mod:`premonitor.table.kernels`).
+    """
     normals, offsets = edge_half_planes(verts)
-    bbox = np.concatenate([verts.min(axis=-2), verts.max(axis=-2)], axis=-1)
+    low, high = verts.min(axis=-2), verts.max(axis=-2)
+    if hull_low is not None:
+        low, high = np.maximum(low, hull_low), np.minimum(high, hull_high)
+    bbox = np.concatenate([low, high], axis=-1)
     scale, nscale = polygon_scales(verts, normals)
+    scale = np.maximum(scale, np.max(np.abs(bbox), axis=-1) + 1.0)
     return verts, normals, offsets, np.ascontiguousarray(bbox), scale, nscale
+
+
+def _position_hull(forward_model, hull_low, hull_high):
+    """Position part ``[..., 2]`` of state hulls, broadcast over the pieces axis."""
+    ix, iy = forward_model.position(tuple(range(hull_low.shape[-1])))
+    return hull_low[..., [ix, iy]], hull_high[..., [ix, iy]]
 
 
 @dataclass
@@ -65,7 +80,10 @@ class TablePredictor:
         self._shape = (n, k, p)
         # rows ordered (step, grid point, piece) so the sets of steps 1..m are a prefix
         verts = np.ascontiguousarray(self.table.vertices.transpose(0, 2, 1, 3, 4, 5).reshape(s, n * k * p, v, 2))
-        self._sets = _set_arrays(verts)   # each (S, R, ...)
+        low, high = _position_hull(self.forward_model, self.table.hull_low, self.table.hull_high)  # (S, K, N, 2)
+        low = np.repeat(low.transpose(0, 2, 1, 3)[:, :, :, None], p, axis=3).reshape(s, n * k * p, 2)
+        high = np.repeat(high.transpose(0, 2, 1, 3)[:, :, :, None], p, axis=3).reshape(s, n * k * p, 2)
+        self._sets = _set_arrays(verts, low, high)   # each (S, R, ...)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
@@ -82,7 +100,10 @@ class TablePredictor:
                                   config=ReachConfig(max_generators=spec.max_generators))
         n, _, p = self._shape
         verts = np.ascontiguousarray(sets.vertices.transpose(1, 0, 2, 3, 4).reshape(n * k * p, *sets.vertices.shape[-2:]))
-        return _set_arrays(verts), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
+        low, high = _position_hull(self.forward_model, sets.hull_low, sets.hull_high)              # (K, N, 2)
+        low = np.repeat(low.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
+        high = np.repeat(high.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
+        return _set_arrays(verts, low, high), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
 
     def hits(self, origin, heading, speed: float, obstacles: ObstacleSet, steps: int):
         """``(steps, K, O)`` bool: grid point's set at each step meets each obstacle; or None if not covered."""
@@ -105,20 +126,24 @@ class TablePredictor:
             return Prediction.unknown(horizon_steps, len(obstacles),
                                       f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
         state = np.asarray(state, dtype=float)
-        if not np.all(np.isfinite(state)):
+        if not np.isfinite(state).all():
             return Prediction.unknown(horizon_steps, len(obstacles), "non-finite state")
         origin, heading, speed = self.forward_model.model.pose(state)
-        hits, detail = self.hits(origin, float(heading), float(speed), obstacles, max(horizon_steps))
-        if hits is None:
+        arrays = self._cell_arrays(float(speed))
+        if arrays is None:
             return Prediction.unknown(horizon_steps, len(obstacles),
                                       f"speed {float(speed):.2f} m/s outside the table "
                                       f"[{self.table.speed_edges[0]:g}, {self.table.speed_edges[-1]:g}] m/s")
-        idx = np.asarray(horizon_steps) - 1
-        within = np.logical_or.accumulate(hits, axis=0)
+        sets, detail = arrays
+        n, k, p = self._shape
+        at = np.empty((len(horizon_steps), len(obstacles)))
+        within = np.empty_like(at)
+        heading = float(heading)
+        table_bounds(*sets, k, p, obstacles.vertices, float(origin[0]), float(origin[1]), math.cos(heading),
+                     math.sin(heading), np.ascontiguousarray(weights, dtype=float),
+                     np.array(horizon_steps, dtype=np.int64), at, within)
         status = PredictionStatus.OK if detail is None else PredictionStatus.ONLINE_FALLBACK
-        return Prediction(tuple(horizon_steps), weights_of_hits(weights, hits[idx]),
-                          weights_of_hits(weights, within[idx]), status, detail or "")
-
+        return Prediction(tuple(horizon_steps), at, within, status, detail or "")
 
 def load_table_predictor(path, expect_model: str | None = None, h: float | None = None,
                          online_fallback: bool = True) -> TablePredictor:
