@@ -1,8 +1,9 @@
 """A per-user cache of built-in tables, built on first use.
 
 Location: ``$PREMONITOR_CACHE`` or ``$XDG_CACHE_HOME/premonitor`` or
-``~/.cache/premonitor``; the file name carries a hash of the spec, so a changed
-preset is rebuilt, and every load verifies the checksum as usual.
+``~/.cache/premonitor``; the file name carries a hash of the spec and of the
+reachability engine's source, so a changed preset or engine is rebuilt, and
+every load verifies the checksum as usual.
 """
 
 from __future__ import annotations
@@ -26,10 +27,20 @@ def cache_dir() -> Path:
     return path
 
 
+def _engine_digest() -> bytes:
+    """Hash of the reachability package's source files (the engine that builds tables)."""
+    import premonitor.reachability as engine
+    digest = hashlib.sha256()
+    for source in sorted(Path(engine.__file__).parent.glob("*.py")):
+        digest.update(source.name.encode())
+        digest.update(source.read_bytes())
+    return digest.digest()
+
+
 def cached_preset_table(name: str = "paper-ct", workers: int | None = None, log=print) -> Path:
     """Path of the built-in table ``name``, building and caching it if needed."""
     spec = preset(name)
-    digest = hashlib.sha256(spec.to_json().encode()).hexdigest()[:16]
+    digest = hashlib.sha256(spec.to_json().encode() + _engine_digest()).hexdigest()[:16]
     path = cache_dir() / f"{name}-{digest}.npz"
     if path.exists():
         try:
