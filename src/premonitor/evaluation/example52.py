@@ -90,3 +90,34 @@ def plot_example_52(result: Example52Result, ax=None, reach_vertices=None, reach
     ax.set_ylabel("y (m)")
     ax.legend(fontsize=7, loc="lower left")
     return drawn
+
+
+def reach_bound_52(result: Example52Result, min_weight: float = 1e-4, degree: int = 2):
+    """Reach-set upper bound of Example 5.2 at ``t = 4h``.
+
+    Sound reach sets of the Dubins forward model (:func:`premonitor.reachability.compute_reach_sets`,
+    the measured speed as a point cell) for every grid point with posterior weight >= ``min_weight``;
+    the bound is the summed weight of grid points whose step-4 set meets the obstacle.  Grid points
+    below ``min_weight`` are left out of the bound (their total weight is reported by the caller's
+    posterior; it is below 400 x 1e-4).
+
+    Returns
+    -------
+    (float, numpy.ndarray, numpy.ndarray)
+        The bound, world-frame polygons ``(M, V, 2)`` of the step-4 sets and the posterior weight
+        of each polygon's grid point ``(M,)`` (for :func:`plot_example_52`).
+    """
+    from premonitor.geometry.tests import convex_polygons_intersect
+    from premonitor.reachability import compute_reach_sets
+    keep = np.flatnonzero(result.posterior >= min_weight)
+    state = result.state
+    speed = float(state[2])
+    sets = compute_reach_sets(DubinsForwardModel(), np.full(len(keep), speed), np.full(len(keep), speed),
+                              result.grid.points[keep], steps=STEPS, h=H, degree=degree, split=1)
+    body = sets.vertices[:, STEPS - 1]                                    # (B, P, V, 2)
+    world = to_world_frame(body, state[:2], state[3])
+    obstacle = result.obstacles.vertices[0]
+    meets = convex_polygons_intersect(world, obstacle[None, None]).any(axis=1)   # (B,)
+    bound = float(result.posterior[keep][meets].sum())
+    pieces = world.shape[1]
+    return bound, world.reshape(-1, *world.shape[-2:]), np.repeat(result.posterior[keep], pieces)

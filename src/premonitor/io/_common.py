@@ -11,17 +11,24 @@ import numpy as np
 from premonitor.io.errors import InputError
 
 
-def read_text(path: Path) -> str:
-    """Whole file as text, or an :class:`InputError` naming the file."""
+def read_bytes(path: Path) -> bytes:
+    """Whole file as bytes, or an :class:`InputError` naming the file."""
+    path = Path(path)
     source = str(path)
     if path.is_dir():
         raise InputError(source, "is a directory, expected a file")
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         raise InputError(source, "file not found") from None
     except OSError as exc:
         raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
+
+
+def read_text(path: Path) -> str:
+    """Whole file as UTF-8 text, or an :class:`InputError` naming the file."""
+    source = str(path)
+    data = read_bytes(path)
     if b"\x00" in data[:4096]:
         raise InputError(source, "binary data where a text file was expected")
     try:

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from premonitor.geometry.obstacles import ConvexPolygon, ObstacleSet, box
+from premonitor.io._common import read_text
 from premonitor.io.errors import InputError
 
 
@@ -117,12 +118,7 @@ def read_obstacles(path: str | Path) -> ObstacleSet:
     """
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(source, "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(source, f"cannot read: {exc}") from None
+    text = read_text(path)
     if path.suffix.lower() in (".geojson", ".json"):
         polygons = _from_geojson(text, source)
     else:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from premonitor.io._common import full_sigma
+from premonitor.io._common import read_bytes, full_sigma
 from premonitor.io.errors import InputError
 from premonitor.io.geodesy import PROJECTION, geodetic_to_enu
 from premonitor.io.track import Track
@@ -56,12 +56,7 @@ def check_tlog_framing(path: Path) -> int:
         (0xFE or 0xFD) after its stamp, or the last record is cut short.
     """
     source = str(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(source, "file not found") from None
-    except OSError as exc:
-        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
+    data = read_bytes(path)
     if not data:
         raise InputError(source, "empty file (no tlog records)")
     pos, n, count = 0, len(data), 0

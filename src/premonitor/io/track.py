@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from premonitor.io._common import read_text
 from premonitor.io.errors import InputError
 
 REQUIRED_COLUMNS = ("t", "x", "y", "vx", "vy")
@@ -127,12 +128,7 @@ def read_track(path: str | Path) -> Track:
     """
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(source, "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(source, f"cannot read: {exc}") from None
+    text = read_text(path)
     if path.suffix.lower() in (".jsonl", ".ndjson"):
         rows, columns = [], set()
         for number, raw in enumerate(text.splitlines(), start=1):

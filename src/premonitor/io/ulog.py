@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from premonitor.io._common import read_bytes
 from premonitor.io.errors import InputError
 from premonitor.io.track import Track
 
@@ -41,12 +42,7 @@ def check_ulog_framing(path: Path) -> None:
     truncated log.
     """
     source = str(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(source, "file not found") from None
-    except OSError as exc:
-        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
+    data = read_bytes(path)
     if not data:
         raise InputError(source, "empty file (not a ULog)")
     if len(data) < 16 or data[:7] != ULOG_MAGIC:
