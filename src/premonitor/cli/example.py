@@ -34,19 +34,18 @@ def run(args) -> int:
     print(f"obstacle {OBSTACLE} (xmin, xmax, ymin, ymax) at t = 4h: sampling probability "
           f"{result.sampling_probability:.3f} ({args.samples} simulations per grid point, seed {args.seed}; "
           "paper: 0.047 sampling, 0.0862 reach bound)")
-    reach_vertices = reach_weights = None
-    try:
-        from premonitor.evaluation.example52 import reach_bound_52
-        bound, reach_vertices, reach_weights = reach_bound_52(result)
-        print(f"reach-set upper bound: {bound:.4f}")
-    except ImportError:
-        pass
+    from premonitor.evaluation.example52 import reach_bound_52
+    bound, reach_vertices, reach_weights = reach_bound_52(result)
+    print(f"reach-set upper bound: {bound:.4f} (sound sets of all 400 grid points)")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 6))
-    plot_example_52(result, ax=ax, reach_vertices=reach_vertices, reach_weights=reach_weights)
-    ax.set_title("Example 5.2: predicted positions at t = 4h")
+    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(11, 5.5))
+    plot_example_52(result, ax=ax_a)
+    ax_a.set_title(f"(a) simulations: probability {result.sampling_probability:.3f}")
+    if reach_vertices is not None:
+        plot_example_52(result, ax=ax_b, reach_vertices=reach_vertices, reach_weights=reach_weights, samples=False)
+        ax_b.set_title(f"(b) reach sets: upper bound {bound:.3f}")
     fig.tight_layout()
     fig.savefig(args.figure, dpi=120)
     plt.close(fig)

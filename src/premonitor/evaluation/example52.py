@@ -4,9 +4,12 @@ Measurements ``x(0) = [0, 0, 2, 1.57]`` and ``x(0.5) = [-0.01, 0.81, 1.85, 1.58]
 (x, y, v, psi), ``h = 0.5`` s, a uniform prior over a 20 x 20 grid of cell centres
 on ``[-0.5, 0.5]^2`` (u_v, u_psi), epsilon = 0.3.  The paper states no measurement
 noise and no obstacle coordinates; we use standard deviations (0.1 m, 0.1 m,
-0.05 m/s, 0.01 rad) and the obstacle ``[0.25, 0.75] x [3.5, 4.5]`` m, queried at
-``t = 4h`` after the second measurement, which gives a sampling probability near
-the paper's 0.047 (it varies with the seed: it is a Monte-Carlo estimate).
+0.05 m/s, 0.01 rad) and the obstacle ``[-0.5, 0.5] x [4.5, 5.1]`` m (ahead of
+the vehicle, beyond its most probable position at ``t = 4h``), chosen because it
+gives a sampling probability near the paper's 0.047 (0.044 for seeds 0-2; it is
+a Monte-Carlo estimate).  The reach bound is higher than the paper's 0.0862
+because our Dubins forward-model bounds (``DubinsForwardParameters``; the
+paper gives none) let the speed and heading drift further in 4 steps.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from premonitor.prediction.sampling import SamplingPredictor
 
 MEASUREMENTS = ((0.0, np.array([0.0, 0.0, 2.0, 1.57])), (0.5, np.array([-0.01, 0.81, 1.85, 1.58])))
 MEASUREMENT_NOISE = (0.1, 0.1, 0.05, 0.01)
-OBSTACLE = (0.25, 0.75, 3.5, 4.5)
+OBSTACLE = (-0.5, 0.5, 4.5, 5.1)
 STEPS = 4
 H = 0.5
 
@@ -56,8 +59,9 @@ def run_example_52(samples_per_point: int = 100, seed: int = 0) -> Example52Resu
     return Example52Result(grid, update.posterior, obstacles, float(update.posterior @ hit), world, state)
 
 
-def plot_example_52(result: Example52Result, ax=None, reach_vertices=None, reach_weights=None):
-    """Fig. 2 equivalent: samples at ``t = 4h`` shaded by posterior weight (and reach sets if given).
+def plot_example_52(result: Example52Result, ax=None, reach_vertices=None, reach_weights=None,
+                    samples: bool = True):
+    """Fig. 2 equivalent: samples at ``t = 4h`` shaded by posterior weight (a), reach sets if given (b).
 
     Returns the artists drawn.
     """
@@ -68,11 +72,13 @@ def plot_example_52(result: Example52Result, ax=None, reach_vertices=None, reach
     drawn = []
     meas = np.array([z for _, z in MEASUREMENTS])
     drawn += ax.plot(meas[:, 0], meas[:, 1], "b-o", ms=3, label="measurements")
-    keep = result.posterior >= 1e-4
-    pts = result.samples_world[STEPS - 1][keep]
-    shade = np.repeat(result.posterior[keep], pts.shape[1])
-    drawn.append(ax.scatter(pts[..., 0].ravel(), pts[..., 1].ravel(), s=2, c=shade, cmap="Greys",
-                            vmin=0, vmax=result.posterior.max(), label="samples at t = 4h"))
+    if samples:
+        keep = result.posterior >= 1e-4
+        pts = result.samples_world[STEPS - 1][keep]
+        shade = np.repeat(result.posterior[keep], pts.shape[1])
+        drawn.append(ax.scatter(pts[..., 0].ravel(), pts[..., 1].ravel(), s=2, c=shade, cmap="Greys",
+                                vmin=-0.3 * result.posterior.max(), vmax=result.posterior.max(),
+                                label="samples at t = 4h"))
     if reach_vertices is not None:
         wmax = max(float(np.max(reach_weights)), 1e-12)
         for verts, w in zip(reach_vertices, reach_weights):
@@ -96,28 +102,28 @@ def reach_bound_52(result: Example52Result, min_weight: float = 1e-4, degree: in
     """Reach-set upper bound of Example 5.2 at ``t = 4h``.
 
     Sound reach sets of the Dubins forward model (:func:`premonitor.reachability.compute_reach_sets`,
-    the measured speed as a point cell) for every grid point with posterior weight >= ``min_weight``;
-    the bound is the summed weight of grid points whose step-4 set meets the obstacle.  Grid points
-    below ``min_weight`` are left out of the bound (their total weight is reported by the caller's
-    posterior; it is below 400 x 1e-4).
+    the measured speed as a point cell) for all 400 grid points; the bound is the summed posterior
+    weight of grid points whose step-4 set meets the obstacle.  Only the drawing leaves out the
+    sets of grid points below ``min_weight``.
 
     Returns
     -------
     (float, numpy.ndarray, numpy.ndarray)
-        The bound, world-frame polygons ``(M, V, 2)`` of the step-4 sets and the posterior weight
-        of each polygon's grid point ``(M,)`` (for :func:`plot_example_52`).
+        The bound, world-frame polygons ``(M, V, 2)`` of the step-4 sets of grid points with weight
+        >= ``min_weight`` and the posterior weight of each polygon's grid point ``(M,)`` (for
+        :func:`plot_example_52`).
     """
     from premonitor.geometry.tests import convex_polygons_intersect
     from premonitor.reachability import compute_reach_sets
-    keep = np.flatnonzero(result.posterior >= min_weight)
     state = result.state
     speed = float(state[2])
-    sets = compute_reach_sets(DubinsForwardModel(), np.full(len(keep), speed), np.full(len(keep), speed),
-                              result.grid.points[keep], steps=STEPS, h=H, degree=degree, split=1)
-    body = sets.vertices[:, STEPS - 1]                                    # (B, P, V, 2)
-    world = to_world_frame(body, state[:2], state[3])
+    k = len(result.grid)
+    sets = compute_reach_sets(DubinsForwardModel(), np.full(k, speed), np.full(k, speed), result.grid.points,
+                              steps=STEPS, h=H, degree=degree, split=1)
+    world = to_world_frame(sets.vertices[:, STEPS - 1], state[:2], state[3])        # (K, P, V, 2)
     obstacle = result.obstacles.vertices[0]
-    meets = convex_polygons_intersect(world, obstacle[None, None]).any(axis=1)   # (B,)
-    bound = float(result.posterior[keep][meets].sum())
+    meets = convex_polygons_intersect(world, obstacle[None, None]).any(axis=1)   # (K,)
+    bound = float(result.posterior[meets].sum())
+    keep = result.posterior >= min_weight
     pieces = world.shape[1]
-    return bound, world.reshape(-1, *world.shape[-2:]), np.repeat(result.posterior[keep], pieces)
+    return bound, world[keep].reshape(-1, *world.shape[-2:]), np.repeat(result.posterior[keep], pieces)
