@@ -64,6 +64,8 @@ def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSet
         predictor = SamplingPredictor(forward, settings.h, settings.samples_per_point, settings.seed)
     elif predictor is None:
         raise ValueError(f"unknown method {settings.method!r} (sampling or reach)")
+    if grid is None and getattr(predictor, "grid_points", None) is not None:
+        grid = InputGrid(predictor.grid_points)      # a table decides its grid
     grid = grid or default_grid(settings.model, settings)
     if settings.model == "ct":
         noise = (settings.sigma_position, settings.sigma_velocity) * 2
