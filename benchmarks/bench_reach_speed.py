@@ -1,6 +1,8 @@
 """Speed and memory of the reachability engine (prints figures; not a test).
 
-Usage: ``python benchmarks/bench_reach_speed.py [--cells 5600] [--workers 2] [--degrees 1 2 3]``
+Usage: ``python benchmarks/bench_reach_speed.py [--cells 5600] [--workers 2] [--degrees 1 2 3]
+[--support-directions 24 0]`` (``0``: zonotope polygons only, the cost before the
+support-function polygons; several values are timed in turn in the same run)
 
 Paper-sized batch: 280 speed cells of 0.1 m/s in [0, 28) x 20 turn rates in
 [-0.3, 0.3], 15 steps, h = 0.4 s, CT forward model of Ex. 5.1.  Anchors: Flow*
@@ -38,6 +40,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--degrees", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--split", type=int, default=1)
+    ap.add_argument("--support-directions", type=int, nargs="+", default=[24])
     args = ap.parse_args()
     fm = CTForwardModel()
     lo, hi, u = batch(args.cells)
@@ -48,20 +51,23 @@ def main() -> None:
     t = time.perf_counter()
     interval_reach(fm, lo, hi, u, 15, 0.4)
     print(f"interval baseline, {B} cells: {time.perf_counter() - t:.3f} s")
-    print(f"{'deg':>3} {'split':>5} {'one set ms':>10} {'batch s':>8} {'ms/set':>7} {'x Flow*':>8} {'x paper':>12} {'MB f32 table':>12}")
+    print(f"{'deg':>3} {'split':>5} {'sup':>3} {'one set ms':>10} {'batch s':>8} {'ms/set':>7} {'x Flow*':>8} {'x paper':>12} {'MB f32 table':>12}")
     for d in args.degrees:
-        t = time.perf_counter()
-        for _ in range(3):
-            compute_reach_sets(fm, [20.0], [20.1], [[0.1]], 15, 0.4, degree=d, split=args.split)
-        one = (time.perf_counter() - t) / 3 * 1e3
-        cfg = ReachConfig(workers=args.workers, chunk_size=max(1, -(-B // (2 * args.workers))))
-        t = time.perf_counter()
-        rs = compute_reach_sets(fm, lo, hi, u, 15, 0.4, degree=d, split=args.split, config=cfg)
-        total = time.perf_counter() - t
-        per = total / B * 1e3
-        mb = rs.vertices.size * 4 / 1e6
-        print(f"{d:>3} {args.split:>5} {one:>10.1f} {total:>8.2f} {per:>7.3f} {FLOWSTAR_MS[d] / per:>8.1f} "
-              f"{PAPER_S[0] * 1e3 / per:>5.0f}-{PAPER_S[1] * 1e3 / per:<6.0f} {mb:>12.1f}")
+        for D in args.support_directions:
+            one_cfg = ReachConfig(support_directions=D)
+            t = time.perf_counter()
+            for _ in range(3):
+                compute_reach_sets(fm, [20.0], [20.1], [[0.1]], 15, 0.4, degree=d, split=args.split, config=one_cfg)
+            one = (time.perf_counter() - t) / 3 * 1e3
+            cfg = ReachConfig(workers=args.workers, chunk_size=max(1, -(-B // (2 * args.workers))),
+                              support_directions=D)
+            t = time.perf_counter()
+            rs = compute_reach_sets(fm, lo, hi, u, 15, 0.4, degree=d, split=args.split, config=cfg)
+            total = time.perf_counter() - t
+            per = total / B * 1e3
+            mb = rs.vertices.size * 4 / 1e6
+            print(f"{d:>3} {args.split:>5} {D:>3} {one:>10.1f} {total:>8.2f} {per:>7.3f} {FLOWSTAR_MS[d] / per:>8.1f} "
+                  f"{PAPER_S[0] * 1e3 / per:>5.0f}-{PAPER_S[1] * 1e3 / per:<6.0f} {mb:>12.1f}")
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"peak RSS: main process {own:.0f} MB, largest worker {kids:.0f} MB")

@@ -8,7 +8,10 @@ reached by trajectories optimised over the initial state and the disturbance
 sequence (figures from the issue), next to Flow*'s ratio.
 Table 2: polygon-union area / area of the convex hull of simulated end
 positions (bang-bang, constant, alternating and uniform disturbance sequences),
-speeds 5, 15, 25 m/s, turn rates 0 and +-0.3 rad/s.
+speeds 5, 15, 25 m/s, turn rates 0 and +-0.3 rad/s; each configuration with the
+default polygons (smaller of zonotope and support-function polygon) and, in the
+row below, ``zonotope only`` (``support_directions=0``, the polygons before the
+support-function polygon was added).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 import shapely
 
 from premonitor.models import NUMPY_OPS, CTForwardModel
-from premonitor.reachability import compute_reach_sets, interval_reach
+from premonitor.reachability import ReachConfig, compute_reach_sets, interval_reach
 
 REACHED = {0.1: {5: ((37.82, 41.48), (0.32, 7.75)), 10: ((60.45, 86.10), (-11.03, 40.19)),
                  15: ((43.41, 133.42), (-49.00, 88.71))},
@@ -94,11 +97,13 @@ def main() -> None:
     print(f"  {'config':<16} " + " ".join(f"{f'v{v:g} w{w:+g}':>17}" for v, w in cases))
     for name, d, s in CONFIGS[1:]:
         speed = np.array([c[0] for c in cases])
-        r = compute_reach_sets(fm, speed, speed + 0.1, np.array([[c[1]] for c in cases]), 15, 0.4, degree=d, split=s)
-        row = []
-        for i, c in enumerate(cases):
-            row.append("/".join(f"{union_area(r.vertices[i, k - 1]) / hull_area[c][k]:.2f}" for k in (5, 10, 15)))
-        print(f"  {name:<16} " + " ".join(f"{x:>17}" for x in row))
+        for label, D in ((name, 24), ("  zonotope only", 0)):
+            r = compute_reach_sets(fm, speed, speed + 0.1, np.array([[c[1]] for c in cases]), 15, 0.4, degree=d,
+                                   split=s, config=ReachConfig(support_directions=D))
+            row = []
+            for i, c in enumerate(cases):
+                row.append("/".join(f"{union_area(r.vertices[i, k - 1]) / hull_area[c][k]:.2f}" for k in (5, 10, 15)))
+            print(f"  {label:<16} " + " ".join(f"{x:>17}" for x in row))
     print("  (each entry: steps 5/10/15)")
 
 

@@ -9,11 +9,15 @@ Scheme (discrete time, one forward step at a time, all cells of a batch at once)
    state disturbances are *linear* symbols (kept to first order; products are
    bounded into the remainder).  The forward model's own ``forward_step`` is then
    evaluated on Taylor models with :data:`~premonitor.reachability.taylor.TM_OPS`.
-3. Output of step ``k``: the position pair is bounded as convex polygons (linear
-   part as a zonotope, higher-order part and remainder as a box, generators
-   reduced to a fixed number by boxing the smallest), optionally on ``split``
-   sub-intervals of the full symbol whose nonlinear terms dominate; the interval
-   hull of every component.
+3. Output of step ``k``: the position pair is bounded as convex polygons, the
+   smaller in area of (a) the zonotope polygon (linear part as a zonotope,
+   higher-order part and remainder as a box, generators reduced to a fixed number
+   by boxing the smallest) and (b) the support-function polygon of
+   :mod:`~premonitor.reachability.support` (half-planes of evenly spaced
+   directions bounded on the exact combination ``d . (x, y)`` of the Taylor
+   models, clipped by the position box of the Taylor model and the interval
+   baseline), optionally on ``split`` sub-intervals of the full symbol whose
+   nonlinear terms dominate; the interval hull of every component.
 4. Condensation (sound because the forward model is Markov: the future depends
    only on the current joint state/input set): every remainder becomes a fresh
    linear symbol, and when the linear symbols exceed ``max_linear_symbols`` the
@@ -32,7 +36,8 @@ import scipy.sparse as sp
 
 from premonitor.reachability.interval import INTERVAL_OPS, IntervalArray
 from premonitor.reachability.taylor import TM_OPS, U, TaylorModelArray, pad_up, structure
-from premonitor.reachability.zonotope import reduce_generators, zonotope_vertices
+from premonitor.reachability.support import halfplane_polygon, tm_support
+from premonitor.reachability.zonotope import polygon_area, reduce_generators, zonotope_vertices
 
 
 @dataclass(frozen=True)
@@ -60,7 +65,12 @@ class ReachConfig:
         Processes (chunks are spread over them when > 1).
     intersect_interval : bool
         Intersect the hulls with those of :func:`interval_reach` (both are sound,
-        so their intersection is; costs little and never loosens).
+        so their intersection is; costs little and never loosens).  The position
+        box so obtained also clips the support-function polygons.
+    support_directions : int
+        Directions of the support-function polygon (a multiple of 4, >= 8, capped
+        at the largest such number <= V; 0 for the zonotope polygon only).  Each
+        set gets the smaller in area of the two polygons (both sound).
     """
 
     degree: int = 2
@@ -71,6 +81,7 @@ class ReachConfig:
     chunk_size: int = 700
     workers: int = 1
     intersect_interval: bool = True
+    support_directions: int = 24
 
     def __post_init__(self) -> None:
         if self.degree not in (1, 2, 3):
@@ -83,6 +94,9 @@ class ReachConfig:
             raise ValueError("max_linear_symbols must be >= 1")
         if self.chunk_size < 1 or self.workers < 1:
             raise ValueError("chunk_size and workers must be >= 1")
+        D = self.support_directions
+        if D != 0 and (D % 4 or D < 8):
+            raise ValueError("support_directions must be 0 or a multiple of 4 >= 8")
 
 
 @dataclass(frozen=True)
@@ -242,6 +256,28 @@ def _polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int) -> n
     return zonotope_vertices(centre, gens, box)
 
 
+def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int, box_lo: np.ndarray,
+                  box_hi: np.ndarray, D: int = 24) -> np.ndarray:
+    """The smaller (in area) of two sound polygons of the range of ``(x, y)``.
+
+    1. :func:`_polygon` (zonotope of the linear part plus a box);
+    2. the support-function polygon (:mod:`~premonitor.reachability.support`): the
+       half-planes ``d_i . p <= h_i`` of ``D`` evenly spaced directions with ``h_i``
+       bounded on the exact linear combination ``d_i . (x, y)`` of the two Taylor
+       models, intersected with the sound box ``[box_lo, box_hi]``; used only where
+       its edge check passed.
+    """
+    zono = _polygon(x, y, max_generators)
+    V = zono.shape[1]
+    D = min(D, V - V % 4)
+    if D < 8:
+        return zono
+    h = tm_support(x, y, D)
+    sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
+    take = ok & (polygon_area(sup) <= polygon_area(zono))
+    return np.where(take[:, None, None], sup, zono)
+
+
 def _condense(tms: list[TaylorModelArray], max_lin: int) -> list[TaylorModelArray]:
     """Turn remainders into linear symbols and cap the linear symbols (see module doc)."""
     n_c = len(tms)
@@ -289,6 +325,7 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
     state = [TaylorModelArray.full_symbol(mid[:, i], rad[:, i], i, B, n_full, d) for i in range(n_state)]
     inputs = [TaylorModelArray.constant(u0[:, i], B, n_full, d) for i in range(n_in)]
     verts = np.empty((B, steps, S, V, 2))
+    iv = _interval_hulls(forward_model, low, high, u0, steps, h)[:2] if cfg.intersect_interval else None
     hull_lo = np.empty((B, steps, n_state))
     hull_hi = np.empty((B, steps, n_state))
     in_lo = np.empty((B, steps, n_in))
@@ -329,11 +366,17 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         idx = {id(tm): c for c, tm in enumerate(state)}
         ix, iy = idx[id(px)], idx[id(py)]
         for i, comps in enumerate(pieces):
-            verts[:, k, i] = _polygon(comps[ix], comps[iy], cfg.max_generators)
-            for c, tm in enumerate(comps):
-                lo, hi = tm.range()
+            ranges = [tm.range() for tm in comps]
+            for c, (lo, hi) in enumerate(ranges):
                 lo_acc[:, c] = np.minimum(lo_acc[:, c], lo)
                 hi_acc[:, c] = np.maximum(hi_acc[:, c], hi)
+            box_lo = np.stack([ranges[ix][0], ranges[iy][0]], axis=1)
+            box_hi = np.stack([ranges[ix][1], ranges[iy][1]], axis=1)
+            if iv is not None:  # both boxes contain the piece's positions
+                box_lo = np.maximum(box_lo, iv[0][:, k][:, [ix, iy]])
+                box_hi = np.minimum(box_hi, iv[1][:, k][:, [ix, iy]])
+            verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
+                                           cfg.support_directions)
         hull_lo[:, k], hull_hi[:, k] = lo_acc[:, :n_state], hi_acc[:, :n_state]
         in_lo[:, k], in_hi[:, k] = lo_acc[:, n_state:], hi_acc[:, n_state:]
         # ---- condensation
@@ -381,7 +424,7 @@ def compute_reach_sets(forward_model, speed_low, speed_high, initial_inputs, ste
     cfg = ReachConfig(degree=int(degree), split=int(split), max_generators=cfg.max_generators,
                       max_linear_symbols=cfg.max_linear_symbols, full_disturbances=cfg.full_disturbances,
                       chunk_size=cfg.chunk_size, workers=cfg.workers,
-                      intersect_interval=cfg.intersect_interval)
+                      intersect_interval=cfg.intersect_interval, support_directions=cfg.support_directions)
     low, high, u0, steps = _check_inputs(forward_model, speed_low, speed_high, initial_inputs, steps, h)
     h = float(h)
     B = low.shape[0]
@@ -415,6 +458,11 @@ def interval_reach(forward_model, speed_low, speed_high, initial_inputs, steps: 
     Parameters and hull outputs as in :func:`compute_reach_sets`.
     """
     low, high, u0, steps = _check_inputs(forward_model, speed_low, speed_high, initial_inputs, steps, h)
+    return IntervalReachSets(*_interval_hulls(forward_model, low, high, u0, steps, h), steps=steps, h=float(h))
+
+
+def _interval_hulls(forward_model, low, high, u0, steps, h):
+    """State and input hulls ``(B, N, .)`` of the interval baseline from initial boxes."""
     B, n_state = low.shape
     n_in = u0.shape[1]
     hw = np.asarray(forward_model.disturbance_half_widths(), dtype=float)
@@ -433,4 +481,4 @@ def interval_reach(forward_model, speed_low, speed_high, initial_inputs, steps: 
         for c, iv in enumerate(inputs):
             out[2][:, k, c] = np.broadcast_to(iv.lo, (B,))
             out[3][:, k, c] = np.broadcast_to(iv.hi, (B,))
-    return IntervalReachSets(*out, steps=steps, h=float(h))
+    return out
