@@ -200,6 +200,10 @@ PRESETS: dict[str, TableSpec] = {
     # speeds [0, 5] m/s in 0.25 m/s cells: 20 x 400 = 8000 sets.
     "dubins": TableSpec(model="dubins", h=0.5, steps=8, speed_min=0.0, speed_max=5.0, speed_cell=0.25,
                         inputs=DUBINS_INPUTS, grid="cell_centres"),
+    # paper-ct with the turn-rate drift doubled to 0.09 rad/s per step: ALFA's fixed-wing turn entries
+    # change the turn rate faster than Ex. 5.1's 0.045 allows (p90 of |dOmega| per 0.4 s step is 0.108,
+    # measurement noise included); fewer missed collisions, more false alarms (docs/evaluation.md).
+    "alfa-ct": TableSpec(forward=(("turn_rate_drift", 0.09),)),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
     "small-ct": TableSpec(speed_min=5.0, speed_max=25.0, speed_cell=0.5,
                           inputs=(("turn_rate", -0.6, 0.6, 11),)),
