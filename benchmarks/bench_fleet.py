@@ -115,7 +115,7 @@ def time_single(table, obs, config, data, v):
 def memory(table, obs, config, data, v):
     """(shared bytes, per-vehicle state bytes, tick peak bytes) of a fleet of ``v``."""
     fleet = FleetMonitor(table, obs, config, vehicles=v)
-    shared = sum(a.nbytes for a in (*fleet._sets, *fleet._step_union, *fleet._cell_union))
+    shared = sum(a.nbytes for a in (*fleet.set_arrays, *fleet._step_union, *fleet._cell_union))
     state = sum(a.nbytes for a in (fleet._active, fleet._has_anchor, fleet._anchor_t, fleet._anchor_state,
                                    fleet._posterior, fleet._prior, fleet._index))
     tracemalloc.start()

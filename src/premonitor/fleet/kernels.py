@@ -1,11 +1,11 @@
 """Compiled (numba) fleet intersection kernel: vehicles x stored sets x obstacles in one call.
 
 The per-pair test is the single monitor's: this kernel calls the primitives of
-:mod:`premonitor.table.kernels` (``_body_obstacles``: obstacles moved into each
-vehicle's body frame once per obstacle; ``_boxes_apart``: the box prefilter
-widened by the tie tolerance; ``_pair_meets``: the separation certificates)
+:mod:`premonitor.table.kernels` (``body_obstacles``: obstacles moved into each
+vehicle's body frame once per obstacle; ``boxes_apart``: the box prefilter
+widened by the tie tolerance; ``pair_meets``: the separation certificates)
 with the same tolerance expression on the single predictor's own set arrays
-(``TablePredictor._sets``), so every (step, grid point, obstacle) verdict is
+(``TablePredictor.set_arrays``), so every (step, grid point, obstacle) verdict is
 bit for bit the single monitor's.  What is added is pruning that can only skip
 pairs the box prefilter rejects anyway:
 
@@ -18,7 +18,7 @@ pairs the box prefilter rejects anyway:
 union box contains every set's box, so "apart from the union box by more than
 the largest tolerance" implies "every set's own box is apart by more than its
 own tolerance", the condition under which the single kernel skips the pair
-(this relies on ``_boxes_apart`` being a certificate of separation on its own,
+(this relies on ``boxes_apart`` being a certificate of separation on its own,
 which the single kernel's docstring states).  Nothing is pruned by weight: a
 grid point's hit counts whatever its weight.
 
@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from premonitor.table.kernels import _TIE4, _body_obstacles, _boxes_apart, _pair_meets
+from premonitor.table.kernels import TIE4, body_obstacles, boxes_apart, pair_meets
 
 
 @njit(cache=True, nogil=True)
@@ -84,7 +84,7 @@ def fleet_predict(verts, normals, offsets, bbox, scale, nscale,
     for j in range(vehicles.shape[0]):
         v = vehicles[j]
         cell = cells[v]
-        ob, on, oo, ob_bbox, ob_scale, ob_nscale = _body_obstacles(world, x0[v], y0[v], c[v], s[v])
+        ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0[v], y0[v], c[v], s[v])
         cverts, cnormals, coffsets = verts[cell], normals[cell], offsets[cell]
         cbbox, cscale, cnscale = bbox[cell], scale[cell], nscale[cell]
         sbox, sscale, snscale = step_bbox[cell], step_scale[cell], step_nscale[cell]
@@ -93,8 +93,8 @@ def fleet_predict(verts, normals, offsets, bbox, scale, nscale,
                 prob_at[v, hh, o] = 0.0
                 if within:
                     prob_within[v, hh, o] = 0.0
-            tol = _TIE4 * max(cell_scale[cell], ob_scale[o]) * max(cell_nscale[cell], ob_nscale[o])
-            if _boxes_apart(cell_bbox, cell, ob_bbox, o, tol):
+            tol = TIE4 * max(cell_scale[cell], ob_scale[o]) * max(cell_nscale[cell], ob_nscale[o])
+            if boxes_apart(cell_bbox, cell, ob_bbox, o, tol):
                 continue
             counters[0] += 1
             any_hit = False
@@ -102,8 +102,8 @@ def fleet_predict(verts, normals, offsets, bbox, scale, nscale,
                 for k in range(k_count):
                     hit[m, k] = False
                 st = steps_needed[m] - 1
-                tol = _TIE4 * max(sscale[st], ob_scale[o]) * max(snscale[st], ob_nscale[o])
-                if _boxes_apart(sbox, st, ob_bbox, o, tol):
+                tol = TIE4 * max(sscale[st], ob_scale[o]) * max(snscale[st], ob_nscale[o])
+                if boxes_apart(sbox, st, ob_bbox, o, tol):
                     continue
                 counters[1] += 1
                 base = st * kp
@@ -111,11 +111,11 @@ def fleet_predict(verts, normals, offsets, bbox, scale, nscale,
                     k = (r - base) // p_count
                     if hit[m, k]:
                         continue
-                    tol = _TIE4 * max(cscale[r], ob_scale[o]) * max(cnscale[r], ob_nscale[o])
-                    if _boxes_apart(cbbox, r, ob_bbox, o, tol):
+                    tol = TIE4 * max(cscale[r], ob_scale[o]) * max(cnscale[r], ob_nscale[o])
+                    if boxes_apart(cbbox, r, ob_bbox, o, tol):
                         continue
                     counters[2] += 1
-                    if _pair_meets(cverts, cnormals, coffsets, cbbox, r, ob, on, oo, o, tol):
+                    if pair_meets(cverts, cnormals, coffsets, cbbox, r, ob, on, oo, o, tol):
                         hit[m, k] = True
                         any_hit = True
             if not any_hit:

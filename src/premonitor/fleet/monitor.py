@@ -319,8 +319,8 @@ class FleetMonitor:
         self._k, self._p = k, p
         # the single predictor's own set arrays (rows (step, k, piece) per speed cell), so both test the same sets
         self.predictor = TablePredictor(self.table, online_fallback=False)
-        self._sets = self.predictor._sets
-        bbox, scale, nscale = self._sets[3], self._sets[4], self._sets[5]
+        self.set_arrays = self.predictor.set_arrays
+        bbox, scale, nscale = self.set_arrays[3], self.set_arrays[4], self.set_arrays[5]
         per_step = (bbox.reshape(s_cells, n, k * p, 4), scale.reshape(s_cells, n, k * p),
                     nscale.reshape(s_cells, n, k * p))
         self._step_union = _union_boxes(*per_step)          # (S, N, 4), (S, N), (S, N)
@@ -561,7 +561,7 @@ class FleetMonitor:
         prob = np.full((v, n_h, n_o), np.nan)
         within = np.full((v, n_h, n_o), np.nan) if self.config.within else np.empty((0, n_h, n_o))
         if go.size and n_o:
-            fleet_predict(*self._sets, *self._step_union, *self._cell_union, self._k, self._p,
+            fleet_predict(*self.set_arrays, *self._step_union, *self._cell_union, self._k, self._p,
                           self.steps_needed, self.at_row, np.asarray(self.h_steps, dtype=np.int64),
                           self.config.within, self._world, go, cells, np.ascontiguousarray(state[:, 0]),
                           np.ascontiguousarray(state[:, 2]), c, s,

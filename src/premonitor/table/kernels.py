@@ -23,11 +23,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_TIE4 = 256.0 * np.finfo(float).eps
+TIE4 = 256.0 * np.finfo(float).eps
 
 
 @njit(cache=True, nogil=True)
-def _body_obstacles(world, x0, y0, c, s):
+def body_obstacles(world, x0, y0, c, s):
     """Rotate/translate obstacles ``world (O, Vo, 2)`` into the body frame, with half planes and scales."""
     n_o, n_w = world.shape[0], world.shape[1]
     ob = np.empty((n_o, n_w, 2))
@@ -65,17 +65,17 @@ def _body_obstacles(world, x0, y0, c, s):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _boxes_apart(bbox, r, ob_bbox, o, tol):
+def boxes_apart(bbox, r, ob_bbox, o, tol):
     """Obstacle ``o`` outside the box of set ``r`` by more than ``tol`` (the cheap certificate)."""
     return (bbox[r, 0] > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > bbox[r, 2] + tol or
             bbox[r, 1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > bbox[r, 3] + tol)
 
 
 @njit(cache=True, nogil=True)
-def _pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
+def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     """True unless a polygon or box-corner certificate (module docstring) holds for set ``r`` and obstacle ``o``.
 
-    Called only for pairs whose boxes are not apart (:func:`_boxes_apart`).
+    Called only for pairs whose boxes are not apart (:func:`boxes_apart`).
     """
     n_v = verts.shape[1]
     n_w = ob.shape[1]
@@ -134,15 +134,15 @@ def table_hits(verts, normals, offsets, bbox, scale, nscale, rows, k_count, p_co
     ``world (O, Vo, 2)`` are the obstacles in the world frame; the body frame
     has origin ``(x0, y0)`` and heading with cosine ``c`` and sine ``s``.
     """
-    ob, on, oo, ob_bbox, ob_scale, ob_nscale = _body_obstacles(world, x0, y0, c, s)
+    ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
     for r in range(rows):
         step = r // (k_count * p_count)
         k = (r // p_count) % k_count
         for o in range(ob.shape[0]):
             if out[step, k, o]:
                 continue
-            tol = _TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
-            if not _boxes_apart(bbox, r, ob_bbox, o, tol) and _pair_meets(verts, normals, offsets, bbox, r,
+            tol = TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
+            if not boxes_apart(bbox, r, ob_bbox, o, tol) and pair_meets(verts, normals, offsets, bbox, r,
                                                                           ob, on, oo, o, tol):
                 out[step, k, o] = True
 
@@ -157,7 +157,7 @@ def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count,
     within-horizon answer is known from then on).  Equal to
     :func:`table_hits` followed by :func:`weighted_bounds`.
     """
-    ob, on, oo, ob_bbox, ob_scale, ob_nscale = _body_obstacles(world, x0, y0, c, s)
+    ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
     n_h = horizon_steps.shape[0]
     last = horizon_steps.max()
     at[:, :] = 0.0
@@ -176,8 +176,8 @@ def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count,
                 meets = False
                 for piece in range(p_count):
                     r = (step * k_count + k) * p_count + piece
-                    tol = _TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
-                    if not _boxes_apart(bbox, r, ob_bbox, o, tol) and _pair_meets(verts, normals, offsets, bbox, r,
+                    tol = TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
+                    if not boxes_apart(bbox, r, ob_bbox, o, tol) and pair_meets(verts, normals, offsets, bbox, r,
                                                                                   ob, on, oo, o, tol):
                         meets = True
                         break

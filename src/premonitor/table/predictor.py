@@ -83,13 +83,15 @@ class TablePredictor:
         low, high = _position_hull(self.forward_model, self.table.hull_low, self.table.hull_high)  # (S, K, N, 2)
         low = np.repeat(low.transpose(0, 2, 1, 3)[:, :, :, None], p, axis=3).reshape(s, n * k * p, 2)
         high = np.repeat(high.transpose(0, 2, 1, 3)[:, :, :, None], p, axis=3).reshape(s, n * k * p, 2)
-        self._sets = _set_arrays(verts, low, high)   # each (S, R, ...)
+        #: per speed cell, the kernel's arrays of every stored set (vertices, half planes, boxes,
+        #: tolerance scales), rows ordered (step, grid point, piece); shared with the fleet monitor
+        self.set_arrays = _set_arrays(verts, low, high)   # each (S, R, ...)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
         cell = self.table.speed_cell(speed)
         if cell is not None:
-            return tuple(a[cell] for a in self._sets), None
+            return tuple(a[cell] for a in self.set_arrays), None
         if not self.online_fallback or not (0.0 <= speed <= self.max_online_speed):
             return None
         from premonitor.reachability import ReachConfig, compute_reach_sets
