@@ -89,9 +89,14 @@ def run(args) -> int:
     on = [j for j, n in enumerate(names) if n.startswith("on")]
     off = [j for j, n in enumerate(names) if n.startswith("off")]
     print("horizon  on-path obstacles flagged at arrival - horizon   off-path ticks with an alarm")
+    missed = []
     for hi, horizon in enumerate(monitor.config.horizons):
-        flagged = sum(bool(alarm[int(np.argmin(np.abs(times - (arrivals[names[j]] - horizon)))), hi, j]) for j in on)
-        print(f"  {horizon:4.1f} s  {flagged:>3} of {len(on):<38} {int(alarm[:, hi, off].any(axis=1).sum()):>4} of {len(results)}")
+        hit = [bool(alarm[int(np.argmin(np.abs(times - (arrivals[names[j]] - horizon)))), hi, j]) for j in on]
+        missed += [f"{names[j]} at {horizon:g} s" for j, h in zip(on, hit) if not h]
+        print(f"  {horizon:4.1f} s  {sum(hit):>3} of {len(on):<38} {int(alarm[:, hi, off].any(axis=1).sum()):>4} of {len(results)}")
+    if missed:
+        print(f"not flagged: {', '.join(missed)} (the bound holds for the forward model, which lets the turn rate "
+              "change by at most 0.045 rad/s per step; real turn entries and exits can be faster: docs/evaluation.md)")
     leads = []
     for j in on:
         arrival = arrivals[names[j]]
