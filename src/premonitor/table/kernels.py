@@ -79,6 +79,7 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     """
     n_v = verts.shape[1]
     n_w = ob.shape[1]
+    # edges stop at the first zero normal (the kernel arrays are compacted: predictor._set_arrays)
     # quick accept: a point of the obstacle (its vertex mean) inside the box and the polygon
     # (an error here can only say "meets", which keeps the bound an upper bound)
     cx = 0.0
@@ -91,7 +92,11 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     if bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
         inside = True
         for i in range(n_v):
-            if normals[r, i, 0] * cx + normals[r, i, 1] * cy > offsets[r, i]:
+            nx = normals[r, i, 0]
+            ny = normals[r, i, 1]
+            if nx == 0.0 and ny == 0.0:
+                break
+            if nx * cx + ny * cy > offsets[r, i]:
                 inside = False
                 break
         if inside:
@@ -99,6 +104,8 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     for i in range(n_v):
         nx = normals[r, i, 0]
         ny = normals[r, i, 1]
+        if nx == 0.0 and ny == 0.0:
+            break
         lowest = np.inf
         for w in range(n_w):
             value = nx * ob[o, w, 0] + ny * ob[o, w, 1]

@@ -23,19 +23,38 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.geometry.tests import edge_half_planes, polygon_scales
+from premonitor.geometry.tests import polygon_scales
 from premonitor.prediction.base import Prediction, PredictionStatus
 from premonitor.table.kernels import table_bounds, table_hits
 from premonitor.table.store import ReachTable, load_table
 
 
-def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high: np.ndarray | None = None) -> tuple:
-    """Half planes, boxes and tolerance scales of sets ``verts[..., V, 2]``.
+def _compact(verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop repeated consecutive vertices: distinct ones first, the last repeated after; and their count."""
+    keep = np.ones(verts.shape[:-1], dtype=bool)
+    keep[..., 1:] = np.any(verts[..., 1:, :] != verts[..., :-1, :], axis=-1)
+    order = np.argsort(~keep, axis=-1, kind="stable")
+    compact = np.take_along_axis(verts, order[..., None], axis=-2)
+    count = keep.sum(axis=-1)
+    index = np.minimum(np.arange(verts.shape[-2]), count[..., None] - 1)
+    return np.ascontiguousarray(np.take_along_axis(compact, index[..., None], axis=-2)), count
 
+
+def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high: np.ndarray | None = None) -> tuple:
+    """Half planes, boxes and tolerance scales of sets ``verts[..., V, 2]`` for the kernels.
+
+    Vertices are compacted (:func:`_compact`, the same polygon) and the edge of
+    vertex ``i`` runs to vertex ``i + 1`` or, for the last distinct one, back to
+    the first; the normals after it are zero, which is where the kernels stop.
     The box is the polygon's bounding box, intersected with the position hull
     ``hull_low/high[..., 2]`` when given (see :mod:`premonitor.table.kernels`).
     """
-    normals, offsets = edge_half_planes(verts)
+    verts, count = _compact(np.asarray(verts, dtype=float))
+    i = np.arange(verts.shape[-2])
+    nxt = np.where(i + 1 < count[..., None], i + 1, np.where(i < count[..., None], 0, i))
+    edges = np.take_along_axis(verts, nxt[..., None], axis=-2) - verts
+    normals = np.ascontiguousarray(np.stack([edges[..., 1], -edges[..., 0]], axis=-1))
+    offsets = np.einsum("...vk,...vk->...v", normals, verts)
     low, high = verts.min(axis=-2), verts.max(axis=-2)
     if hull_low is not None:
         low, high = np.maximum(low, hull_low), np.minimum(high, hull_high)
