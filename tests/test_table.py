@@ -215,3 +215,17 @@ def test_bounds_kernel_equals_hits_then_weights(small_table):
         weighted_bounds(hits, weights, np.array(steps), at, within)
         np.testing.assert_allclose(p.at_horizon, at, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(p.within_horizon, within, rtol=1e-12, atol=1e-15)
+
+
+def test_speed_cell_contains_the_speed_at_edges_and_inside():
+    table = precompute(TINY, workers=1)
+    edges = table.speed_edges
+    rng = np.random.default_rng(0)
+    speeds = np.concatenate([edges, np.nextafter(edges, -np.inf), np.nextafter(edges, np.inf),
+                             rng.uniform(edges[0], edges[-1], 500)])
+    for v in speeds:
+        cell = table.speed_cell(float(v))
+        if not (edges[0] <= v <= edges[-1]):
+            assert cell is None
+        else:
+            assert edges[cell] <= v <= edges[cell + 1], (v, cell)

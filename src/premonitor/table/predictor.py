@@ -105,12 +105,14 @@ class TablePredictor:
         #: per speed cell, the kernel's arrays of every stored set (vertices, half planes, boxes,
         #: tolerance scales), rows ordered (step, grid point, piece); shared with the fleet monitor
         self.set_arrays = _set_arrays(verts, low, high)   # each (S, R, ...)
+        self._by_cell = [tuple(a[cell] for a in self.set_arrays) for cell in range(s)]
+        self._edges = [float(e) for e in self.table.speed_edges]
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
-        cell = self.table.speed_cell(speed)
-        if cell is not None:
-            return tuple(a[cell] for a in self.set_arrays), None
+        edges = self._edges
+        if edges[0] <= speed <= edges[-1]:
+            return self._by_cell[self.table.speed_cell(speed)], None
         if not self.online_fallback or not (0.0 <= speed <= self.max_online_speed):
             return None
         from premonitor.reachability import ReachConfig, compute_reach_sets

@@ -68,8 +68,14 @@ class ReachTable:
         edges = self.speed_edges
         if not (edges[0] <= speed <= edges[-1]):
             return None
-        i = int(np.searchsorted(edges, speed, side="right")) - 1
-        return min(max(i, 0), len(edges) - 2)
+        # arithmetic guess, then corrected against the stored edges (closed cells: an edge speed
+        # may use either neighbour, both contain it)
+        i = min(max(int((speed - edges[0]) / (edges[1] - edges[0])), 0), len(edges) - 2)
+        while i > 0 and speed < edges[i]:
+            i -= 1
+        while i < len(edges) - 2 and speed > edges[i + 1]:
+            i += 1
+        return i
 
 
 def _checksum(spec_json: str, arrays: dict[str, np.ndarray]) -> str:
