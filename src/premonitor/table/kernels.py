@@ -80,8 +80,14 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     n_v = verts.shape[1]
     n_w = ob.shape[1]
     # edges stop at the first zero normal (the kernel arrays are compacted: predictor._set_arrays)
-    # quick accept: a point of the obstacle (its vertex mean) inside the box and the polygon
-    # (an error here can only say "meets", which keeps the bound an upper bound)
+    n_e = n_v
+    for i in range(n_v):
+        if normals[r, i, 0] == 0.0 and normals[r, i, 1] == 0.0:
+            n_e = i
+            break
+    # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
+    # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
+    # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
     cx = 0.0
     cy = 0.0
     for w in range(n_w):
@@ -89,23 +95,21 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
         cy += ob[o, w, 1]
     cx /= n_w
     cy /= n_w
-    if bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
-        inside = True
-        for i in range(n_v):
-            nx = normals[r, i, 0]
-            ny = normals[r, i, 1]
-            if nx == 0.0 and ny == 0.0:
-                break
-            if nx * cx + ny * cy > offsets[r, i]:
-                inside = False
-                break
-        if inside:
-            return True
-    for i in range(n_v):
+    start = -1
+    for i in range(n_e):
+        if normals[r, i, 0] * cx + normals[r, i, 1] * cy > offsets[r, i]:
+            start = i
+            break
+    if start < 0 and bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
+        return True
+    if start < 0:
+        start = 0
+    for step in range(n_e):
+        i = start + step
+        if i >= n_e:
+            i -= n_e
         nx = normals[r, i, 0]
         ny = normals[r, i, 1]
-        if nx == 0.0 and ny == 0.0:
-            break
         lowest = np.inf
         for w in range(n_w):
             value = nx * ob[o, w, 0] + ny * ob[o, w, 1]
@@ -166,13 +170,36 @@ def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count,
     """
     ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
     n_h = horizon_steps.shape[0]
+    n_o = ob.shape[0]
     last = horizon_steps.max()
     at[:, :] = 0.0
     within[:, :] = 0.0
+    # per step, the union box of all grid points' sets: an obstacle apart from it (with the largest
+    # tolerance of the step) is apart from every set of the step, so those pairs are skipped
+    near = np.zeros((last, n_o), dtype=np.bool_)
+    per_step = k_count * p_count
+    ubox = np.empty((1, 4))
+    for step in range(last):
+        ubox[0, 0] = ubox[0, 1] = np.inf
+        ubox[0, 2] = ubox[0, 3] = -np.inf
+        uscale = 0.0
+        unscale = 0.0
+        for r in range(step * per_step, (step + 1) * per_step):
+            ubox[0, 0] = min(ubox[0, 0], bbox[r, 0])
+            ubox[0, 1] = min(ubox[0, 1], bbox[r, 1])
+            ubox[0, 2] = max(ubox[0, 2], bbox[r, 2])
+            ubox[0, 3] = max(ubox[0, 3], bbox[r, 3])
+            uscale = max(uscale, scale[r])
+            unscale = max(unscale, nscale[r])
+        for o in range(n_o):
+            tol = TIE4 * max(uscale, ob_scale[o]) * max(unscale, ob_nscale[o])
+            near[step, o] = not boxes_apart(ubox, 0, ob_bbox, o, tol)
     for k in range(k_count):
-        for o in range(ob.shape[0]):
+        for o in range(n_o):
             first = -1
             for step in range(last):
+                if not near[step, o]:
+                    continue
                 needed = first < 0
                 if not needed:
                     for hi in range(n_h):
