@@ -229,3 +229,14 @@ def test_speed_cell_contains_the_speed_at_edges_and_inside():
             assert cell is None
         else:
             assert edges[cell] <= v <= edges[cell + 1], (v, cell)
+
+
+def test_compaction_keeps_the_polygon():
+    from premonitor.table.predictor import _compact
+    square_with_dups = np.array([[[0, 0], [1, 0], [1, 0], [1, 1], [0, 1], [0, 1], [0, 1]]], dtype=float)
+    padded = np.array([[[0, 0], [1, 0], [1, 1], [0, 1], [0, 1], [0, 1], [0, 1]]], dtype=float)
+    for verts in (square_with_dups, padded):
+        compact, count = _compact(verts)
+        assert count.tolist() == [4]
+        np.testing.assert_array_equal(compact[0, :4], [[0, 0], [1, 0], [1, 1], [0, 1]])
+        assert np.all(compact[0, 4:] == [0, 1])

@@ -250,3 +250,55 @@ def weighted_bounds(hits, weights, horizon_steps, at, within):
                         break
             at[hi, o] = total_at
             within[hi, o] = total_within
+
+
+@njit(cache=True, nogil=True)
+def prepare_sets(verts, count, hull_low, hull_high, use_hull):
+    """Kernel arrays of compacted sets ``verts (R, V, 2)`` with ``count (R,)`` distinct vertices.
+
+    Edge ``i`` runs from vertex ``i`` to ``i + 1`` (the last distinct one back to
+    the first); normals after the last distinct edge are zero.  Boxes are the
+    polygon's bounding box, intersected with ``hull_low/high (R, 2)`` when
+    ``use_hull``.  Returns normals, offsets, boxes and the two tolerance scales
+    (``max |coordinate| + 1`` over vertices and box, ``max |normal component| + 1``).
+    """
+    n_r, n_v = verts.shape[0], verts.shape[1]
+    normals = np.zeros((n_r, n_v, 2))
+    offsets = np.zeros((n_r, n_v))
+    bbox = np.empty((n_r, 4))
+    scale = np.empty(n_r)
+    nscale = np.empty(n_r)
+    for r in range(n_r):
+        n = count[r]
+        xmin = ymin = np.inf
+        xmax = ymax = -np.inf
+        big = 0.0
+        nbig = 0.0
+        for i in range(n_v):
+            x = verts[r, i, 0]
+            y = verts[r, i, 1]
+            xmin = min(xmin, x)
+            xmax = max(xmax, x)
+            ymin = min(ymin, y)
+            ymax = max(ymax, y)
+            big = max(big, abs(x), abs(y))
+            if i < n:
+                j = i + 1 if i + 1 < n else 0
+                nx = verts[r, j, 1] - y
+                ny = -(verts[r, j, 0] - x)
+                normals[r, i, 0] = nx
+                normals[r, i, 1] = ny
+                offsets[r, i] = nx * x + ny * y
+                nbig = max(nbig, abs(nx), abs(ny))
+        if use_hull:
+            xmin = max(xmin, hull_low[r, 0])
+            ymin = max(ymin, hull_low[r, 1])
+            xmax = min(xmax, hull_high[r, 0])
+            ymax = min(ymax, hull_high[r, 1])
+        bbox[r, 0] = xmin
+        bbox[r, 1] = ymin
+        bbox[r, 2] = xmax
+        bbox[r, 3] = ymax
+        scale[r] = max(big, abs(xmin), abs(ymin), abs(xmax), abs(ymax)) + 1.0
+        nscale[r] = nbig + 1.0
+    return normals, offsets, bbox, scale, nscale

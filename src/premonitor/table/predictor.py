@@ -23,9 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.geometry.tests import polygon_scales
 from premonitor.prediction.base import Prediction, PredictionStatus
-from premonitor.table.kernels import table_bounds, table_hits
+from premonitor.table.kernels import prepare_sets, table_bounds, table_hits
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -33,9 +32,11 @@ def _compact(verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drop repeated consecutive vertices: distinct ones first, the last repeated after; and their count."""
     keep = np.ones(verts.shape[:-1], dtype=bool)
     keep[..., 1:] = np.any(verts[..., 1:, :] != verts[..., :-1, :], axis=-1)
+    count = keep.sum(axis=-1)
+    if np.all(keep[..., 1:] <= keep[..., :-1]):      # already distinct-then-repeated (the engine's padding)
+        return np.ascontiguousarray(verts), count
     order = np.argsort(~keep, axis=-1, kind="stable")
     compact = np.take_along_axis(verts, order[..., None], axis=-2)
-    count = keep.sum(axis=-1)
     index = np.minimum(np.arange(verts.shape[-2]), count[..., None] - 1)
     return np.ascontiguousarray(np.take_along_axis(compact, index[..., None], axis=-2)), count
 
@@ -50,18 +51,14 @@ def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high
     ``hull_low/high[..., 2]`` when given (see :mod:`premonitor.table.kernels`).
     """
     verts, count = _compact(np.asarray(verts, dtype=float))
-    i = np.arange(verts.shape[-2])
-    nxt = np.where(i + 1 < count[..., None], i + 1, np.where(i < count[..., None], 0, i))
-    edges = np.take_along_axis(verts, nxt[..., None], axis=-2) - verts
-    normals = np.ascontiguousarray(np.stack([edges[..., 1], -edges[..., 0]], axis=-1))
-    offsets = np.einsum("...vk,...vk->...v", normals, verts)
-    low, high = verts.min(axis=-2), verts.max(axis=-2)
-    if hull_low is not None:
-        low, high = np.maximum(low, hull_low), np.minimum(high, hull_high)
-    bbox = np.concatenate([low, high], axis=-1)
-    scale, nscale = polygon_scales(verts, normals)
-    scale = np.maximum(scale, np.max(np.abs(bbox), axis=-1) + 1.0)
-    return verts, normals, offsets, np.ascontiguousarray(bbox), scale, nscale
+    lead = verts.shape[:-2]
+    flat = verts.reshape(-1, *verts.shape[-2:])
+    use_hull = hull_low is not None
+    lo = np.zeros((flat.shape[0], 2)) if not use_hull else np.ascontiguousarray(hull_low, dtype=float).reshape(-1, 2)
+    hi = np.zeros((flat.shape[0], 2)) if not use_hull else np.ascontiguousarray(hull_high, dtype=float).reshape(-1, 2)
+    normals, offsets, bbox, scale, nscale = prepare_sets(flat, count.reshape(-1).astype(np.int64), lo, hi, use_hull)
+    return (verts, normals.reshape(verts.shape), offsets.reshape(verts.shape[:-1]), bbox.reshape(lead + (4,)),
+            scale.reshape(lead), nscale.reshape(lead))
 
 
 def _position_hull(forward_model, hull_low, hull_high):
