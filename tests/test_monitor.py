@@ -8,9 +8,9 @@ import pytest
 
 from conftest import constant_turn_track
 from premonitor.geometry.obstacles import ObstacleSet, square
-from premonitor.monitor import Monitor, MonitorConfig, Status
+from premonitor.monitor import Status
 from premonitor.monitor.factory import MonitorSettings, build_monitor
-from premonitor.prediction.base import Prediction, PredictionStatus
+from premonitor.prediction.base import Prediction
 
 
 def _obstacles_on_future(states, index, steps):

@@ -12,24 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
 import numpy as np
 
+from premonitor.cli.common import positive_float
 from premonitor.io.errors import InputError
 from premonitor.io.flight import FORMATS, read_flight
 from premonitor.io.track import Track, write_track
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number of seconds")
-    return value
 
 
 def register(subparsers) -> None:
@@ -41,7 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("input", metavar="INPUT", help="flight log file (or ALFA sequence directory)")
     p.add_argument("--format", default="auto", choices=("auto",) + FORMATS,
                    help="input format (default: detect from content and suffix)")
-    p.add_argument("--resample", type=_positive, metavar="H", default=None,
+    p.add_argument("--resample", type=positive_float, metavar="H", default=None,
                    help="resample onto a uniform grid with step H seconds (linear interpolation)")
     p.add_argument("--ref", type=float, nargs=2, metavar=("LAT", "LON"), default=None,
                    help="tangent-plane reference point in degrees (default: first fix)")

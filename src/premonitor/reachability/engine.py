@@ -308,7 +308,6 @@ def _condense(tms: list[TaylorModelArray], max_lin: int) -> list[TaylorModelArra
 
 
 def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
-    model = forward_model.model
     B, n_state = low.shape
     n_in = u0.shape[1]
     hw = np.asarray(forward_model.disturbance_half_widths(), dtype=float)
