@@ -240,3 +240,29 @@ def test_compaction_keeps_the_polygon():
         assert count.tolist() == [4]
         np.testing.assert_array_equal(compact[0, :4], [[0, 0], [1, 0], [1, 1], [0, 1]])
         assert np.all(compact[0, 4:] == [0, 1])
+
+
+@pytest.mark.parametrize("name", ["paper-ct", "dubins", "alfa-ct", "small-ct"])
+def test_presets_round_trip_through_the_stored_json(name):
+    import json
+    spec = preset(name)
+    assert TableSpec.from_dict(json.loads(spec.to_json())) == spec
+
+
+def test_dubins_table_bounds_example_52_from_above():
+    """A small Dubins table around Example 5.2's speed: its bound covers the point-speed reach bound."""
+    import premonitor.evaluation.example52 as ex
+    spec = TableSpec(model="dubins", h=0.5, steps=4, speed_min=1.5, speed_max=2.5, speed_cell=0.25,
+                     inputs=(("u_v", -0.5, 0.5, 20), ("u_psi", -0.5, 0.5, 20)), grid="cell_centres")
+    table = precompute(spec, workers=2)
+    result = ex.run_example_52()
+    bound, _, _ = ex.reach_bound_52(result)
+    p = TablePredictor(table).predict(result.state, table.grid_points, result.posterior, result.obstacles, (4,))
+    assert p.status is PredictionStatus.OK
+    assert p.at_horizon[0, 0] >= bound - 1e-12 >= result.sampling_probability - 1e-12
+
+
+def test_errors_on_worker_processes_reach_the_caller():
+    import pickle
+    error = pickle.loads(pickle.dumps(InputError("spec.toml", "bad value", 3)))
+    assert isinstance(error, InputError) and str(error) == "spec.toml:3: bad value"

@@ -22,3 +22,7 @@ class InputError(ValueError):
         self.line = line
         where = f"{self.source}:{line}" if line is not None else self.source
         super().__init__(f"{where}: {problem}")
+
+    def __reduce__(self):
+        # picklable, so an error raised on a worker process (precompute) reaches the caller intact
+        return (type(self), (self.source, self.problem, self.line))

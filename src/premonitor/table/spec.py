@@ -106,7 +106,9 @@ class TableSpec:
         unknown = [k for k, _ in self.forward if k not in known]
         if unknown:
             raise ValueError(f"unknown forward-model parameter(s) {unknown} for {self.model!r} (known: {sorted(known)})")
-        self.forward_parameters()  # validates values
+        # every forward-model parameter spelled out, so equal tables have equal specs
+        full = dataclasses.asdict(self.forward_parameters())   # validates values
+        object.__setattr__(self, "forward", tuple(sorted((k, float(v)) for k, v in full.items())))
 
     # ------------------------------------------------------------------ derived
     def forward_parameters(self):
@@ -143,7 +145,7 @@ class TableSpec:
         full = dataclasses.asdict(self.forward_parameters())
         return {"model": self.model, "h": self.h, "steps": self.steps, "degree": self.degree, "split": self.split,
                 "speed_min": self.speed_min, "speed_max": self.speed_max, "speed_cell": self.speed_cell,
-                "inputs": {n: {"low": lo, "high": hi, "count": int(c)} for n, lo, hi, c in self.inputs},
+                "inputs": [{"name": n, "low": lo, "high": hi, "count": int(c)} for n, lo, hi, c in self.inputs],
                 "forward": full, "grid": self.grid, "max_generators": self.max_generators}
 
     def to_json(self) -> str:
@@ -157,8 +159,10 @@ class TableSpec:
             inputs_doc = doc.get("inputs")
             if inputs_doc is None:
                 inputs = TableSpec.inputs if model == "ct" else DUBINS_INPUTS
-            else:
+            elif isinstance(inputs_doc, dict):   # TOML: [inputs] table, in the model's input order
                 inputs = tuple((name, float(v["low"]), float(v["high"]), int(v["count"])) for name, v in inputs_doc.items())
+            else:                                # JSON: an ordered list
+                inputs = tuple((v["name"], float(v["low"]), float(v["high"]), int(v["count"])) for v in inputs_doc)
             forward = tuple(sorted((str(k), float(v)) for k, v in (doc.get("forward") or {}).items()))
             scalars = {k: doc[k] for k in ("h", "steps", "degree", "split", "speed_min", "speed_max", "speed_cell",
                                            "grid", "max_generators") if k in doc}
