@@ -6,7 +6,8 @@ Prints figures, asserts nothing.  Prediction: every measurement of the bundled A
 (real speeds and headings), 3 horizons (2, 4, 6 s), 10 obstacles (5 x 5 m squares drawn
 uniformly within 150 m of the vehicle, seeded), both questions (at and within the horizon),
 the table predictor and the sampling predictor (100 simulations per grid point) on the same
-states, grid and weights, in the same run.
+states, grid and weights, in the same run: once interleaved per state (each predictor finds
+its caches cold after the other) and once each in a loop of its own.
 """
 
 from __future__ import annotations
@@ -84,16 +85,27 @@ def main() -> None:
             timings["sampling"].append(t2 - t1)
             # a sampled hit must lie in a reach set: the bound can never be below the sampler
             disagreements += int(np.sum(sampled.at_horizon > reach.at_horizon + 1e-12))
-    med = {k: statistics.median(v) for k, v in timings.items()}
-    p95 = {k: float(np.percentile(v, 95)) for k, v in timings.items()}
+    # the same calls, each predictor in a loop of its own (a deployed monitor runs one of them per tick)
+    alone = {"reach": [], "sampling": []}
+    for name, method in (("reach", predictor), ("sampling", sampler)):
+        for _ in range(args.repeat):
+            for state, obstacles in zip(states, obstacle_sets):
+                t0 = time.perf_counter()
+                method.predict(state, grid, weights, obstacles, horizons)
+                alone[name].append(time.perf_counter() - t0)
     print(f"prediction per measurement ({len(states)} states x {args.repeat}, 3 horizons, 10 obstacles, "
           f"{len(grid)} grid points, both questions):")
-    for k in ("reach", "sampling"):
-        print(f"  {k:>8}: median {1e3 * med[k]:.3f} ms, p95 {1e3 * p95[k]:.3f} ms")
-    print(f"  ratio sampling / reach: {med['sampling'] / med['reach']:.1f}x (median; target >= 50x, reach <= 1 ms); "
-          f"paper: 0.103 s reach vs 0.41-0.53 s sampling (4-5x)")
+    for label, data in (("interleaved (reach, then sampling, per state)", timings),
+                        ("each predictor in its own loop", alone)):
+        med = {k: statistics.median(v) for k, v in data.items()}
+        p95 = {k: float(np.percentile(v, 95)) for k, v in data.items()}
+        print(f"  {label}:")
+        for k in ("reach", "sampling"):
+            print(f"    {k:>8}: median {1e3 * med[k]:.3f} ms, p95 {1e3 * p95[k]:.3f} ms")
+        print(f"    ratio sampling / reach: {med['sampling'] / med['reach']:.1f}x (median; target >= 50x, "
+              f"reach <= 1 ms)")
+    print("  paper: 0.103 s reach vs 0.41-0.53 s sampling (4-5x)")
     print(f"  sampled probability above the reach bound: {disagreements} times (must be 0)")
-
 
 if __name__ == "__main__":
     main()
