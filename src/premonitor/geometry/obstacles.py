@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from premonitor.geometry.predicates import convex_polygon_ccw
 from premonitor.geometry.transforms import to_body_frame
 
 
@@ -21,8 +22,11 @@ class ConvexPolygon:
     Parameters
     ----------
     vertices : array_like
-        ``(V, 2)`` vertices in either orientation, V >= 3, finite, convex,
-        with positive area.
+        ``(V, 2)`` vertices in either orientation, V >= 3, finite, simple,
+        convex, with positive area (see
+        :func:`premonitor.geometry.predicates.convex_polygon_ccw`, which
+        decides this exactly).  Stored: the exact convex hull, CCW, without
+        collinear or repeated vertices.
     name : str
         Label used in outputs.
     """
@@ -31,22 +35,10 @@ class ConvexPolygon:
     name: str = "obstacle"
 
     def __post_init__(self) -> None:
-        v = np.asarray(self.vertices, dtype=float)
-        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
-            raise ValueError(f"obstacle {self.name!r}: need at least 3 vertices of 2 coordinates")
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"obstacle {self.name!r}: vertices must be finite")
-        area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
-        if area2 < 0:
-            v = v[::-1]
-            area2 = -area2
-        if not area2 > 0:
-            raise ValueError(f"obstacle {self.name!r}: polygon has zero area")
-        e = np.roll(v, -1, axis=0) - v
-        cross = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
-        if np.any(cross < -1e-12 * np.max(np.abs(v)) ** 2):
-            raise ValueError(f"obstacle {self.name!r}: polygon is not convex (split it into convex parts)")
-        object.__setattr__(self, "vertices", np.ascontiguousarray(v))
+        # exact orientation and convexity (geometry.predicates): correct at any coordinate magnitude;
+        # what is stored is the exact convex hull, counter-clockwise, which the kernels assume
+        v = convex_polygon_ccw(self.vertices, self.name)
+        object.__setattr__(self, "vertices", v)
 
     @property
     def centroid(self) -> np.ndarray:
