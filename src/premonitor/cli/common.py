@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
+import signal
 import sys
+import threading
 
 from premonitor.io.errors import InputError
 
@@ -53,13 +57,99 @@ def positive_int(text: str) -> int:
     return value
 
 
-def open_output(path: str | None):
-    """``-`` -> stdout, a path -> a file opened for writing, None -> None."""
+class OutputFile:
+    """A text output (a file, or stdout for ``-``) whose write errors name it.
+
+    A full disk or an I/O error becomes an :class:`InputError` naming the file
+    (``/dev/full: cannot write: No space left on device``); a closed pipe is
+    let through as :class:`BrokenPipeError` for the command line to end
+    quietly.  Stdout is flushed, never closed.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        if path == "-":
+            if sys.stdout is None:  # started with stdout closed (``>&-``)
+                raise InputError("--jsonl -", "standard output is closed; give a file name")
+            self.label, self.file = "standard output", sys.stdout
+        else:
+            self.label = path
+            try:
+                self.file = open(path, "w", encoding="utf-8")
+            except OSError as exc:
+                raise InputError(path, f"cannot open for writing: {exc.strerror or exc}") from None
+
+    def _guard(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise InputError(self.label, f"cannot write: {exc.strerror or exc}") from None
+
+    def write(self, text: str) -> None:
+        self._guard(self.file.write, text)
+
+    def flush(self) -> None:
+        self._guard(self.file.flush)
+
+    def close(self) -> None:
+        """Flush; close unless it is stdout."""
+        if self.file is sys.stdout:
+            self.flush()
+        else:
+            self._guard(self.file.close)
+
+
+def open_output(path: str | None) -> OutputFile | None:
+    """``-`` -> stdout, a path -> a file opened for writing, None -> None (see :class:`OutputFile`)."""
     if path is None:
         return None
-    if path == "-":
-        return sys.stdout
-    return open(path, "w", encoding="utf-8")
+    return OutputFile(path)
+
+
+def silence_stdout() -> None:
+    """After a closed pipe: point stdout at /dev/null so the interpreter's last flush stays quiet."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, AttributeError, ValueError):
+        pass
+
+
+class StopSignals:
+    """SIGINT and SIGTERM set :attr:`event` instead of killing the process (main thread only).
+
+    Use as a context manager; the previous handlers come back on exit.
+    """
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self._previous: dict = {}
+
+    def __enter__(self) -> "StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, lambda signum, frame: self.event.set())
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._previous.items():
+            signal.signal(sig, old)
+        self._previous.clear()
+
+
+#: A number argparse should read as a value, not an option: ``-1``, ``-.5``, ``-1e-12``, ``-inf``.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with negative numbers in scientific notation read as values (``--turn-rate -1e-12``)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
 
 def add_monitor_arguments(parser: argparse.ArgumentParser) -> None:

@@ -13,14 +13,18 @@ import argparse
 import importlib
 import sys
 
+from premonitor.cli.common import ArgumentParser, silence_stdout
 from premonitor.io.errors import InputError
+
+#: Exit code after a closed output pipe (128 + SIGPIPE, what a tool killed by SIGPIPE reports).
+EXIT_BROKEN_PIPE = 141
 
 SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="premonitor",
         description="Predictive runtime monitoring of vehicles: Bayesian input estimation "
                     "plus sound reachability, warning seconds ahead of a collision.")
@@ -47,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # the reader went away (``| head``): stop quietly, as Unix tools do
+        silence_stdout()
+        return EXIT_BROKEN_PIPE
     except InputError as exc:
         print(f"premonitor {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -1,58 +1,104 @@
-"""``premonitor replay``: run a recorded track through the monitor."""
+"""``premonitor replay``: run a recorded track through the monitor.
+
+The track is read in chunks (:func:`premonitor.io.track.iter_track_chunks`) and
+each tick's record is written as soon as it is computed, so memory stays
+bounded whatever the file's length and a bad row late in a file costs nothing
+already computed: the records before it are written, then the error is
+reported (exit code 2).  SIGINT and SIGTERM stop the replay after the current
+tick with every complete record flushed and the summary printed (exit code 0,
+``"stopped_by": "signal"`` in the summary).
+"""
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 
-from premonitor.cli.common import add_monitor_arguments, open_output, settings_from_args
+from premonitor.cli.common import StopSignals, add_monitor_arguments, open_output, settings_from_args
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "replay", help="replay a track through the monitor",
         description="Replay a track (CSV or JSON Lines: t,x,y,vx,vy in local ENU metres) through the monitor "
-                    "and write one JSON object per tick.")
+                    "and write one JSON object per tick, as it goes. SIGINT or SIGTERM stops it with every "
+                    "complete record flushed.")
     parser.add_argument("track", help="track file (.csv or .jsonl)")
     parser.add_argument("--obstacles", required=True, help="obstacle file (.toml or .geojson, ENU metres)")
     add_monitor_arguments(parser)
     parser.add_argument("--jsonl", metavar="OUT", help="write one JSON object per tick to OUT ('-' for stdout)")
-    parser.add_argument("--figure", metavar="PNG", help="also draw the replay to this image file")
+    parser.add_argument("--figure", metavar="PNG",
+                        help="also draw the replay to this image file (keeps every tick in memory)")
     parser.set_defaults(func=run)
+
+
+def tick_record(result) -> str:
+    """The JSON line written for one tick (the one place a per-tick record is built)."""
+    return json.dumps(result.to_dict())
 
 
 def run(args) -> int:
     from premonitor.io.obstacles import read_obstacles
-    from premonitor.io.track import read_track
+    from premonitor.io.track import iter_track_chunks
     from premonitor.monitor.factory import build_monitor
-    from premonitor.monitor.monitor import summarize
+    from premonitor.monitor.monitor import ReplaySummary
 
-    settings = settings_from_args(args)
-    track = read_track(args.track)
-    obstacles = read_obstacles(args.obstacles)
-    monitor = build_monitor(obstacles, settings)
-    out = open_output(args.jsonl)
-    results = []
-    try:
-        for i in range(len(track)):
-            sp = None if track.sigma_position is None else float(track.sigma_position[i])
-            sv = None if track.sigma_velocity is None else float(track.sigma_velocity[i])
-            result = monitor.update(track.t[i], track.x[i], track.y[i], track.vx[i], track.vy[i], sp, sv)
-            results.append(result)
+    with StopSignals() as signals:
+        settings = settings_from_args(args)
+        obstacles = read_obstacles(args.obstacles)
+        monitor = build_monitor(obstacles, settings)
+        chunks = iter_track_chunks(args.track)
+        first = next(chunks)  # a missing file or bad header fails before the output file is created
+        out = open_output(args.jsonl)
+        summary = ReplaySummary()
+        kept = [] if args.figure else None    # the figure needs every tick; nothing else does
+        track_chunks = [] if args.figure else None
+        try:
+            for chunk in itertools.chain([first], chunks):
+                if track_chunks is not None:
+                    track_chunks.append(chunk)
+                for i in range(len(chunk)):
+                    if signals.event.is_set():
+                        break
+                    sp = None if chunk.sigma_position is None else float(chunk.sigma_position[i])
+                    sv = None if chunk.sigma_velocity is None else float(chunk.sigma_velocity[i])
+                    result = monitor.update(float(chunk.t[i]), float(chunk.x[i]), float(chunk.y[i]),
+                                            float(chunk.vx[i]), float(chunk.vy[i]), sp, sv)
+                    summary.add(result)
+                    if out is not None:
+                        out.write(tick_record(result) + "\n")
+                    if kept is not None:
+                        kept.append(result)
+                if signals.event.is_set():
+                    break
+                if out is not None:
+                    out.flush()
+        finally:  # also on a bad row later in the file: what was computed is written first
             if out is not None:
-                out.write(json.dumps(result.to_dict()) + "\n")
-    finally:
-        if out is not None and out is not sys.stdout:
-            out.close()
-    summary = summarize(results)
-    report = sys.stderr if args.jsonl == "-" else sys.stdout
-    print(json.dumps(summary), file=report)
+                out.close()
+    report = summary.as_dict()
+    if signals.event.is_set():
+        report["stopped_by"] = "signal"
+    to = sys.stderr if args.jsonl == "-" or sys.stdout is None else sys.stdout
+    print(json.dumps(report), file=to, flush=True)
     if args.figure:
-        from premonitor.plotting import plot_replay
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig = plot_replay(track, results, obstacles)
-        fig.savefig(args.figure, dpi=120)
-        plt.close(fig)
+        _figure(args.figure, track_chunks, kept, obstacles)
     return 0
+
+
+def _figure(path, track_chunks, results, obstacles) -> None:
+    from premonitor.io.track import Track
+    from premonitor.plotting import plot_replay
+    import matplotlib
+    import numpy as np
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n = len(results)
+    cols = {c: None if getattr(track_chunks[0], c) is None else
+            np.concatenate([getattr(k, c) for k in track_chunks])[:n]
+            for c in ("t", "x", "y", "vx", "vy", "sigma_position", "sigma_velocity")}
+    track = Track(**cols, name=track_chunks[0].name)
+    fig = plot_replay(track, results, obstacles)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -11,7 +11,9 @@ with the previous accepted one ``z(t - dt)``:
 3. ``prior_next = (1 - epsilon) posterior + epsilon p0``.
 
 Refusals, none of which touch the distribution: a non-finite measurement or
-noise value, and a timestamp not after the previous one, are skipped; a gap
+noise value, a measurement whose residual is not finite (overflow from a
+garbage value such as 1e308), and a timestamp not after the previous one, are
+skipped; a gap
 longer than ``max_gap`` resets to ``p0`` and re-anchors; a measurement that no
 grid point explains (smallest chi-square above ``mismatch_chi2``) is a model
 mismatch: the distribution resets to ``p0`` and the measurement becomes the
@@ -186,12 +188,16 @@ class GridBayesFilter:
         if dt > self.config.max_gap:
             self._restart(t, state)
             return self._result(FilterEvent.RESET_GAP, f"gap of {dt:.3f} s > {self.config.max_gap} s: reset", dt=dt)
-        predicted = self.model.step(self._anchor_state[None, :], self.grid.points, dt)
-        residual = state[None, :] - predicted
-        for i in self.model.angle_components:
-            residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
-        chi2 = np.sum((residual / sigma) ** 2, axis=-1)
-        min_chi2 = float(np.min(chi2)) if np.all(np.isfinite(chi2)) else math.inf
+        with np.errstate(over="ignore", invalid="ignore"):
+            predicted = self.model.step(self._anchor_state[None, :], self.grid.points, dt)
+            residual = state[None, :] - predicted
+            for i in self.model.angle_components:
+                residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
+            chi2 = np.sum((residual / sigma) ** 2, axis=-1)
+        if not np.all(np.isfinite(chi2)):  # overflow from garbage: no update, no mismatch reset, no anchor
+            return self._result(FilterEvent.SKIPPED_NONFINITE, "non-finite residual (measurement, noise or "
+                                                               "prediction out of range)", dt=dt)
+        min_chi2 = float(np.min(chi2))
         if not min_chi2 <= self.config.mismatch_chi2:
             self._restart(t, state)
             return self._result(FilterEvent.MODEL_MISMATCH,

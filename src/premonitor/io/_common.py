@@ -55,7 +55,12 @@ def read_csv_table(path: Path, required: tuple[str, ...] = ()) -> tuple[list[str
              if raw.strip() and not raw.lstrip().startswith("#")]
     if not lines:
         raise InputError(source, "empty file (no header row)")
-    parsed = list(csv.reader([raw for _, raw in lines]))
+    try:
+        parsed = list(csv.reader([raw for _, raw in lines]))
+    except csv.Error as exc:
+        problem = (f"a field is longer than {csv.field_size_limit()} bytes" if "field larger" in str(exc)
+                   else f"malformed CSV: {exc}")
+        raise InputError(source, problem) from None
     header = [h.strip() for h in parsed[0]]
     missing = [c for c in required if c not in header]
     if missing:
@@ -82,7 +87,8 @@ def parse_number(text: str, source: str, line: int, column: str, *, allow_empty:
     try:
         return float(text)
     except ValueError:
-        raise InputError(source, f"column {column!r}: {text!r} is not a number", line) from None
+        shown = repr(text) if len(text) <= 40 else f"{text[:40]!r}... ({len(text)} characters)"
+        raise InputError(source, f"column {column!r}: {shown} is not a number", line) from None
 
 
 def column(header: list[str], rows: list[tuple[int, list[str]]], name: str, source: str,

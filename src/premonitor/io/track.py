@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from premonitor.io._common import read_text
 from premonitor.io.errors import InputError
 
 REQUIRED_COLUMNS = ("t", "x", "y", "vx", "vy")
@@ -80,32 +79,178 @@ class Track:
                      self.name, dict(self.metadata))
 
 
+#: Rows per chunk of :func:`iter_track_chunks` (memory stays a small multiple of one chunk).
+CHUNK_ROWS = 65536
+
+
 def _parse_float(text: str, source: str, line: int, column: str) -> float:
     try:
         return float(text)
     except (TypeError, ValueError):
-        raise InputError(source, f"column {column!r}: {text!r} is not a number", line) from None
+        raise InputError(source, f"column {column!r}: {_excerpt(text)} is not a number", line) from None
 
 
-def _rows_to_track(rows: list[tuple[int, dict]], source: str, columns: list[str]) -> Track:
-    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
-    if missing:
-        raise InputError(source, f"missing column(s) {', '.join(missing)} (need {', '.join(REQUIRED_COLUMNS)})", 1)
-    if not rows:
-        raise InputError(source, "no data rows")
-    present_optional = [c for c in OPTIONAL_COLUMNS if c in columns]
-    data = {c: [] for c in REQUIRED_COLUMNS + tuple(present_optional)}
-    for line, row in rows:
-        for c in data:
+def _excerpt(text, limit: int = 40) -> str:
+    """``repr`` of a field, cut to ``limit`` characters (error messages stay one short line)."""
+    text = str(text)
+    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} characters)"
+
+
+class _Columns:
+    """Validated columns of one chunk of rows, turned into a :class:`Track`."""
+
+    def __init__(self, source: str, columns) -> None:
+        missing = [c for c in REQUIRED_COLUMNS if c not in columns]
+        if missing:
+            raise InputError(source, f"missing column(s) {', '.join(missing)} (need {', '.join(REQUIRED_COLUMNS)})", 1)
+        self.source = source
+        self.names = REQUIRED_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if c in columns)
+        self.data = {c: [] for c in self.names}
+        self.rows = 0
+
+    def add(self, line: int, row: dict) -> None:
+        values = []
+        for c in self.names:
             value = row.get(c)
             if value is None or value == "":
-                raise InputError(source, f"column {c!r} is empty", line)
-            data[c].append(_parse_float(value, source, line, c))
-    for c in present_optional:
-        bad = [i for i, s in enumerate(data[c]) if not (math.isfinite(s) and s > 0)]
-        if bad:
-            raise InputError(source, f"column {c!r} must be a positive finite standard deviation", rows[bad[0]][0])
-    return Track(**{c: np.array(v) for c, v in data.items()}, name=str(source))
+                raise InputError(self.source, f"column {c!r} is empty", line)
+            values.append(_parse_float(value, self.source, line, c))
+        for c, v in zip(self.names[len(REQUIRED_COLUMNS):], values[len(REQUIRED_COLUMNS):]):
+            if not (math.isfinite(v) and v > 0):
+                raise InputError(self.source, f"column {c!r} must be a positive finite standard deviation", line)
+        for c, v in zip(self.names, values):
+            self.data[c].append(v)
+        self.rows += 1
+
+    def take(self) -> Track:
+        track = Track(**{c: np.array(v, dtype=float) for c, v in self.data.items()}, name=self.source)
+        self.data = {c: [] for c in self.names}
+        self.rows = 0
+        return track
+
+
+def _text_lines(path: Path, source: str):
+    """``(line_number, text)`` of a UTF-8 file, streamed; InputError naming the file on any read problem."""
+    if path.is_dir():
+        raise InputError(source, "is a directory, expected a file")
+    try:
+        f = path.open("rb")
+    except FileNotFoundError:
+        raise InputError(source, "file not found") from None
+    except OSError as exc:
+        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
+    with f:
+        if b"\x00" in f.peek(4096)[:4096]:
+            raise InputError(source, "binary data where a text file was expected")
+        number = 0
+        try:
+            for number, raw in enumerate(f, start=1):
+                text = raw.decode("utf-8-sig" if number == 1 else "utf-8")
+                yield number, text.rstrip("\r\n")
+        except UnicodeDecodeError as exc:
+            raise InputError(source, f"not UTF-8 text (byte {exc.start} of the line)", number + 1) from None
+        except OSError as exc:
+            raise InputError(source, f"cannot read: {exc.strerror or exc}", number + 1) from None
+
+
+def _csv_chunks(path: Path, source: str, chunk_rows: int):
+    lines = ((n, raw) for n, raw in _text_lines(path, source) if raw.strip() and not raw.lstrip().startswith("#"))
+    current = [0]
+
+    def texts():
+        for n, raw in lines:
+            current[0] = n
+            yield raw
+
+    reader = csv.reader(texts())
+    columns = None
+    try:
+        header_fields = next(reader, None)
+        if header_fields is None:
+            raise InputError(source, "empty file (expected a header t,x,y,vx,vy)")
+        header = [h.strip() for h in header_fields]
+        columns = _Columns(source, header)
+        emitted = False
+        try:
+            for values in reader:
+                if len(values) != len(header):
+                    raise InputError(source, f"expected {len(header)} fields, found {len(values)}", current[0])
+                columns.add(current[0], {h: v.strip() for h, v in zip(header, values)})
+                if columns.rows >= chunk_rows:
+                    emitted = True
+                    yield columns.take()
+        except InputError:
+            if columns.rows:  # the good rows before the bad one, then the error
+                yield columns.take()
+            raise
+    except csv.Error as exc:
+        if columns is not None and columns.rows:
+            yield columns.take()
+        if "field larger than field limit" in str(exc):
+            raise InputError(source, f"a field is longer than {csv.field_size_limit()} bytes "
+                                     "(not a track file?)", current[0]) from None
+        raise InputError(source, f"malformed CSV: {exc}", current[0]) from None
+    if columns.rows or not emitted:
+        if not columns.rows:
+            raise InputError(source, "no data rows")
+        yield columns.take()
+
+
+def _jsonl_chunks(path: Path, source: str, chunk_rows: int):
+    columns = None
+    emitted = False
+    try:
+        for number, raw in _text_lines(path, source):
+            if not raw.strip():
+                continue
+            try:
+                obj = json.loads(raw)
+            except json.JSONDecodeError as exc:
+                raise InputError(source, f"invalid JSON: {exc.msg}", number) from None
+            except RecursionError:
+                raise InputError(source, "invalid JSON: nested too deeply", number) from None
+            if not isinstance(obj, dict):
+                raise InputError(source, "each line must be a JSON object", number)
+            if columns is None:
+                columns = _Columns(source, obj)
+            else:
+                extra = [c for c in OPTIONAL_COLUMNS if c in obj and c not in columns.names]
+                if extra:
+                    raise InputError(source, f"column {extra[0]!r} is not in the first row", number)
+            columns.add(number, {k: (None if v is None else str(v)) for k, v in obj.items()})
+            if columns.rows >= chunk_rows:
+                emitted = True
+                yield columns.take()
+    except InputError:
+        if columns is not None and columns.rows:  # the good rows before the bad one, then the error
+            yield columns.take()
+        raise
+    if columns is None or not (columns.rows or emitted):
+        raise InputError(source, "no data rows")
+    if columns.rows:
+        yield columns.take()
+
+
+def iter_track_chunks(path: str | Path, chunk_rows: int = CHUNK_ROWS):
+    """Read a track in chunks of at most ``chunk_rows`` rows, streaming (bounded memory).
+
+    Same formats and checks as :func:`read_track`; an error in a row is
+    raised when the reader gets there, after the rows before it were yielded
+    (the last of them as a short chunk), so a caller can keep what it
+    computed from them.
+
+    Yields
+    ------
+    Track
+        Consecutive rows; each chunk's ``name`` is the file name.
+    """
+    path = Path(path)
+    if chunk_rows < 1:
+        raise ValueError("chunk_rows must be >= 1")
+    if path.suffix.lower() in (".jsonl", ".ndjson"):
+        yield from _jsonl_chunks(path, str(path), chunk_rows)
+    else:
+        yield from _csv_chunks(path, str(path), chunk_rows)
 
 
 def read_track(path: str | Path) -> Track:
@@ -123,40 +268,21 @@ def read_track(path: str | Path) -> Track:
     Raises
     ------
     InputError
-        If the file is missing, empty, lacks a column or holds a non-number.
-        Non-finite numbers (``nan``, ``inf``) are kept: the monitor skips them.
+        If the file is missing, empty, lacks a column, holds a non-number or a
+        field longer than the CSV field limit (128 KiB).  Non-finite numbers
+        (``nan``, ``inf``) are kept: the monitor skips them.
+
+    See Also
+    --------
+    iter_track_chunks : the same, streamed in bounded memory.
     """
-    path = Path(path)
-    source = str(path)
-    text = read_text(path)
-    if path.suffix.lower() in (".jsonl", ".ndjson"):
-        rows, columns = [], set()
-        for number, raw in enumerate(text.splitlines(), start=1):
-            if not raw.strip():
-                continue
-            try:
-                obj = json.loads(raw)
-            except json.JSONDecodeError as exc:
-                raise InputError(source, f"invalid JSON: {exc.msg}", number) from None
-            if not isinstance(obj, dict):
-                raise InputError(source, "each line must be a JSON object", number)
-            columns.update(obj)
-            rows.append((number, {k: (None if v is None else str(v)) for k, v in obj.items()}))
-        if not rows:
-            raise InputError(source, "no data rows")
-        return _rows_to_track(rows, source, sorted(columns))
-    lines = [(i, raw) for i, raw in enumerate(text.splitlines(), start=1)
-             if raw.strip() and not raw.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(source, "empty file (expected a header t,x,y,vx,vy)")
-    reader = csv.reader([raw for _, raw in lines])
-    header = [h.strip() for h in next(reader)]
-    rows = []
-    for (number, _), values in zip(lines[1:], reader):
-        if len(values) != len(header):
-            raise InputError(source, f"expected {len(header)} fields, found {len(values)}", number)
-        rows.append((number, {h: v.strip() for h, v in zip(header, values)}))
-    return _rows_to_track(rows, source, header)
+    chunks = list(iter_track_chunks(path))
+    if len(chunks) == 1:
+        return chunks[0]
+    cols = ["t", "x", "y", "vx", "vy", "sigma_position", "sigma_velocity"]
+    joined = {c: None if getattr(chunks[0], c) is None else np.concatenate([getattr(k, c) for k in chunks])
+              for c in cols}
+    return Track(**joined, name=chunks[0].name)
 
 
 def write_track(track: Track, path: str | Path, comment: str | None = None) -> None:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import IO
 
 from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.io.errors import InputError
 from premonitor.live.base import Endpoint, LiveConfig, LiveRecord, parse_endpoint
 from premonitor.live.mavlink import DecodeCounts, FrameDecoder, fix_from_message
 from premonitor.live.tracker import MonitorFactory, VehicleTracker
@@ -170,7 +171,14 @@ class LiveMonitor:
 
     # ---------------------------------------------------------------- socket
     def open(self) -> tuple:
-        """Bind the socket (once); returns :attr:`address`."""
+        """Bind the socket (once); returns :attr:`address`.
+
+        Raises
+        ------
+        InputError
+            When the address cannot be bound (port in use, no such address),
+            naming the endpoint.
+        """
         if self._sock is None:
             sock = socket.socket(self.endpoint.family, socket.SOCK_DGRAM)
             try:
@@ -179,6 +187,9 @@ class LiveMonitor:
                 except OSError:
                     pass
                 sock.bind((self.endpoint.host, self.endpoint.port))
+            except OSError as exc:  # e.g. port in use: say which
+                sock.close()
+                raise InputError(str(self.endpoint), f"cannot listen: {exc.strerror or exc}") from None
             except BaseException:
                 sock.close()
                 raise

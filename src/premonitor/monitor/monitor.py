@@ -43,12 +43,20 @@ class MonitorConfig:
     sigma_position, sigma_velocity : float
         Default GPS measurement standard deviations (m, m/s) when a
         measurement carries none.
+    max_abs_position : float
+        A measured ``|x|`` or ``|y|`` above this (m; default 1e8, beyond any
+        point on Earth in a local frame) is non-physical: the tick is SKIPPED.
+    max_speed : float
+        A measured speed above this (m/s; default 1e4, beyond orbital speed)
+        is non-physical: the tick is SKIPPED.
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
     threshold: float = 0.95
     sigma_position: float = 1.0
     sigma_velocity: float = 0.5
+    max_abs_position: float = 1e8
+    max_speed: float = 1e4
 
     def __post_init__(self) -> None:
         if not self.horizons or not all(math.isfinite(h) and h > 0 for h in self.horizons):
@@ -57,6 +65,8 @@ class MonitorConfig:
             raise ValueError("threshold must be in [0, 1]")
         if not (self.sigma_position > 0 and self.sigma_velocity > 0):
             raise ValueError("measurement standard deviations must be positive")
+        if not (self.max_abs_position > 0 and self.max_speed > 0):
+            raise ValueError("max_abs_position and max_speed must be positive")
 
 
 def horizon_steps(horizons: tuple[float, ...], h: float) -> tuple[int, ...]:
@@ -97,14 +107,19 @@ class Monitor:
         """Process one ENU measurement and return the tick's result."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
+        base = dict(index=index, t=float(t), horizons=tuple(self.config.horizons),
+                    obstacles=tuple(self.obstacles.names))
+        implausible = self._implausible(x, y, vx, vy)
+        if implausible:  # garbage never reaches the filter or the predictor (no prediction from it)
+            return TickResult(status=Status.SKIPPED, reason=implausible, probability=None, probability_within=None,
+                              alarm=None, alarm_within=None, input_mode=None, input_mean=None,
+                              predictor=self.predictor.name, **base)
         state = model.state_from_track(x, y, vx, vy)
         sp = self.config.sigma_position if sigma_position is None else sigma_position
         sv = self.config.sigma_velocity if sigma_velocity is None else sigma_velocity
         noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy) else 1.0)
         update = self.filter.update(float(t), state, noise)
         status = _EVENT_STATUS[update.event]
-        base = dict(index=index, t=float(t), horizons=tuple(self.config.horizons),
-                    obstacles=tuple(self.obstacles.names))
         if status is Status.SKIPPED:
             return TickResult(status=status, reason=update.reason, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
@@ -137,6 +152,17 @@ class Monitor:
                           alarm_within=prediction.within_horizon >= threshold,
                           input_mode=mode, input_mean=mean, predictor=label, posterior=weights, **base)
 
+    def _implausible(self, x, y, vx, vy) -> str:
+        """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
+        limit = self.config.max_abs_position
+        if any(math.isfinite(v) and abs(v) > limit for v in (x, y)):
+            return f"non-physical position ({x:g}, {y:g}): |x| or |y| > {limit:g} m"
+        if math.isfinite(vx) and math.isfinite(vy):
+            speed = math.hypot(vx, vy)
+            if not speed <= self.config.max_speed:
+                return f"non-physical velocity ({vx:g}, {vy:g}): speed > {self.config.max_speed:g} m/s"
+        return ""
+
     def replay(self, track, progress=None) -> list[TickResult]:
         """Feed every row of ``track`` (a :class:`~premonitor.io.track.Track`) in order."""
         results = []
@@ -151,22 +177,47 @@ class Monitor:
         return results
 
 
+class ReplaySummary:
+    """Counts of statuses and alarms, accumulated one tick at a time (constant memory).
+
+    >>> summary = ReplaySummary()                     # doctest: +SKIP
+    >>> for result in results: summary.add(result)
+    >>> summary.as_dict() == summarize(results)
+    """
+
+    def __init__(self) -> None:
+        self.ticks = 0
+        self.counts = {s.value: 0 for s in Status}
+        self.alarms = np.zeros(0, dtype=int)
+        self.first_alarm = None
+        self.horizons: tuple[float, ...] = ()
+
+    def add(self, result: TickResult) -> None:
+        """Count one tick."""
+        if self.ticks == 0:
+            self.horizons = tuple(result.horizons)
+        self.ticks += 1
+        self.counts[result.status.value] += 1
+        if result.alarm is not None:
+            a = np.asarray(result.alarm).any(axis=1).astype(int)
+            self.alarms = a if self.alarms.size == 0 else self.alarms + a
+            if self.first_alarm is None and a.any():
+                self.first_alarm = result.t
+
+    def as_dict(self) -> dict:
+        """The summary: ``ticks``, ``status_counts``, ``alarm_ticks_per_horizon``, ``first_alarm_t``."""
+        return {
+            "ticks": self.ticks,
+            "status_counts": dict(self.counts),
+            "alarm_ticks_per_horizon": ({f"{h:g}s": int(n) for h, n in zip(self.horizons, self.alarms)}
+                                        if self.alarms.size else {}),
+            "first_alarm_t": self.first_alarm,
+        }
+
+
 def summarize(results: list[TickResult]) -> dict:
-    """Counts of statuses and alarms over a replay."""
-    counts = {s.value: 0 for s in Status}
-    alarms = np.zeros(0)
-    first_alarm = None
+    """Counts of statuses and alarms over a replay (see :class:`ReplaySummary`)."""
+    summary = ReplaySummary()
     for r in results:
-        counts[r.status.value] += 1
-        if r.alarm is not None:
-            a = r.alarm.any(axis=1)
-            alarms = a.astype(int) if alarms.size == 0 else alarms + a
-            if first_alarm is None and a.any():
-                first_alarm = r.t
-    horizons = results[0].horizons if results else ()
-    return {
-        "ticks": len(results),
-        "status_counts": counts,
-        "alarm_ticks_per_horizon": {f"{h:g}s": int(n) for h, n in zip(horizons, alarms)} if alarms.size else {},
-        "first_alarm_t": first_alarm,
-    }
+        summary.add(r)
+    return summary.as_dict()
