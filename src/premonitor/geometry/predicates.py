@@ -3,7 +3,8 @@
 Orientation is decided exactly, whatever the coordinates' magnitude: a float
 evaluation relative to one of the three points with Shewchuk's forward error
 bound (``orient2d``'s stage A filter) answers when it can, and the few
-undecided triples are recomputed in rational arithmetic
+undecided triples (and any whose products overflow or underflow) are
+recomputed in rational arithmetic
 (:class:`fractions.Fraction` holds every float exactly).  So a 1 mm sliver at
 UTM northings (5e6 m) gets the same orientation as at the origin.
 
@@ -24,6 +25,7 @@ _EPS = np.finfo(float).eps / 2.0  # unit roundoff
 # Shewchuk, "Adaptive precision floating-point arithmetic and fast robust geometric predicates" (1997):
 # |det - fl(det)| <= (3 + 16 u) u (|detleft| + |detright|)
 _CCW_ERRBOUND = (3.0 + 16.0 * _EPS) * _EPS
+_UNDERFLOW = 1e-280  # below this the products may have lost bits to gradual underflow: decide exactly
 
 #: Largest off-hull distance of a vertex accepted as rounding, per metre of the hull edge it sits on.
 RELATIVE_TOLERANCE = 1e-9
@@ -43,12 +45,13 @@ def orient(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> 
     detright = (ay - cy) * (bx - cx)
     det = detleft - detright
     bound = _CCW_ERRBOUND * (abs(detleft) + abs(detright))
-    if det > bound:
-        return 1
-    if -det > bound:
-        return -1
-    if bound == 0.0 and det == 0.0:
-        return 0
+    if bound > _UNDERFLOW:
+        if det > bound:
+            return 1
+        if -det > bound:
+            return -1
+    if (ax == cx or by == cy) and (ay == cy or bx == cx):
+        return 0  # both products have a zero factor (float differences are zero only when exact)
     return _orient_exact(ax, ay, bx, by, cx, cy)
 
 
@@ -68,14 +71,18 @@ def orient2d(a, b, c) -> np.ndarray:
     a, b, c = np.broadcast_arrays(*(np.asarray(p, dtype=float) for p in (a, b, c)))
     shape = a.shape[:-1]
     a, b, c = (p.reshape(-1, 2) for p in (a, b, c))
-    detleft = (a[..., 0] - c[..., 0]) * (b[..., 1] - c[..., 1])
-    detright = (a[..., 1] - c[..., 1]) * (b[..., 0] - c[..., 0])
-    det = detleft - detright
-    bound = _CCW_ERRBOUND * (np.abs(detleft) + np.abs(detright))
-    sign = np.where(det > bound, 1, np.where(-det > bound, -1, 0)).astype(int)
-    undecided = ~((det > bound) | (-det > bound))
-    # det == 0 with bound == 0 is exact (both products exactly zero); recompute the rest
-    undecided &= ~((bound == 0) & (det == 0))
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):  # overflow lands in the exact path
+        detleft = (a[..., 0] - c[..., 0]) * (b[..., 1] - c[..., 1])
+        detright = (a[..., 1] - c[..., 1]) * (b[..., 0] - c[..., 0])
+        det = detleft - detright
+        bound = _CCW_ERRBOUND * (np.abs(detleft) + np.abs(detright))
+    trusted = bound > _UNDERFLOW  # the error bound does not hold once products underflow
+    sign = np.where(trusted & (det > bound), 1, np.where(trusted & (-det > bound), -1, 0)).astype(int)
+    undecided = ~(trusted & ((det > bound) | (-det > bound)))
+    # both products with a zero factor are exactly zero; recompute the rest
+    zero_left = (a[:, 0] == c[:, 0]) | (b[:, 1] == c[:, 1])
+    zero_right = (a[:, 1] == c[:, 1]) | (b[:, 0] == c[:, 0])
+    undecided &= ~(zero_left & zero_right)
     for i in np.flatnonzero(undecided):
         sign[i] = _orient_exact(*a[i], *b[i], *c[i])
     return sign.reshape(shape)
