@@ -15,9 +15,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from premonitor.geometry import ConvexPolygon, convex_polygons_intersect, points_in_convex_polygons
-from premonitor.geometry.predicates import convex_hull_ccw, convex_polygon_ccw, orient, orient2d
+from premonitor.geometry.predicates import (RELATIVE_TOLERANCE, ULP_TOLERANCE, convex_hull_ccw, convex_polygon_ccw,
+                                           orient, orient2d)
 
-FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomized: CI runs the same examples every time (a local run with max_examples=1500 explored further)
+FAST = settings(max_examples=150, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.too_slow])
 
 offsets = st.sampled_from([0.0, 5e3, 5e5, 5e6, -1e7])
 local = st.floats(-50.0, 50.0, allow_nan=False, allow_infinity=False)
@@ -132,7 +135,9 @@ def test_a_vertex_pushed_inside_is_refused(pts, where):
     length = float(np.hypot(*(b - a)))
     assume(all(exact_orient(ring[i], ring[(i + 1) % len(ring)], notch) > 0 for i in range(len(ring))))
     depth = abs(float((b - a)[0] * (notch - a)[1] - (b - a)[1] * (notch - a)[0])) / length
-    assume(depth > 1e-6 * length + 1e-6 * float(np.max(np.abs(ring))) * 1e-9 + 1e-12)
+    # beyond the documented rounding allowance (with a factor 2): a real notch
+    allowance = RELATIVE_TOLERANCE * length + ULP_TOLERANCE * float(np.spacing(np.max(np.abs(ring))))
+    assume(depth > 2 * allowance)
     dart = np.concatenate([ring[:k + 1], notch[None], ring[k + 1:]])
     with pytest.raises(ValueError, match="not convex"):
         ConvexPolygon(dart)

@@ -63,6 +63,8 @@ def _from_toml(text: str, source: str) -> list[ConvexPolygon]:
         raise InputError(source, "no [[obstacle]] tables found")
     out = []
     for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise InputError(source, f"obstacle {i}: expected a [[obstacle]] table, got {type(entry).__name__}")
         name = str(entry.get("name", f"obstacle{i}"))
         kind = entry.get("type", "box" if "xmin" in entry else "polygon")
         if kind == "box":
@@ -95,6 +97,7 @@ def _from_geojson(text: str, source: str) -> list[ConvexPolygon]:
     for i, feature in enumerate(features):
         geometry = feature.get("geometry", feature) if isinstance(feature, dict) else None
         props = (feature.get("properties") or {}) if isinstance(feature, dict) else {}
+        props = props if isinstance(props, dict) else {}
         name = str(props.get("name", f"obstacle{i}"))
         if not isinstance(geometry, dict) or geometry.get("type") != "Polygon":
             raise InputError(source, f"feature {i}: only Polygon geometries are supported")

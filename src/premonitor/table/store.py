@@ -128,7 +128,8 @@ def load_table(path: str | Path, expect_model: str | None = None, expect_h: floa
             members = {name: npz[name] for name in npz.files}
     except FileNotFoundError:
         raise InputError(source, "table file not found") from None
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, zipfile.LargeZipFile) as exc:
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, zipfile.LargeZipFile,
+            NotImplementedError) as exc:  # NotImplementedError: a corrupted zip header ("zip file version")
         raise InputError(source, f"not a readable reach table (corrupted or truncated): {exc}") from None
     need = {"format", "format_version", "spec_json", "checksum", *_ARRAYS}
     missing = need - set(members)
