@@ -145,10 +145,11 @@ def _text_lines(path: Path, source: str):
         number = 0
         try:
             for number, raw in enumerate(f, start=1):
-                text = raw.decode("utf-8-sig" if number == 1 else "utf-8")
+                try:
+                    text = raw.decode("utf-8-sig" if number == 1 else "utf-8")
+                except UnicodeDecodeError as exc:
+                    raise InputError(source, f"not UTF-8 text (byte {exc.start} of the line)", number) from None
                 yield number, text.rstrip("\r\n")
-        except UnicodeDecodeError as exc:
-            raise InputError(source, f"not UTF-8 text (byte {exc.start} of the line)", number + 1) from None
         except OSError as exc:
             raise InputError(source, f"cannot read: {exc.strerror or exc}", number + 1) from None
 
