@@ -288,3 +288,23 @@ def test_negative_numbers_in_a_list_parse(capsys):
     assert main(["reach", "--model", "dubins", "--speed", "10", "--inputs", "-1e-3", "-2e-3", "--steps", "1",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["parameters"]["initial_inputs"] == [-1e-3, -2e-3]
+
+
+# ------------------------------------------------- item 3 in the fleet: the single monitor's answers
+
+def test_fleet_skips_garbage_as_the_single_monitor_does(tmp_path):
+    from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor
+    from premonitor.table import load_table
+    table = load_table(_small_table(tmp_path))
+    obstacles = ObstacleSet((box(95, 105, -5, 5, "a"),))
+    rows = [(0.0, 0.0, 15.0, 0.0), (6.0, 0.0, 15.0, 0.0), (1e308, 0.0, 15.0, 0.0), (18.0, 0.0, 1e308, 0.0),
+            (24.0, -2e8, 15.0, 0.0), (30.0, 0.0, 15.0, 0.0), (36.0, 0.0, 15.0, 0.0)]
+    fleet = FleetMonitor(table, obstacles, FleetConfig(), vehicles=1)
+    single = single_monitor(table, obstacles, FleetConfig())
+    for i, (x, y, vx, vy) in enumerate(rows):
+        tick = fleet.update(np.array([0.4 * i]), np.array([x]), np.array([y]), np.array([vx]), np.array([vy]),
+                            np.array([1.0]), np.array([1e-300 if i == 6 else 0.5]))
+        r = single.update(0.4 * i, x, y, vx, vy, 1.0, 1e-300 if i == 6 else 0.5)
+        assert tick.status_of(0) is r.status and tick.reason(0) == r.reason, (i, tick.reason(0), r.reason)
+        if i in (2, 3, 4, 6):
+            assert r.status is Status.SKIPPED and r.probability is None

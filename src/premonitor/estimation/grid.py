@@ -31,6 +31,9 @@ from scipy.special import logsumexp
 from premonitor.estimation.base import FilterEvent, FilterUpdate
 from premonitor.models.base import VehicleModel
 
+#: Reason of a measurement skipped because its residual overflowed (garbage such as 1e308, or a tiny sigma).
+NONFINITE_RESIDUAL = "non-finite residual (measurement, noise or prediction out of range)"
+
 
 @dataclass(frozen=True)
 class InputGrid:
@@ -195,8 +198,7 @@ class GridBayesFilter:
                 residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
             chi2 = np.sum((residual / sigma) ** 2, axis=-1)
         if not np.all(np.isfinite(chi2)):  # overflow from garbage: no update, no mismatch reset, no anchor
-            return self._result(FilterEvent.SKIPPED_NONFINITE, "non-finite residual (measurement, noise or "
-                                                               "prediction out of range)", dt=dt)
+            return self._result(FilterEvent.SKIPPED_NONFINITE, NONFINITE_RESIDUAL, dt=dt)
         min_chi2 = float(np.min(chi2))
         if not min_chi2 <= self.config.mismatch_chi2:
             self._restart(t, state)

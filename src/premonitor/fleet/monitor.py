@@ -41,11 +41,11 @@ from typing import Hashable, Sequence
 import numpy as np
 from scipy.special import logsumexp
 
-from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
+from premonitor.estimation.grid import NONFINITE_RESIDUAL, FilterConfig, GridBayesFilter, InputGrid
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.models import CoordinatedTurn
 from premonitor.monitor.base import Status, TickResult
-from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps
+from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps, nonphysical_reason
 from premonitor.table.predictor import TablePredictor
 from premonitor.table.store import ReachTable
 
@@ -62,8 +62,9 @@ STATUS_OF_CODE: tuple[Status | None, ...] = (Status.OK, Status.SKIPPED, Status.R
 _BLOCK = 2048
 """Vehicles per block of the vectorised filter update."""
 
-(R_NONE, R_NONFINITE, R_REPEATED, R_EARLIER, R_STARTED, R_GAP, R_MISMATCH, R_SPEED, R_IDLE) = range(9)
-"""Reason codes of :attr:`FleetTick.reason_code`."""
+(R_NONE, R_NONFINITE, R_REPEATED, R_EARLIER, R_STARTED, R_GAP, R_MISMATCH, R_SPEED, R_IDLE,
+ R_POSITION, R_VELOCITY, R_RESIDUAL) = range(12)
+"""Reason codes of :attr:`FleetTick.reason_code` (R_POSITION/R_VELOCITY: non-physical, as the single monitor)."""
 
 
 @dataclass(frozen=True)
@@ -222,6 +223,10 @@ class FleetTick:
         if code == R_MISMATCH:
             return (f"no grid point explains the measurement (min chi2 {float(self.min_chi2[i]):.1f} > "
                     f"{self.mismatch_chi2}): reset to p0")
+        if code in (R_POSITION, R_VELOCITY):
+            return nonphysical_reason(MonitorConfig(), "position" if code == R_POSITION else "velocity")
+        if code == R_RESIDUAL:
+            return NONFINITE_RESIDUAL
         if code == R_SPEED:
             low, high = self.speed_range
             return f"speed {float(self.speed[i]):.2f} m/s outside the table [{low:g}, {high:g}] m/s"
@@ -448,8 +453,9 @@ class FleetMonitor:
         restart = start | gap
         for lo in range(0, cand.size, _BLOCK):      # blocks of vehicles keep the (n, K) temporaries in cache
             block = cand[lo:lo + _BLOCK]
-            mm, upd, mc = self._bayes(block, d[block], state[block], sigma[block])
+            mm, upd, mc, overflow = self._bayes(block, d[block], state[block], sigma[block])
             min_chi2[block] = mc
+            status[overflow], reason[overflow] = SKIPPED, R_RESIDUAL
             status[mm], reason[mm] = MODEL_MISMATCH, R_MISMATCH
             restart[mm] = True
             self._anchor_t[upd] = t[upd]
@@ -465,7 +471,9 @@ class FleetMonitor:
         return status, reason, dt, min_chi2
 
     def _bayes(self, rows, dt, state, sigma):
-        """Bayes update of vehicle ``rows`` (anchored, ``0 < dt <= max_gap``); returns (mismatched, updated, min chi2).
+        """Bayes update of vehicle ``rows`` (anchored, ``0 < dt <= max_gap``).
+
+        Returns (mismatched, updated, min chi2, rows with a non-finite residual: skipped, untouched).
 
         The CT step of every anchor for every grid point is one broadcast call of
         the model's step (component form, :meth:`CoordinatedTurn.step_components`);
@@ -476,13 +484,14 @@ class FleetMonitor:
         comps = tuple(anchor[:, i:i + 1] for i in range(4))                      # (n, 1) each
         predicted = self.model.step_components(comps, (self.points[None, :, 0],), dt[:, None])   # (n, K) each
         chi2 = None
-        for i in range(4):
-            term = ((state[:, i:i + 1] - predicted[i]) / sigma[:, i:i + 1]) ** 2
-            chi2 = term if chi2 is None else chi2 + term
+        with np.errstate(over="ignore", invalid="ignore"):
+            for i in range(4):
+                term = ((state[:, i:i + 1] - predicted[i]) / sigma[:, i:i + 1]) ** 2
+                chi2 = term if chi2 is None else chi2 + term
         allfinite = np.all(np.isfinite(chi2), axis=1)
-        mc = np.where(allfinite, np.min(chi2, axis=1), np.inf)
-        mismatch = ~(mc <= self.config.mismatch_chi2)
-        ok = ~mismatch
+        mc = np.where(allfinite, np.min(chi2, axis=1), np.nan)
+        mismatch = allfinite & ~(mc <= self.config.mismatch_chi2)
+        ok = allfinite & ~mismatch
         upd = rows[ok]
         if upd.size:
             with np.errstate(divide="ignore"):
@@ -493,7 +502,7 @@ class FleetMonitor:
             self._posterior[upd] = post
             eps = self.config.epsilon
             self._prior[upd] = (1.0 - eps) * post + eps * self.grid.base
-        return rows[mismatch], upd, mc
+        return rows[mismatch], upd, mc, rows[~allfinite]
 
     # ------------------------------------------------------------------ tick
     def update(self, t, x, y, vx, vy, sigma_position=None, sigma_velocity=None, mask=None) -> FleetTick:
@@ -529,7 +538,14 @@ class FleetMonitor:
         sigma = self.model.noise_from_track(sp, sv)                        # (V, 4)
         index = np.where(live, self._index, -1)
         self._index[live] += 1
-        status, reason, dt, min_chi2 = self._filter(t, state, sigma, live)
+        limits = self.config.monitor_config()
+        with np.errstate(invalid="ignore", over="ignore"):
+            far = (np.abs(x) > limits.max_abs_position) | (np.abs(y) > limits.max_abs_position)
+            fast = np.isfinite(vx) & np.isfinite(vy) & ~(np.hypot(vx, vy) <= limits.max_speed)
+        status, reason, dt, min_chi2 = self._filter(t, state, sigma, live & ~far & ~fast)
+        # garbage never reaches the filter (the single monitor's order: position first, then velocity)
+        status[live & fast], reason[live & fast] = SKIPPED, R_VELOCITY
+        status[live & far], reason[live & far] = SKIPPED, R_POSITION
 
         has_input = (status == OK) | (status == RESET) | (status == MODEL_MISMATCH)
         weights = self._posterior

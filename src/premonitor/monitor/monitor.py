@@ -69,6 +69,13 @@ class MonitorConfig:
             raise ValueError("max_abs_position and max_speed must be positive")
 
 
+def nonphysical_reason(config: MonitorConfig, what: str) -> str:
+    """The reason of a tick SKIPPED for a non-physical ``"position"`` or ``"velocity"``."""
+    if what == "position":
+        return f"non-physical position: |x| or |y| > {config.max_abs_position:g} m"
+    return f"non-physical velocity: speed > {config.max_speed:g} m/s"
+
+
 def horizon_steps(horizons: tuple[float, ...], h: float) -> tuple[int, ...]:
     """Horizons in seconds as whole numbers of steps of ``h`` (ValueError if not whole)."""
     steps = []
@@ -154,13 +161,10 @@ class Monitor:
 
     def _implausible(self, x, y, vx, vy) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
-        limit = self.config.max_abs_position
-        if any(math.isfinite(v) and abs(v) > limit for v in (x, y)):
-            return f"non-physical position ({x:g}, {y:g}): |x| or |y| > {limit:g} m"
-        if math.isfinite(vx) and math.isfinite(vy):
-            speed = math.hypot(vx, vy)
-            if not speed <= self.config.max_speed:
-                return f"non-physical velocity ({vx:g}, {vy:g}): speed > {self.config.max_speed:g} m/s"
+        if any(math.isfinite(v) and abs(v) > self.config.max_abs_position for v in (x, y)):
+            return nonphysical_reason(self.config, "position")
+        if math.isfinite(vx) and math.isfinite(vy) and not math.hypot(vx, vy) <= self.config.max_speed:
+            return nonphysical_reason(self.config, "velocity")
         return ""
 
     def replay(self, track, progress=None) -> list[TickResult]:
