@@ -196,3 +196,29 @@ def test_dart_end_to_end(tmp_path, slow_table, offset, method):
     ticks = [json.loads(line) for line in proc.stdout.splitlines()]
     hit = [t for t in ticks if t["probability"] is not None and max(t["probability"][0]) > 0.5]
     assert len(hit) >= 2, [t["probability"] for t in ticks]
+
+
+@pytest.mark.parametrize("offset", OFFSETS)
+def test_fleet_kernel_sees_tiny_obstacles_at_any_offset(slow_table, offset):
+    """The fleet kernel on 2e-5 x 5e-5 m obstacles on the path: the single monitor's answers, all hits."""
+    from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor
+    from premonitor.table import load_table
+    table = load_table(slow_table)
+    rng = np.random.default_rng(5)
+    start = np.array(offset) + [1.25, -0.5]
+    polys = []
+    for i in range(12):
+        c = start + [2.2 * 0.4 * 3 + rng.uniform(4.5, 5.5), rng.uniform(-0.05, 0.05)]
+        v = c + np.array([[0, 0], [2e-5, 0], [2e-5, 5e-5], [0, 5e-5]])
+        polys.append(ConvexPolygon(v[::-1] if i % 2 else v, f"o{i}"))
+    obstacles = ObstacleSet(tuple(polys))
+    config = FleetConfig(horizons=(4.0,))
+    fleet = FleetMonitor(table, obstacles, config, vehicles=1)
+    single = single_monitor(table, obstacles, config)
+    for k in range(4):
+        x = start[0] + 2.2 * 0.4 * k
+        tick = fleet.update(np.array([0.4 * k]), np.array([x]), np.array([start[1]]), np.array([2.2]),
+                            np.array([0.0]), np.array([0.05]), np.array([0.02]))
+        r = single.update(0.4 * k, x, start[1], 2.2, 0.0, 0.05, 0.02)
+        np.testing.assert_array_equal(tick.probability_within[0], r.probability_within)
+    assert np.all(r.probability_within[0] > 0.5), r.probability_within
