@@ -5,7 +5,29 @@ from __future__ import annotations
 import shlex
 import sys
 
-from premonitor.cli.common import parse_horizons, positive_int
+from premonitor.cli.common import parse_horizons, positive_float, positive_int
+
+
+def nonneg_float(text: str) -> float:
+    import argparse
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v >= 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite and >= 0")
+    return v
+
+
+def unit_open_float(text: str) -> float:
+    import argparse
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be in (0, 1)")
+    return v
 
 
 def register(subparsers) -> None:
@@ -29,7 +51,29 @@ def register(subparsers) -> None:
     parser.add_argument("--preset", default="paper-ct", help="table preset to precompute (default paper-ct)")
     parser.add_argument("--workers", type=positive_int, help="precompute worker processes (default: all cores)")
     parser.add_argument("--label", help="name of this data set, written into summary.json")
-    parser.add_argument("--no-figures", action="store_true", help="skip fig4.png and fig2.png")
+    parser.add_argument("--no-figures", action="store_true", help="skip every figure")
+    parser.add_argument("--placement", choices=("paper", "unselected"), default="paper",
+                        help="paper (default): Table I's obstacles on or beside the realised position only; "
+                             "unselected: also obstacles placed from what is known at t0 at every admissible tick, "
+                             "and encounters (reliability.csv, soc.csv, encounters.csv)")
+    parser.add_argument("--baselines", action="store_true",
+                        help="also score the baselines: cv, ct, disc (fixed margin) and ct-conformal (margin fitted "
+                             "on other flights)")
+    parser.add_argument("--methods", default="",
+                        help="comma-separated registered methods to score beside reach and sampling")
+    parser.add_argument("--folds", type=positive_int,
+                        help="K folds of flights: report per fold and pooled; fitted methods are fitted on the other "
+                             "folds (default: leave one flight out for fitting, pooled report)")
+    parser.add_argument("--baseline-margin", type=nonneg_float, default=5.0,
+                        help="margin in m of cv, ct and disc at their operating point (default 5)")
+    parser.add_argument("--alpha", type=unit_open_float, default=0.05,
+                        help="miscoverage of ct-conformal at its operating point (default 0.05)")
+    parser.add_argument("--obstacles-per-horizon", type=positive_int, default=16,
+                        help="unselected obstacles per tick and horizon (default 16)")
+    parser.add_argument("--sigma-position", type=positive_float, default=1.0,
+                        help="GPS position standard deviation in m for rows without one (default 1.0)")
+    parser.add_argument("--sigma-velocity", type=positive_float, default=0.5,
+                        help="GPS velocity standard deviation in m/s for rows without one (default 0.5)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     parser.set_defaults(func=run)
 
@@ -46,15 +90,28 @@ def _distances(text: str) -> tuple[float, ...]:
 
 
 def run(args) -> int:
+    from premonitor.evaluation.methods import BASELINES
     from premonitor.evaluation.pipeline import evaluate
     from premonitor.evaluation.protocol import ProtocolConfig
+    from premonitor.evaluation.stream import UnselectedConfig
+    from premonitor.monitor.factory import MonitorSettings
     config = ProtocolConfig(horizons=parse_horizons(args.horizons), distances=_distances(args.distances),
                             segments=args.segments, seed=args.seed)
+    settings = MonitorSettings(epsilon=0.3, threshold=0.95, samples_per_point=100, seed=config.seed,
+                               horizons=tuple(config.horizons), h=config.h, sigma_position=args.sigma_position,
+                               sigma_velocity=args.sigma_velocity)
+    methods = (BASELINES if args.baselines else ()) + tuple(m.strip() for m in args.methods.split(",") if m.strip())
     command = "premonitor " + shlex.join(sys.argv[1:]) if sys.argv and "premonitor" in sys.argv[0] else None
     log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
-    summary = evaluate(args.data, args.out, config, table=args.table, preset_name=args.preset, workers=args.workers,
-                       label=args.label, command=command, figures=not args.no_figures, data_format=args.format,
-                       log=log)
+    try:
+        summary = evaluate(args.data, args.out, config, table=args.table, preset_name=args.preset,
+                           workers=args.workers, label=args.label, command=command, figures=not args.no_figures,
+                           data_format=args.format, log=log, placement=args.placement, methods=methods,
+                           folds=args.folds, settings=settings, baseline_margin=args.baseline_margin,
+                           alpha=args.alpha, unselected=UnselectedConfig(per_horizon=args.obstacles_per_horizon))
+    except ValueError as exc:
+        from premonitor.io.errors import InputError
+        raise InputError("evaluate", str(exc)) from None
     reach0 = [r for r in summary["table1"] if r["question"] == "at_horizon"]
     fn = {m: sum(r[f"{m}_fn"] for r in reach0) for m in ("reach", "sampling")}
     fp = {m: sum(r[f"{m}_fp"] for r in reach0) for m in ("reach", "sampling")}
@@ -62,4 +119,34 @@ def run(args) -> int:
     print(f"{used['straight']} straight + {used['curved']} curved segments; at-horizon false negatives: reach "
           f"{fn['reach']}, sampling {fn['sampling']}; false positives: reach {fp['reach']}, sampling "
           f"{fp['sampling']}; {summary['timing']['total_s']:.1f} s. Results in {args.out}")
+    for method, counts in summary["t0_status"].items():
+        unknown = sum(v for k, v in counts.items() if k in ("UNKNOWN", "SKIPPED"))
+        if unknown:
+            why = "; ".join(f"{n} x {r}" for r, n in summary["t0_unknown_reasons"].get(method, {}).items())
+            print(f"{method}: {unknown} t0 tick(s) UNKNOWN (counted as alarms): {why}")
+    fb = summary["table2"].get("online_fallback", {}).get("ticks", 0)
+    if fb:
+        print(f"reach: {fb} t0 tick(s) answered by online reach computation (speed outside the table; timed apart "
+              "in table2.md)")
+    if "unselected" in summary:
+        u = summary["unselected"]
+        for method, reasons in u["unknown_reasons"].items():
+            n = u["tick_status"].get(method, {}).get("UNKNOWN", 0)
+            if n:
+                print(f"{method}: {n} unselected tick(s) UNKNOWN: " + "; ".join(f"{c} x {r}" for r, c in
+                                                                               reasons.items()))
+        ops = [r for r in summary["operating_point"]["unselected"] if r["question"] == "at_horizon"
+               and r["fold"] == "all"]
+        print(f"unselected placement: {u['ticks']} ticks, {u['rows']} rows; recall / false-alarm rate at the "
+              "operating point, per horizon:")
+        for method in summary["methods"]:
+            cells = ", ".join(f"{r['horizon_s']:g} s {_pct(r['recall'])} / {_pct(r['false_alarm_rate'])}"
+                              for r in ops if r["method"] == method)
+            print(f"  {method}: {cells}")
+    for w in summary.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
     return 0
+
+
+def _pct(v) -> str:
+    return "-" if v is None else f"{100 * v:.1f} %"

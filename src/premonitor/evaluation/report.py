@@ -45,11 +45,12 @@ def table1_rows(run: EvaluationRun) -> list[dict]:
                            "trajectory_type": kind, "ground_truth": _label(truth), "distance_m": d, "n": len(segs),
                            "n_collision": int(truth.sum())}
                     ref = paper.TABLE1.get((float(horizon), kind, float(d))) if not within else None
-                    for m, method in enumerate(METHODS):
+                    for m, method in enumerate(run.methods):
                         alarm = np.array([s.alarm(method, theta, within)[j, k] for s in segs], dtype=bool)
                         unknown = sum(is_unknown(s.status[method]) for s in segs)
                         row[f"{method}_accuracy"] = float(np.mean(alarm == truth)) if len(segs) else None
-                        row[f"paper_{method}_accuracy"] = None if ref is None else ref[m]
+                        if method in METHODS:
+                            row[f"paper_{method}_accuracy"] = None if ref is None else ref[m]
                         row[f"{method}_fn"] = int(np.sum(truth & ~alarm))
                         row[f"{method}_fp"] = int(np.sum(~truth & alarm))
                         row[f"{method}_unknown"] = int(unknown)
@@ -65,12 +66,20 @@ def _fmt(v, digits=2):
     return str(v)
 
 
+def extra_methods_of(rows: list[dict]) -> list[str]:
+    """Methods beside reach and sampling in Table I rows (from their ``*_accuracy`` keys, in order)."""
+    return [k[:-len("_accuracy")] for k in (rows[0] if rows else {})
+            if k.endswith("_accuracy") and not k.startswith("paper_") and k[:-len("_accuracy")] not in METHODS]
+
+
 def write_table1(rows: list[dict], out: Path) -> None:
+    extra = extra_methods_of(rows)
+    columns = TABLE1_COLUMNS + [f"{m}_{c}" for m in extra for c in ("accuracy", "fn", "fp", "unknown")]
     with (out / "table1.csv").open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=TABLE1_COLUMNS)
+        w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
         for r in rows:
-            w.writerow({k: ("" if r[k] is None else r[k]) for k in TABLE1_COLUMNS})
+            w.writerow({k: ("" if r[k] is None else r[k]) for k in columns})
     lines = ["# Table I: prediction accuracy (ours beside the paper's)", "",
              "Accuracy = fraction of segments where the alarm (probability >= theta) matches the ground truth "
              "from the true track. FN = missed collisions, FP = false alarms (counts). Paper values: "
@@ -90,6 +99,17 @@ def write_table1(rows: list[dict], out: Path) -> None:
                          f"{_fmt(r['paper_reach_accuracy'])} | {_fmt(r['sampling_accuracy'])} | "
                          f"{_fmt(r['paper_sampling_accuracy'])} | {r['reach_fn']} / {r['reach_fp']} | "
                          f"{r['sampling_fn']} / {r['sampling_fp']} |")
+        lines.append("")
+    if extra:
+        lines += ["## Baselines beside reach (same segments and obstacles, at-horizon question)", "",
+                  "Accuracy, with missed collisions / false alarms in brackets. The geometric baselines alarm when "
+                  "their predicted point (or disc) comes within their margin of the obstacle.", "",
+                  "| Time horizon | Trajectory type | Ground truth | Obstacle distance (m) | n | Reach | "
+                  + " | ".join(extra) + " |", "|---|---|---|---|---|---|" + "---|" * len(extra)]
+        for r in (r for r in rows if r["question"] == "at_horizon"):
+            cells = [f"{_fmt(r[f'{m}_accuracy'])} ({r[f'{m}_fn']} / {r[f'{m}_fp']})" for m in ["reach"] + extra]
+            lines.append(f"| {r['horizon_s']:g} s | {r['trajectory_type']} | {r['ground_truth']} | "
+                         f"{r['distance_m']:g} | {r['n']} | " + " | ".join(cells) + " |")
         lines.append("")
     (out / "table1.md").write_text("\n".join(lines), encoding="utf-8")
 
@@ -111,6 +131,8 @@ def table2_numbers(run: EvaluationRun, precompute: dict) -> dict:
         pred[key] = {m: _stats(run.predict_times_per_horizon[m][key]) for m in METHODS}
         pred[key]["paper"] = None if ref is None else {"reach": ref[0], "sampling": ref[1]}
     combined = {m: _stats(run.predict_times[m]) for m in METHODS}
+    fallback = {"ticks": len(run.fallback_times), "all_in_one_call": _stats(run.fallback_times),
+                "per_horizon": {k: _stats(v) for k, v in run.fallback_times_per_horizon.items()}}
     per_set = []
     for item in precompute.get("per_set", []):
         ref = paper.TABLE2_PRECOMPUTE.get((float(item["horizon_s"]), int(item["degree"])))
@@ -118,6 +140,7 @@ def table2_numbers(run: EvaluationRun, precompute: dict) -> dict:
                             paper_seconds_per_set=None if ref is None else ref[1]))
     return {"precompute": dict(precompute, per_set=per_set, paper_total=paper.PRECOMPUTE_TOTAL),
             "prediction_per_horizon": pred, "prediction_all_in_one_call": combined,
+            "online_fallback": fallback,
             "obstacles_per_call": len(run.config.horizons) * len(run.config.distances)}
 
 
@@ -159,6 +182,15 @@ def write_table2(numbers: dict, out: Path) -> None:
     lines += ["", f"The evaluation's own call (all horizons, {numbers['obstacles_per_call']} obstacles at once): "
               f"reach median {_ms(c['reach']['median'])}, p95 {_ms(c['reach']['p95'])}; sampling median "
               f"{_ms(c['sampling']['median'])}, p95 {_ms(c['sampling']['p95'])}.", ""]
+    fb = numbers.get("online_fallback") or {"ticks": 0}
+    if fb["ticks"]:
+        one = fb["all_in_one_call"]
+        lines += [f"Online fallback (speed outside the table, reach sets computed in the tick): {fb['ticks']} t0 "
+                  f"tick(s), timed apart from the lookups above: median {_ms(one['median'])}, max "
+                  f"{_ms(one['max'])} per call.", ""]
+    else:
+        lines += ["Online fallback (speed outside the table): no t0 tick needed it; every reach time above is a "
+                  "table lookup.", ""]
     (out / "table2.md").write_text("\n".join(lines), encoding="utf-8")
 
 
@@ -193,13 +225,16 @@ def time_precompute(spec, table_name: str, workers: int, build: bool = True, bat
     return table, numbers
 
 
-def segment_records(run: EvaluationRun) -> list[dict]:
+def segment_records(run: EvaluationRun, names: list[str] | None = None) -> list[dict]:
+    """Per-segment records; ``names``: track names as the user gave them (index = track index)."""
     recs = []
     for s in run.segments:
         d = s.inputs.segment.to_dict()
+        if names is not None:
+            d["track"] = names[s.inputs.segment.track_index]
         d.update(status=s.status, history_events=s.history_events, turn_rate_mode=s.input_mode,
                  obstacle_sides=s.inputs.obstacles.sides.astype(int).tolist(),
-                 truth_within=s.inputs.truth_within.astype(int).tolist(),
+                 truth_within=s.inputs.truth_within.astype(int).tolist(), reasons=s.reason,
                  probability={m: [[None if math.isnan(v) else round(float(v), 6) for v in row] for row in p]
                               for m, p in s.probability.items()})
         recs.append(d)

@@ -33,6 +33,7 @@ from premonitor.io.track import Track
 from premonitor.monitor.base import Status
 from premonitor.monitor.factory import MonitorSettings, build_monitor
 from premonitor.monitor.monitor import Monitor
+from premonitor.prediction.base import PredictionStatus
 from premonitor.prediction.sampling import SamplingPredictor
 
 METHODS = ("reach", "sampling")
@@ -66,6 +67,8 @@ class SegmentResult:
     posterior: np.ndarray
     history_events: dict[str, int]
     input_mode: float
+    clearance: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)   # margin methods
+    reason: dict[str, str] = field(default_factory=dict)                              # why not OK
 
     def alarm(self, method: str, threshold: float, within: bool = False) -> np.ndarray:
         """``(H, D)`` alarms; a missing prediction is an alarm."""
@@ -83,6 +86,11 @@ class EvaluationRun:
     predict_times: dict[str, list[float]]                       # method -> seconds per t0 call
     predict_times_per_horizon: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     wall_time: float = 0.0
+    methods: tuple[str, ...] = METHODS
+    #: seconds of the reach ``predict()`` calls answered by online computation (speed outside the table),
+    #: kept apart from ``predict_times["reach"]`` (table lookups only)
+    fallback_times: list[float] = field(default_factory=list)
+    fallback_times_per_horizon: dict[str, list[float]] = field(default_factory=dict)
 
 
 def _feed_filter(filt, track: Track, i: int) -> str:
@@ -105,7 +113,8 @@ def _noise(filt, model, sp, sv, speed):
 
 
 def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predictor, config: ProtocolConfig,
-                 settings: MonitorSettings | None = None, progress: bool | None = None) -> EvaluationRun:
+                 settings: MonitorSettings | None = None, progress: bool | None = None,
+                 extra_methods: tuple[str, ...] = (), predictors_for=None) -> EvaluationRun:
     """Run both predictors on every prepared segment.
 
     Parameters
@@ -122,6 +131,10 @@ def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predi
         100 samples per grid point, seed ``config.seed``).
     progress : bool, optional
         tqdm bar on stderr (default: only on a terminal).
+    extra_methods : tuple of str
+        More methods to score beside reach and sampling (e.g. the baselines);
+        ``predictors_for(method, track_index)`` gives each one's predictor for
+        a flight (a fitted method's is fitted without that flight's fold).
     """
     from tqdm import tqdm
     settings = settings or MonitorSettings(epsilon=0.3, threshold=0.95, samples_per_point=100, seed=config.seed,
@@ -135,6 +148,9 @@ def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predi
                                                                settings.seed))}
     timing_sampler = SamplingPredictor(forward, config.h, settings.samples_per_point, settings.seed + 7919)
     per_h = {m: {f"{v:g}": [] for v in config.horizons} for m in METHODS}
+    fallback_per_h = {f"{v:g}": [] for v in config.horizons}
+    fallback_times: list[float] = []
+    methods = METHODS + tuple(m for m in extra_methods if m not in METHODS)
     H, D = len(config.horizons), len(config.distances)
     steps = config.horizon_steps
     show = sys.stderr.isatty() if progress is None else progress
@@ -152,12 +168,23 @@ def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predi
         sv = None if track.sigma_velocity is None else float(track.sigma_velocity[seg.i0])
         row = (float(track.t[seg.i0]), float(track.x[seg.i0]), float(track.y[seg.i0]), float(track.vx[seg.i0]),
                float(track.vy[seg.i0]), sp, sv)
-        prob, prob_w, status = {}, {}, {}
+        prob, prob_w, status, clearance, reason = {}, {}, {}, {}, {}
         posterior, mode = None, float("nan")
-        for method in METHODS:
-            mon = Monitor(copy.deepcopy(base.filter), predictors[method], item.obstacles.obstacles, base.config)
+        for method in methods:
+            pred = predictors[method] if method in predictors else predictors_for(method, seg.track_index)
+            mon = Monitor(copy.deepcopy(base.filter), pred, item.obstacles.obstacles, base.config)
             tick = mon.update(*row)
             status[method] = tick.status.value
+            if tick.reason:
+                reason[method] = tick.reason
+            if method == "reach" and tick.predictor.endswith(PredictionStatus.ONLINE_FALLBACK.value):
+                fallback_times.append(predictors["reach"].times.pop())
+            if hasattr(pred, "clearance") and tick.posterior is not None:
+                D_ = len(config.distances)
+                ca, cw = pred.clearance(mon.filter.model.state_from_track(*row[1:5]), grid.points, tick.posterior,
+                                        item.obstacles.obstacles, tuple(steps))
+                clearance[method] = (np.stack([ca[j, j * D_:(j + 1) * D_] for j in range(H)]),
+                                     np.stack([cw[j, j * D_:(j + 1) * D_] for j in range(H)]))
             if tick.probability is None:
                 prob[method] = np.full((H, D), np.nan)
                 prob_w[method] = np.full((H, D), np.nan)
@@ -174,12 +201,18 @@ def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predi
                 one = ObstacleSet((item.obstacles.obstacles.obstacles[item.obstacles.index(j, 0)],))
                 for method, pred in (("reach", table_predictor), ("sampling", timing_sampler)):
                     t = time.perf_counter()
-                    pred.predict(state, grid.points, posterior, one, (n,))
-                    per_h[method][f"{config.horizons[j]:g}"].append(time.perf_counter() - t)
+                    answer = pred.predict(state, grid.points, posterior, one, (n,))
+                    key = f"{config.horizons[j]:g}"
+                    if method == "reach" and answer.status is PredictionStatus.ONLINE_FALLBACK:
+                        fallback_per_h[key].append(time.perf_counter() - t)
+                    else:
+                        per_h[method][key].append(time.perf_counter() - t)
         results.append(SegmentResult(item, prob, prob_w, status,
-                                     np.full(len(grid), np.nan) if posterior is None else posterior, events, mode))
+                                     np.full(len(grid), np.nan) if posterior is None else posterior, events, mode,
+                                     clearance, reason))
     wall = time.perf_counter() - start
-    return EvaluationRun(config, settings, results, {m: list(predictors[m].times) for m in METHODS}, per_h, wall)
+    return EvaluationRun(config, settings, results, {m: list(predictors[m].times) for m in METHODS}, per_h, wall,
+                         methods, fallback_times, fallback_per_h)
 
 
 def is_unknown(status: str) -> bool:
