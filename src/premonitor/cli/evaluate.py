@@ -68,8 +68,8 @@ def register(subparsers) -> None:
                         help="margin in m of cv, ct and disc at their operating point (default 5)")
     parser.add_argument("--alpha", type=unit_open_float, default=0.05,
                         help="miscoverage of ct-conformal at its operating point (default 0.05)")
-    parser.add_argument("--obstacles-per-horizon", type=positive_int, default=16,
-                        help="unselected obstacles per tick and horizon (default 16)")
+    parser.add_argument("--obstacles-per-horizon", type=positive_int, default=24,
+                        help="unselected obstacles per tick and horizon (default 24)")
     parser.add_argument("--sigma-position", type=positive_float, default=1.0,
                         help="GPS position standard deviation in m for rows without one (default 1.0)")
     parser.add_argument("--sigma-velocity", type=positive_float, default=0.5,

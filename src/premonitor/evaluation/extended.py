@@ -96,6 +96,42 @@ def write_extended(out: Path, parts: dict[str, dict], encounters: list[dict] | N
         write_csv(out / "encounters.csv", encounters, ENCOUNTER_COLUMNS)
 
 
+def matched_rows(parts: dict[str, dict], reference: str = "reach", question: str = "at_horizon") -> list[dict]:
+    """Each method against ``reference`` on the same rows, per placement and horizon.
+
+    ``far_at_reference_recall``: the method's lowest false-alarm rate on its
+    curve among points with recall >= the reference's recall at its operating
+    point; ``reference_far_at_method_recall``: the same for the reference's
+    curve at the method's operating-point recall.  Lower is better; None where
+    the curve never reaches that recall.
+    """
+    out = []
+    for placement, p in parts.items():
+        op = {(r["method"], r["horizon_s"]): r for r in p["operating_point"]
+              if r["question"] == question and r["fold"] == "all"}
+        curves: dict = {}
+        for r in p["soc"]:
+            if r["question"] == question:
+                curves.setdefault((r["method"], r["horizon_s"]), []).append(r)
+        for (m, h), r in op.items():
+            ref = op.get((reference, h))
+            if ref is None or m == reference:
+                continue
+            out.append({"placement": placement, "method": m, "horizon_s": h,
+                        "reference_recall": ref["recall"], "reference_far": ref["false_alarm_rate"],
+                        "far_at_reference_recall": _best_far(curves.get((m, h), []), ref["recall"]),
+                        "method_recall": r["recall"], "method_far": r["false_alarm_rate"],
+                        "reference_far_at_method_recall": _best_far(curves.get((reference, h), []), r["recall"])})
+    return out
+
+
+def _best_far(curve: list[dict], recall) -> float | None:
+    if recall is None:
+        return None
+    ok = [r["false_alarm_rate"] for r in curve if r["recall"] >= recall - 1e-12]
+    return min(ok) if ok else None
+
+
 def _pct(v):
     return "-" if v is None else f"{100 * v:.1f} %"
 
@@ -147,8 +183,20 @@ def report_markdown(parts: dict[str, dict], encounters: list[dict] | None, theta
                 lines.append(f"| {r['method']} | {r['horizon_s']:g} s | ({r['bin_low']:g}, {r['bin_high']:g}] | "
                              f"{r['n']} | {r['collisions']} | {r['frequency']:.3f} | {r['wilson_low']:.3f} |")
             lines.append("")
+    lines += ["## Against reach on the same rows (at the horizon)", "",
+              "Left: each method's lowest false-alarm rate at the recall reach has at theta = 0.95 (on the method's "
+              "curve). Right: reach's lowest false-alarm rate at the method's own operating-point recall. Lower "
+              "is better; '-' where the curve never gets there.", "",
+              "| Placement | Method | Horizon | reach recall / FA at theta | method FA at that recall | method recall / "
+              "FA at its point | reach FA at that recall |", "|---|---|---|---|---|---|---|"]
+    for r in matched_rows(parts):
+        lines.append(f"| {r['placement']} | {r['method']} | {r['horizon_s']:g} s | {_pct(r['reference_recall'])} / "
+                     f"{_pct(r['reference_far'])} | {_pct(r['far_at_reference_recall'])} | "
+                     f"{_pct(r['method_recall'])} / {_pct(r['method_far'])} | "
+                     f"{_pct(r['reference_far_at_method_recall'])} |")
+    lines.append("")
     if encounters:
-        lines += ["## Encounters (obstacles fixed in the world, watched for 8 s before arrival; alarm = any horizon, "
+        lines += ["## Encounters (obstacles fixed in the world, watched over the window before arrival, 10 s by default; alarm = any horizon, "
                   "within-horizon question)", "",
                   "| Method | Reached | Missed | Late (< 2 s) | Warning median (s) | Warning p5 (s) | Flicker / encounter "
                   "| Never reached | Nuisance |", "|---|---|---|---|---|---|---|---|---|"]

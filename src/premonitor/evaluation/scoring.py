@@ -68,7 +68,7 @@ def wilson_lower(k, n, z: float = WILSON_Z):
     k = np.asarray(k, dtype=float)
     n = np.asarray(n, dtype=float)
     safe = np.where(n > 0, n, 1.0)
-    p = k / safe
+    p = np.clip(np.where(n > 0, k / safe, 0.0), 0.0, 1.0)
     centre = p + z * z / (2 * safe)
     spread = z * np.sqrt(p * (1 - p) / safe + z * z / (4 * safe * safe))
     out = (centre - spread) / (1 + z * z / safe)

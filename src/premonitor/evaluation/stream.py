@@ -50,12 +50,12 @@ OTHER = "other"
 class UnselectedConfig:
     """Constants of the unselected placement and the encounters (see the module docstring)."""
 
-    per_horizon: int = 16
+    per_horizon: int = 24
     radius_min: float = 10.0
     radius_per_distance: float = 0.5
     encounter_spacing: float = 2.0
-    window: float = 8.0
-    beside: tuple[float, ...] = (10.0, 20.0)
+    window: float = 10.0
+    beside: tuple[float, ...] = (10.0, 20.0, 50.0)
 
     def to_dict(self) -> dict:
         return {"obstacles_per_horizon": self.per_horizon, "radius_min_m": self.radius_min,
