@@ -81,6 +81,13 @@ def run(args) -> int:
           f"{len(obstacles)} obstacles, predictor {monitor.predictor.name}, "
           f"{1e3 * elapsed / max(1, len(results)):.2f} ms per tick")
     print(f"statuses: {summary['status_counts']}")
+    from premonitor.cli.replay import unknown_accounting
+    extra = unknown_accounting(results)
+    if extra["unknown_reasons"]:
+        print("UNKNOWN ticks (counted as alarms): " + "; ".join(f"{n} x {r}" for r, n in
+                                                               extra["unknown_reasons"].items()))
+    if extra["online_fallback_ticks"]:
+        print(f"{extra['online_fallback_ticks']} tick(s) answered by online reach computation (speed outside the table)")
     names = obstacles.names
     times = np.array([r.t for r in results])
     alarm = np.array([np.zeros((len(monitor.steps), len(names)), bool) if r.alarm is None else r.alarm

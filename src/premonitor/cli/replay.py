@@ -45,6 +45,7 @@ def run(args) -> int:
         if out is not None and out is not sys.stdout:
             out.close()
     summary = summarize(results)
+    summary.update(unknown_accounting(results))
     report = sys.stderr if args.jsonl == "-" else sys.stdout
     print(json.dumps(summary), file=report)
     if args.figure:
@@ -56,3 +57,11 @@ def run(args) -> int:
         fig.savefig(args.figure, dpi=120)
         plt.close(fig)
     return 0
+
+
+def unknown_accounting(results) -> dict:
+    """UNKNOWN ticks by reason and the ticks answered by online reach computation (for the CLI summaries)."""
+    import collections
+    reasons = collections.Counter(r.reason or "no reason given" for r in results if r.status.value == "UNKNOWN")
+    fallback = sum(1 for r in results if r.predictor.endswith(":online_fallback"))
+    return {"unknown_reasons": dict(reasons), "online_fallback_ticks": fallback}
