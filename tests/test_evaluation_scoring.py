@@ -83,6 +83,10 @@ def test_soc_probability_curve_known_points():
     assert by[0.6] == (0.5, 0.5)
     assert by[0.9] == (0.5, 0.0)
     assert by[0.95] == (0.0, 0.0)
+    assert by[math.inf] == (0.0, 0.0)                # never alarming is a point of every curve
+    p_nan = [0.9, np.nan, 0.6, 0.1]                  # ... unless a prediction is missing: that always alarms
+    rows = soc_rows(scoreset(truth, {"m": p_nan}), "m", "probability", "x")
+    assert {r["parameter"]: r["recall"] for r in rows if r["question"] == "at_horizon"}[math.inf] == 0.5
 
 
 def test_soc_margin_curve_known_points():

@@ -165,12 +165,12 @@ def soc_rows(scores: ScoreSet, method: str, kind: str, placement: str, question:
         t = truth[sel]
         if kind == PROBABILITY:
             v = scores.probability[method][question][sel]
-            params = _params(v, (0.0, 1.0) + tuple(extra_params))
+            params = _params(v, (0.0, 1.0, math.inf) + tuple(extra_params))     # inf: never alarm
             recall, far = _curve(v, t, params, True)
             name = "theta"
         elif kind == MARGIN:
             v = scores.clearance[method][question][sel]
-            params = _params(v, MARGIN_GRID + tuple(extra_params))
+            params = _params(v, (-math.inf,) + MARGIN_GRID + tuple(extra_params))   # -inf: never alarm
             recall, far = _curve(v, t, params, False)
             name = "margin_m"
         elif kind == CONFORMAL:

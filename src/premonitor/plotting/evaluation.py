@@ -47,6 +47,7 @@ def plot_soc(soc_rows: list[dict], operating_rows: list[dict], horizon: float, a
                              label=f"reach at theta = {paper_theta:g} (paper's operating point)" if big else None)
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(-0.02, 1.02)
+    ax.tick_params(labelsize=9)
     ax.set_xlabel("false-alarm rate (alarms on SAFE rows / SAFE rows)", fontsize=10)
     ax.set_ylabel("recall (alarmed collisions / collisions)", fontsize=10)
     ax.grid(alpha=0.3)
@@ -124,6 +125,8 @@ def plot_case(ax_track, ax_post, track, i0: int, steps: int, horizon: float, obs
     drawn.append(patch)
     ax_track.set_aspect("equal", adjustable="datalim")
     ax_track.tick_params(labelsize=7)
+    ax_track.set_xlabel("east (m)", fontsize=7)
+    ax_track.set_ylabel("north (m)", fontsize=7)
     psi = np.unwrap(np.arctan2(track.vy[i0:i0 + steps + 1], track.vx[i0:i0 + steps + 1]))
     true_rate = (psi[-1] - psi[0]) / (steps * table_predictor.h)
     points = table_predictor.grid_points[:, 0]
@@ -133,8 +136,13 @@ def plot_case(ax_track, ax_post, track, i0: int, steps: int, horizon: float, obs
     ax_post.set_xlabel("turn rate (rad/s); red: true mean over the horizon", fontsize=7)
     ax_post.tick_params(labelsize=7)
     mode = float(points[int(np.argmax(posterior))])
+    step = width / 0.8
+    if abs(mode - true_rate) > 2 * step:
+        why = "why: the turn rate changed after t0 (turn entry/exit) faster than the model lets it drift"
+    else:
+        why = "why: the posterior fits the flight; the sets' width decides"
     ax_track.set_title(f"{Path(name).name[:34]}\nt0 = {track.t[i0]:.1f} s, {horizon:g} s: figure {figure:.2f}; "
-                       f"mode {mode:+.2f}, true {true_rate:+.2f} rad/s", fontsize=7)
+                       f"mode {mode:+.2f}, true {true_rate:+.2f} rad/s\n{why}", fontsize=7)
     return drawn
 
 
