@@ -200,3 +200,19 @@ def test_baseline_unknown_on_nonfinite_state():
     cv = ConstantVelocityPredictor(CoordinatedTurn(), 0.4)
     p = cv.predict(_state(0, 0, np.nan, 0), np.zeros((1, 1)), np.ones(1), ObstacleSet((square(0, 0, 1),)), (5,))
     assert p.status.value == "unknown" and np.isnan(p.at_horizon).all()
+
+
+def test_matched_rows_compare_on_the_same_curve_points():
+    from premonitor.evaluation.extended import matched_rows
+    op = [{"method": "reach", "horizon_s": 2.0, "question": "at_horizon", "fold": "all", "recall": 0.9,
+           "false_alarm_rate": 0.2},
+          {"method": "b", "horizon_s": 2.0, "question": "at_horizon", "fold": "all", "recall": 1.0,
+           "false_alarm_rate": 0.5}]
+    soc = [dict(method="reach", horizon_s=2.0, question="at_horizon", recall=rc, false_alarm_rate=fa)
+           for rc, fa in ((0.9, 0.2), (0.95, 0.6), (1.0, 1.0))]
+    soc += [dict(method="b", horizon_s=2.0, question="at_horizon", recall=rc, false_alarm_rate=fa)
+            for rc, fa in ((0.9, 0.3), (1.0, 0.5))]
+    (r,) = matched_rows({"x": {"operating_point": op, "soc": soc}})
+    assert r["far_at_reference_recall"] == 0.3            # b at reach's recall 0.9
+    assert r["reference_far_at_method_recall"] == 1.0     # reach needs 100 % false alarms to miss nothing
+    assert r["method_far_at_full_recall"] == 0.5 and r["reference_far_at_full_recall"] == 1.0

@@ -121,7 +121,9 @@ def matched_rows(parts: dict[str, dict], reference: str = "reach", question: str
                         "reference_recall": ref["recall"], "reference_far": ref["false_alarm_rate"],
                         "far_at_reference_recall": _best_far(curves.get((m, h), []), ref["recall"]),
                         "method_recall": r["recall"], "method_far": r["false_alarm_rate"],
-                        "reference_far_at_method_recall": _best_far(curves.get((reference, h), []), r["recall"])})
+                        "reference_far_at_method_recall": _best_far(curves.get((reference, h), []), r["recall"]),
+                        "method_far_at_full_recall": _best_far(curves.get((m, h), []), 1.0),
+                        "reference_far_at_full_recall": _best_far(curves.get((reference, h), []), 1.0)})
     return out
 
 
@@ -186,14 +188,17 @@ def report_markdown(parts: dict[str, dict], encounters: list[dict] | None, theta
     lines += ["## Against reach on the same rows (at the horizon)", "",
               "Left: each method's lowest false-alarm rate at the recall reach has at theta = 0.95 (on the method's "
               "curve). Right: reach's lowest false-alarm rate at the method's own operating-point recall. Lower "
-              "is better; '-' where the curve never gets there.", "",
+              "is better; '-' where the curve never gets there. Last two: the lowest false-alarm rate at which "
+              "nothing is missed (recall 100 %), for the method and for reach.", "",
               "| Placement | Method | Horizon | reach recall / FA at theta | method FA at that recall | method recall / "
-              "FA at its point | reach FA at that recall |", "|---|---|---|---|---|---|---|"]
+              "FA at its point | reach FA at that recall | method FA, miss nothing | reach FA, miss nothing |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in matched_rows(parts):
         lines.append(f"| {r['placement']} | {r['method']} | {r['horizon_s']:g} s | {_pct(r['reference_recall'])} / "
                      f"{_pct(r['reference_far'])} | {_pct(r['far_at_reference_recall'])} | "
                      f"{_pct(r['method_recall'])} / {_pct(r['method_far'])} | "
-                     f"{_pct(r['reference_far_at_method_recall'])} |")
+                     f"{_pct(r['reference_far_at_method_recall'])} | {_pct(r['method_far_at_full_recall'])} | "
+                     f"{_pct(r['reference_far_at_full_recall'])} |")
     lines.append("")
     if encounters:
         lines += ["## Encounters (obstacles fixed in the world, watched over the window before arrival, 10 s by default; alarm = any horizon, "

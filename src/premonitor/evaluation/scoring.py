@@ -72,7 +72,7 @@ def wilson_lower(k, n, z: float = WILSON_Z):
     centre = p + z * z / (2 * safe)
     spread = z * np.sqrt(p * (1 - p) / safe + z * z / (4 * safe * safe))
     out = (centre - spread) / (1 + z * z / safe)
-    return np.where(n > 0, np.maximum(out, 0.0), 0.0)
+    return np.where((n > 0) & (k > 0), np.maximum(out, 0.0), 0.0)
 
 
 def reliability_rows(scores: ScoreSet, method: str, question: str = "at_horizon",
