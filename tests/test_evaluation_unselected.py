@@ -93,7 +93,8 @@ def test_unselected_scoring_right_and_wrong_by_construction(tmp_path, small_tabl
                                                   for v in m["at_horizon_m"].values())
     u = summary["unselected"]
     assert u["ticks"] > 0 and u["rows"] == u["ticks"] * 3 * 12
-    enc = [r for r in u["encounters"] if r["obstacle"] == "on_path" and r["fold"] == "all"]
+    assert {r["horizon_s"] for r in u["encounters"]} == {"any", "2", "4", "6"}
+    enc = [r for r in u["encounters"] if r["obstacle"] == "on_path" and r["fold"] == "all" and r["horizon_s"] == "any"]
     exact = next(r for r in enc if r["method"] == "test-cv-exact")
     assert exact["encounters"] > 0 and exact["missed"] == 0
     back = next(r for r in enc if r["method"] == "test-backwards")

@@ -23,7 +23,7 @@ SOC_COLUMNS = ["placement", "method", "question", "horizon_s", "parameter_name",
                "false_alarm_rate"]
 OPERATING_COLUMNS = ["placement", "method", "question", "horizon_s", "fold", "theta", "collisions", "safe",
                      "alarmed_collisions", "missed", "false_alarms", "recall", "false_alarm_rate", "unknown"]
-ENCOUNTER_COLUMNS = ["method", "obstacle", "fold", "encounters", "missed", "late", "warning_time_median_s",
+ENCOUNTER_COLUMNS = ["method", "horizon_s", "obstacle", "fold", "encounters", "missed", "late", "warning_time_median_s",
                      "warning_time_p5_s", "flicker_per_encounter", "never_reached", "nuisance", "nuisance_rate"]
 
 
@@ -201,12 +201,12 @@ def report_markdown(parts: dict[str, dict], encounters: list[dict] | None, theta
                      f"{_pct(r['reference_far_at_full_recall'])} |")
     lines.append("")
     if encounters:
-        lines += ["## Encounters (obstacles fixed in the world, watched over the window before arrival, 10 s by default; alarm = any horizon, "
-                  "within-horizon question)", "",
-                  "| Method | Reached | Missed | Late (< 2 s) | Warning median (s) | Warning p5 (s) | Flicker / encounter "
-                  "| Never reached | Nuisance |", "|---|---|---|---|---|---|---|---|---|"]
+        lines += ["## Encounters (obstacles fixed in the world, watched over the window before arrival, 10 s by default; alarm = the "
+                  "within-horizon question at any horizon, or at the one named; warning times are capped by the window)", "",
+                  "| Method | Horizon (s) | Reached | Missed | Late (< 2 s) | Warning median (s) | Warning p5 (s) | "
+                  "Flicker / encounter | Never reached | Nuisance |", "|---|---|---|---|---|---|---|---|---|---|"]
         for r in (r for r in encounters if r["obstacle"] == "all" and r["fold"] == "all"):
-            lines.append(f"| {r['method']} | {r['encounters']} | {r['missed']} | {r['late']} | "
+            lines.append(f"| {r['method']} | {r['horizon_s']} | {r['encounters']} | {r['missed']} | {r['late']} | "
                          f"{_num(r['warning_time_median_s'])} | {_num(r['warning_time_p5_s'])} | "
                          f"{_num(r['flicker_per_encounter'], 2)} | {r['never_reached']} | {r['nuisance']} "
                          f"({_pct(r['nuisance_rate'])}) |")

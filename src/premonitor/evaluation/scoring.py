@@ -239,7 +239,8 @@ class Encounters:
     fold: np.ndarray
     kind: np.ndarray
     alarms: dict[str, np.ndarray] = field(default_factory=dict)
-    tick_index: np.ndarray | None = None
+    horizons: tuple[float, ...] = ()
+    alarms_per_horizon: dict[str, np.ndarray] = field(default_factory=dict)    # method -> (E, W, H)
 
 
 def encounter_metrics(alarms: np.ndarray, tick_times: np.ndarray, arrival: np.ndarray, reached: np.ndarray,
@@ -281,14 +282,19 @@ def encounter_rows(enc: Encounters, methods, folds: bool = False, late_s: float 
     kinds = ["all"] + sorted(set(enc.kind.tolist()))
     fold_ids = [None] + (sorted(int(f) for f in np.unique(enc.fold)) if folds else [])
     for method in methods:
-        for kind in kinds:
-            for fold in fold_ids:
-                sel = np.ones(len(enc.reached), dtype=bool) if kind == "all" else enc.kind == kind
-                if fold is not None:
-                    sel &= enc.fold == fold
-                m = encounter_metrics(enc.alarms[method][sel], enc.tick_times[sel], enc.arrival[sel],
-                                      enc.reached[sel], late_s)
-                rows.append(dict({"method": method, "obstacle": kind, "fold": "all" if fold is None else fold}, **m))
+        series = [("any", enc.alarms[method])]
+        if method in enc.alarms_per_horizon:
+            series += [(f"{h:g}", enc.alarms_per_horizon[method][:, :, j]) for j, h in enumerate(enc.horizons)]
+        for horizon, alarms in series:
+            for kind in kinds:
+                for fold in fold_ids:
+                    sel = np.ones(len(enc.reached), dtype=bool) if kind == "all" else enc.kind == kind
+                    if fold is not None:
+                        sel &= enc.fold == fold
+                    m = encounter_metrics(alarms[sel], enc.tick_times[sel], enc.arrival[sel], enc.reached[sel],
+                                          late_s)
+                    rows.append(dict({"method": method, "horizon_s": horizon, "obstacle": kind,
+                                      "fold": "all" if fold is None else fold}, **m))
     return rows
 
 

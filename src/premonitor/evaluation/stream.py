@@ -23,7 +23,8 @@ outcome.  Here nothing is chosen from the outcome:
   distance.  Each is watched at the ticks of the ``window`` seconds before the
   vehicle first enters it (reached) or before its closest approach (never
   reached within the window and one longest horizon after it).  The alarm at a
-  tick is "any horizon alarms within the horizon".
+  tick is "any horizon alarms within the horizon" (and, per horizon, that
+  horizon's within-horizon alarm).
 """
 
 from __future__ import annotations
@@ -239,7 +240,7 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
     enc_all = [e for plan in plans for e in plan]
     enc_index = {id(e): i for i, e in enumerate(enc_all)}
     wmax = int(round(placement.window / config.h))
-    enc_alarm = {m: np.zeros((len(enc_all), wmax), dtype=bool) for m in methods}
+    enc_alarm = {m: np.zeros((len(enc_all), wmax, H), dtype=bool) for m in methods}
     enc_times = np.full((len(enc_all), wmax), np.nan)
     rows = {k: [] for k in ("h", "track", "tick", "obstacle", "kind", "at", "within")}
     prob = {m: {"at_horizon": [], "within_horizon": []} for m in methods}
@@ -297,8 +298,7 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
                         clear[method]["at_horizon"].append(np.take_along_axis(ca, idx, axis=1).ravel())
                         clear[method]["within_horizon"].append(np.take_along_axis(cw, idx, axis=1).ravel())
                 for o, (e, slot) in enumerate(enc_here):
-                    col = within[:, n_unsel + o]
-                    enc_alarm[method][enc_index[id(e)], slot] = bool(np.any(~(col < settings.threshold)))
+                    enc_alarm[method][enc_index[id(e)], slot] = ~(within[:, n_unsel + o] < settings.threshold)
             for e, slot in enc_here:
                 enc_times[enc_index[id(e)], slot] = float(track.t[i])
             if is_tick:
@@ -327,7 +327,9 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
     encounters = Encounters(np.array([e.reached for e in enc_all], dtype=bool),
                             np.array([e.arrival_t for e in enc_all], dtype=float), enc_times, enc_track,
                             np.array([fold_of.get(int(t), 0) for t in enc_track], dtype=int),
-                            np.array([e.kind for e in enc_all], dtype=object), enc_alarm)
+                            np.array([e.kind for e in enc_all], dtype=object),
+                            {m: a.any(axis=2) for m, a in enc_alarm.items()}, horizons=tuple(config.horizons),
+                            alarms_per_horizon=enc_alarm)
     return StreamRun(scores, encounters, ticks, tick_obstacles, passes, status, reasons, seconds,
                      time.perf_counter() - start)
 
