@@ -235,7 +235,7 @@ def segment_records(run: EvaluationRun, names: list[str] | None = None) -> list[
         d.update(status=s.status, history_events=s.history_events, turn_rate_mode=s.input_mode,
                  obstacle_sides=s.inputs.obstacles.sides.astype(int).tolist(),
                  truth_within=s.inputs.truth_within.astype(int).tolist(), reasons=s.reason,
-                 probability={m: [[None if math.isnan(v) else round(float(v), 6) for v in row] for row in p]
+                 probability={m: [[None if math.isnan(v) else float(f"{float(v):.6g}") for v in row] for row in p]
                               for m, p in s.probability.items()})
         recs.append(d)
     return recs
