@@ -89,10 +89,13 @@ def plot_figure2(path, samples_per_point: int = 100, seed: int = 0) -> dict:
     from premonitor.evaluation.example52 import plot_example_52, reach_bound_52, run_example_52
     result = run_example_52(samples_per_point, seed)
     bound, verts, weights = reach_bound_52(result)
-    fig, ax = plt.subplots(figsize=(6, 6))
-    plot_example_52(result, ax=ax, reach_vertices=verts, reach_weights=weights)
-    ax.set_title(f"Example 5.2: sampling {result.sampling_probability:.3f} vs reach bound {bound:.3f} "
-                 "(paper 0.047 / 0.0862)", fontsize=9)
+    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(11, 5.6))
+    plot_example_52(result, ax=ax_a, samples=True)
+    ax_a.set_title(f"(a) samples at t = 4h shaded by posterior weight: sampling {result.sampling_probability:.3f} "
+                   "(paper 0.047)", fontsize=9)
+    plot_example_52(result, ax=ax_b, reach_vertices=verts, reach_weights=weights, samples=False)
+    ax_b.set_title(f"(b) reach sets at t = 4h shaded by posterior weight: bound {bound:.3f} (paper 0.0862)",
+                   fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
