@@ -279,7 +279,7 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
             for method in methods:
                 pred = predictors_for(method, ti)
                 if model is None:
-                    model = pred_model(pred, predictors_for, ti)
+                    model = vehicle_model(pred)
                 if state is None:
                     state = model.state_from_track(float(track.x[i]), float(track.y[i]), float(track.vx[i]),
                                                    float(track.vy[i]))
@@ -334,7 +334,7 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
                      time.perf_counter() - start)
 
 
-def pred_model(pred, predictors_for, ti):
+def vehicle_model(pred):
     """The vehicle model of a predictor (reach/sampling: its forward model's; baselines: their own)."""
     if hasattr(pred, "forward_model"):
         return pred.forward_model.model
