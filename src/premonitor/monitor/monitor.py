@@ -195,6 +195,8 @@ class ReplaySummary:
         self.alarms = np.zeros(0, dtype=int)
         self.first_alarm = None
         self.horizons: tuple[float, ...] = ()
+        self.unknown_reasons: dict[str, int] = {}
+        self.online_fallback_ticks = 0
 
     def add(self, result: TickResult) -> None:
         """Count one tick."""
@@ -202,6 +204,11 @@ class ReplaySummary:
             self.horizons = tuple(result.horizons)
         self.ticks += 1
         self.counts[result.status.value] += 1
+        if result.status is Status.UNKNOWN:
+            reason = result.reason or "no reason given"
+            self.unknown_reasons[reason] = self.unknown_reasons.get(reason, 0) + 1
+        if result.predictor.endswith(":online_fallback"):
+            self.online_fallback_ticks += 1
         if result.alarm is not None:
             a = np.asarray(result.alarm).any(axis=1).astype(int)
             self.alarms = a if self.alarms.size == 0 else self.alarms + a
@@ -209,13 +216,17 @@ class ReplaySummary:
                 self.first_alarm = result.t
 
     def as_dict(self) -> dict:
-        """The summary: ``ticks``, ``status_counts``, ``alarm_ticks_per_horizon``, ``first_alarm_t``."""
+        """The summary: ``ticks``, ``status_counts``, ``alarm_ticks_per_horizon``, ``first_alarm_t``,
+        ``unknown_reasons`` (UNKNOWN ticks by reason) and ``online_fallback_ticks`` (ticks answered by
+        online reach computation)."""
         return {
             "ticks": self.ticks,
             "status_counts": dict(self.counts),
             "alarm_ticks_per_horizon": ({f"{h:g}s": int(n) for h, n in zip(self.horizons, self.alarms)}
                                         if self.alarms.size else {}),
             "first_alarm_t": self.first_alarm,
+            "unknown_reasons": dict(self.unknown_reasons),
+            "online_fallback_ticks": self.online_fallback_ticks,
         }
 
 
