@@ -77,6 +77,35 @@ def add_monitor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="GPS position standard deviation in m when the track has none (default 1.0)")
     parser.add_argument("--sigma-velocity", type=positive_float, default=0.5,
                         help="GPS velocity standard deviation in m/s when the track has none (default 0.5)")
+    add_alert_arguments(parser)
+
+
+def add_alert_arguments(parser: argparse.ArgumentParser) -> None:
+    """Alert-level options (see premonitor.monitor.alerts)."""
+    parser.add_argument("--alert-horizons", metavar="P,C,W", default=None,
+                        help="alert horizons in s, longest first: preventive,corrective,warning "
+                             "(default: the three shortest --horizons, 6,4,2)")
+    parser.add_argument("--alert-question", choices=("within", "at"), default="within",
+                        help="bound that sets the alert level: within the horizon (default) or at it")
+    parser.add_argument("--alert-persistence", metavar="M/N", default="2/3",
+                        help="raise a level when M of the last N predicted ticks reach it (default 2/3)")
+    parser.add_argument("--alert-hold", type=float, metavar="S", default=2.0,
+                        help="seconds a level is held after its last confirmation before it is lowered (default 2)")
+
+
+def alert_config_from_args(args):
+    """AlertConfig from parsed :func:`add_alert_arguments` options (InputError on bad values)."""
+    from premonitor.monitor.alerts import AlertConfig
+    horizons = None if args.alert_horizons is None else parse_horizons(args.alert_horizons)
+    try:
+        m, n = (int(v) for v in str(args.alert_persistence).split("/"))
+    except ValueError:
+        raise InputError("--alert-persistence", f"{args.alert_persistence!r} is not M/N, e.g. 2/3") from None
+    try:
+        return AlertConfig(horizons=horizons, question=args.alert_question, raise_m=m, raise_n=n,
+                           hold_s=args.alert_hold)
+    except ValueError as exc:
+        raise InputError("alert options", str(exc)) from None
 
 
 def settings_from_args(args):
@@ -84,4 +113,5 @@ def settings_from_args(args):
     from premonitor.monitor.factory import MonitorSettings
     return MonitorSettings(method=args.method, horizons=parse_horizons(args.horizons), epsilon=args.epsilon,
                            threshold=args.threshold, samples_per_point=args.samples, seed=args.seed,
-                           sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table)
+                           sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table,
+                           alerts=alert_config_from_args(args))

@@ -71,6 +71,17 @@ class TickResult:
         Predictor name and how it answered (``reach``, ``reach:online_fallback``, ...).
     posterior : numpy.ndarray or None
         ``(K,)`` input weights the prediction used (not written by :meth:`to_dict`).
+    alert : numpy.ndarray or None
+        ``(O,)`` int8 reported alert level per obstacle after persistence and
+        hold (:mod:`premonitor.monitor.alerts`); kept on ticks without a prediction.
+    alert_raw : numpy.ndarray or None
+        ``(O,)`` int8 level of this tick alone (None without a prediction).
+    time_to_violation : numpy.ndarray or None
+        ``(O,)`` seconds to the earliest step whose within-horizon bound reaches
+        the threshold (NaN: none within the longest horizon).
+    within_steps : numpy.ndarray or None
+        ``(N, O)`` within-horizon bounds at every step ``1..N`` (not written by
+        :meth:`to_dict`).
     """
 
     index: int
@@ -87,6 +98,10 @@ class TickResult:
     input_mean: tuple[float, ...] | None
     predictor: str
     posterior: np.ndarray | None = None
+    alert: np.ndarray | None = None
+    alert_raw: np.ndarray | None = None
+    time_to_violation: np.ndarray | None = None
+    within_steps: np.ndarray | None = None
 
     @property
     def any_alarm(self) -> bool:
@@ -109,4 +124,19 @@ class TickResult:
             "input_mode": None if self.input_mode is None else list(self.input_mode),
             "input_mean": None if self.input_mean is None else list(self.input_mean),
             "predictor": self.predictor,
+            **_alert_fields(self),
         }
+
+
+def _alert_fields(result: TickResult) -> dict:
+    """The alert keys of :meth:`TickResult.to_dict` (absent when the monitor tracked no alerts)."""
+    if result.alert is None:
+        return {}
+    from premonitor.monitor.alerts import level_names
+    ttv = result.time_to_violation
+    return {
+        "alert": level_names(result.alert),
+        "alert_raw": None if result.alert_raw is None else level_names(result.alert_raw),
+        "time_to_violation_s": None if ttv is None else [None if math.isnan(v) else round(float(v), 6)
+                                                          for v in ttv.tolist()],
+    }

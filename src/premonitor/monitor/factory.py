@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.models import get_forward_model
+from premonitor.monitor.alerts import AlertConfig
 from premonitor.monitor.monitor import Monitor, MonitorConfig
 from premonitor.prediction.sampling import SamplingPredictor
 
@@ -35,6 +36,7 @@ class MonitorSettings:
     sigma_velocity: float = 0.5
     max_gap: float = 2.0
     table: str | None = None
+    alerts: AlertConfig = AlertConfig()
 
 
 def default_grid(model: str, settings: MonitorSettings) -> InputGrid:
@@ -74,5 +76,6 @@ def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSet
     filt = GridBayesFilter(forward.model, grid, FilterConfig(epsilon=settings.epsilon, measurement_noise=noise,
                                                              max_gap=settings.max_gap))
     config = MonitorConfig(horizons=settings.horizons, threshold=settings.threshold,
-                           sigma_position=settings.sigma_position, sigma_velocity=settings.sigma_velocity)
+                           sigma_position=settings.sigma_position, sigma_velocity=settings.sigma_velocity,
+                           alerts=settings.alerts)
     return Monitor(filt, predictor, obstacles, config)

@@ -10,13 +10,14 @@ forward model's input drift stands for).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import GridBayesFilter
 from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor
 
@@ -43,12 +44,15 @@ class MonitorConfig:
     sigma_position, sigma_velocity : float
         Default GPS measurement standard deviations (m, m/s) when a
         measurement carries none.
+    alerts : AlertConfig
+        Alert levels, persistence and hold (:mod:`premonitor.monitor.alerts`).
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
     threshold: float = 0.95
     sigma_position: float = 1.0
     sigma_velocity: float = 0.5
+    alerts: AlertConfig = field(default_factory=AlertConfig)
 
     def __post_init__(self) -> None:
         if not self.horizons or not all(math.isfinite(h) and h > 0 for h in self.horizons):
@@ -91,10 +95,37 @@ class Monitor:
     def __post_init__(self) -> None:
         self.steps = horizon_steps(self.config.horizons, self.predictor.h)
         self._index = 0
+        # the predictor answers every step 1..N (the per-step bounds give the time to violation);
+        # the configured horizons are rows of that answer
+        self._all_steps = tuple(range(1, max(self.steps) + 1))
+        self._rows = np.asarray(self.steps) - 1
+        self._alert_steps = self.config.alerts.steps(self.config.horizons, self.predictor.h)
+        self._alerts = AlertTracker(self.config.alerts, 1, len(self.obstacles))
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
-        """Process one ENU measurement and return the tick's result."""
+        """Process one ENU measurement and return the tick's result, alert levels included."""
+        result = self._predict_tick(t, x, y, vx, vy, sigma_position, sigma_velocity)
+        return self._with_alerts(result)
+
+    def _with_alerts(self, result: TickResult) -> TickResult:
+        """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
+        within_steps = result.within_steps
+        predicted = within_steps is not None and result.probability is not None
+        n_o = len(self.obstacles)
+        raw = ttv = None
+        if predicted:
+            threshold = self.config.threshold
+            bounds = within_steps if self.config.alerts.question == "within" else self._at_steps
+            raw = raw_levels(bounds[None], self._alert_steps, threshold)[0]
+            ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
+        level = self._alerts.update(np.array([result.t]), raw[None] if predicted else np.zeros((1, n_o), np.int8),
+                                    np.array([predicted]))[0]
+        return replace(result, alert=level, alert_raw=raw, time_to_violation=ttv)
+
+    def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,
+                      sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
+        """Filter update and prediction of one measurement (no alert state)."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
         state = model.state_from_track(x, y, vx, vy)
@@ -114,7 +145,7 @@ class Monitor:
         mode = tuple(float(v) for v in points[int(np.argmax(weights))])
         mean = tuple(float(v) for v in weights @ points)
         try:
-            prediction = self.predictor.predict(state, points, weights, self.obstacles, self.steps)
+            prediction = self.predictor.predict(state, points, weights, self.obstacles, self._all_steps)
         except Exception as exc:  # a predictor failure must never read as SAFE
             return TickResult(status=Status.UNKNOWN, reason=f"predictor failed: {exc}", probability=None,
                               probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
@@ -131,11 +162,12 @@ class Monitor:
         if prediction.detail:
             reason = f"{reason}; {prediction.detail}" if reason else prediction.detail
         threshold = self.config.threshold
-        return TickResult(status=status, reason=reason, probability=prediction.at_horizon,
-                          probability_within=prediction.within_horizon,
-                          alarm=prediction.at_horizon >= threshold,
-                          alarm_within=prediction.within_horizon >= threshold,
-                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights, **base)
+        at, within = prediction.at_horizon[self._rows], prediction.within_horizon[self._rows]
+        self._at_steps = prediction.at_horizon
+        return TickResult(status=status, reason=reason, probability=at, probability_within=within,
+                          alarm=at >= threshold, alarm_within=within >= threshold,
+                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights,
+                          within_steps=prediction.within_horizon, **base)
 
     def replay(self, track, progress=None) -> list[TickResult]:
         """Feed every row of ``track`` (a :class:`~premonitor.io.track.Track`) in order."""

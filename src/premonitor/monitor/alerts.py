@@ -1,0 +1,245 @@
+"""Alert levels per obstacle: what a ground station shows, without flicker.
+
+The monitor's bounds answer "how much posterior weight meets obstacle o within
+horizon T".  An alert condenses them, per obstacle, into one of four levels in
+the spirit of DAIDALUS's bands (``none < preventive < corrective < warning``):
+
+* **raw level**: the shortest alert horizon whose bound reaches the threshold
+  theta sets it (default 6 s -> preventive, 4 s -> corrective, 2 s -> warning).
+  With the within-horizon question (the default) the bound grows with the
+  horizon, so a 2 s crossing implies the 4 s and 6 s ones;
+* **time to violation**: the earliest step ``n`` whose within-horizon bound at
+  step ``n`` reaches theta, as ``n * h`` seconds (NaN when none does within the
+  longest horizon predicted);
+* **persistence**: a level is *confirmed* when at least ``M`` of the last ``N``
+  ticks with a prediction had a raw level at least that high (default 2 of 3);
+* **hold**: the reported level stays at a confirmed level for ``hold_s`` seconds
+  after its last confirmation before it is lowered (default 2 s); raising is
+  immediate once confirmed.
+
+Ticks without a prediction (``SKIPPED``, ``UNKNOWN``) never lower a level: they do
+not enter the M-of-N window, the reported level stays, and its hold restarts
+(nothing new is known, so it cannot become safer).
+
+Everything here is written for a batch: ``V`` vehicles by ``O`` obstacles, with
+the per-step bounds as ``(V, N, O)`` arrays.  :class:`~premonitor.monitor.Monitor`
+uses it with ``V = 1``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class AlertLevel(enum.IntEnum):
+    """Alert level of one obstacle, ordered by urgency."""
+
+    NONE = 0
+    PREVENTIVE = 1
+    CORRECTIVE = 2
+    WARNING = 3
+
+    @property
+    def label(self) -> str:
+        """Lower-case name as written in the per-tick output."""
+        return self.name.lower()
+
+
+#: level names indexed by level value
+LEVEL_NAMES: tuple[str, ...] = tuple(level.label for level in AlertLevel)
+
+
+@dataclass(frozen=True)
+class AlertConfig:
+    """How bounds become alert levels (see the module docstring).
+
+    Attributes
+    ----------
+    horizons : tuple of float or None
+        Alert horizons in seconds, longest first: ``(preventive, corrective,
+        warning)``.  Fewer than three give the most urgent levels only, e.g.
+        ``(4.0, 2.0)`` is corrective at 4 s and warning at 2 s.  Each must be a
+        whole number of predictor steps, no longer than the monitor's longest
+        horizon.  None (the default) takes the monitor's three shortest
+        horizons (2, 4, 6 s by default: warning, corrective, preventive).
+    question : str
+        ``"within"`` (default: any step up to the horizon) or ``"at"`` (the
+        position at the horizon) selects the bound that sets the raw level.
+        The time to violation always uses the within-horizon bound per step.
+    raise_m, raise_n : int
+        Persistence: a level is confirmed when ``raise_m`` of the last
+        ``raise_n`` predicted ticks reach it (default 2 of 3; 1 of 1 is none).
+    hold_s : float
+        Seconds a confirmed level is kept after its last confirmation before
+        it is lowered (default 2; 0 lowers at once).
+    """
+
+    horizons: tuple[float, ...] | None = None
+    question: str = "within"
+    raise_m: int = 2
+    raise_n: int = 3
+    hold_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.horizons is not None:
+            h = tuple(float(v) for v in self.horizons)
+            object.__setattr__(self, "horizons", h)
+            self._check_horizons(h)
+        if self.question not in ("within", "at"):
+            raise ValueError(f"alert question must be 'within' or 'at', got {self.question!r}")
+        if not (isinstance(self.raise_m, int) and isinstance(self.raise_n, int) and 1 <= self.raise_m <= self.raise_n):
+            raise ValueError(f"alert persistence needs 1 <= M <= N, got {self.raise_m} of {self.raise_n}")
+        if not (math.isfinite(self.hold_s) and self.hold_s >= 0):
+            raise ValueError(f"alert hold must be finite and >= 0 s, got {self.hold_s}")
+
+    @staticmethod
+    def _check_horizons(h: tuple[float, ...]) -> None:
+        if not 1 <= len(h) <= 3 or not all(math.isfinite(v) and v > 0 for v in h):
+            raise ValueError("alert horizons: one to three positive, finite seconds")
+        if any(a <= b for a, b in zip(h, h[1:])):
+            raise ValueError(f"alert horizons must be strictly decreasing (preventive, corrective, warning), got {h}")
+
+    def resolved(self, monitor_horizons: tuple[float, ...]) -> tuple[float, ...]:
+        """The alert horizons for a monitor with ``monitor_horizons`` (ValueError if one is longer)."""
+        if self.horizons is None:
+            return tuple(sorted(set(float(v) for v in monitor_horizons))[:3])[::-1]
+        longest = max(monitor_horizons)
+        if max(self.horizons) > longest + 1e-9:
+            raise ValueError(f"alert horizon {max(self.horizons):g} s is longer than the monitor's longest "
+                             f"horizon {longest:g} s")
+        return self.horizons
+
+    def levels(self, monitor_horizons: tuple[float, ...]) -> tuple[AlertLevel, ...]:
+        """The level each alert horizon raises, in the order of :meth:`resolved`."""
+        n = len(self.resolved(monitor_horizons))
+        return tuple(AlertLevel(3 - n + 1 + i) for i in range(n))
+
+    def steps(self, monitor_horizons: tuple[float, ...], h: float) -> np.ndarray:
+        """Step number (1-based) of each level ``1..3``; 0 for a level without a horizon."""
+        out = np.zeros(3, dtype=np.int64)
+        for level, horizon in zip(self.levels(monitor_horizons), self.resolved(monitor_horizons)):
+            n = round(horizon / h)
+            if n < 1 or abs(n * h - horizon) > 1e-9 * max(1.0, horizon):
+                raise ValueError(f"alert horizon {horizon} s is not a whole number of {h} s steps")
+            out[level - 1] = n
+        return out
+
+
+def raw_levels(bound_steps: np.ndarray, level_steps: np.ndarray, threshold: float) -> np.ndarray:
+    """Raw alert level per obstacle from per-step bounds.
+
+    Parameters
+    ----------
+    bound_steps : numpy.ndarray
+        ``(V, N, O)`` bounds at steps ``1..N`` (within- or at-horizon).
+    level_steps : numpy.ndarray
+        ``(3,)`` step of each level 1..3 (0: the level is not used), from
+        :meth:`AlertConfig.steps`.
+    threshold : float
+        theta.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(V, O)`` int8: the highest level whose step's bound is >= theta.
+        NaN bounds reach nothing (the caller masks ticks without a prediction).
+    """
+    bound_steps = np.asarray(bound_steps, dtype=float)
+    out = np.zeros(bound_steps.shape[:1] + bound_steps.shape[2:], dtype=np.int8)
+    for level in range(1, 4):
+        step = int(level_steps[level - 1])
+        if step:
+            out = np.where(bound_steps[:, step - 1] >= threshold, np.int8(level), out)
+    return out
+
+
+def time_to_violation(within_steps: np.ndarray, h: float, threshold: float) -> np.ndarray:
+    """Earliest ``n * h`` whose within-horizon bound at step ``n`` is >= theta.
+
+    Parameters
+    ----------
+    within_steps : numpy.ndarray
+        ``(V, N, O)`` within-horizon bounds at steps ``1..N``.
+    h : float
+        Step (s).
+    threshold : float
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(V, O)`` seconds; NaN where no step up to ``N`` reaches theta.
+    """
+    reached = np.asarray(within_steps, dtype=float) >= threshold
+    first = np.argmax(reached, axis=1)
+    return np.where(reached.any(axis=1), (first + 1) * h, np.nan)
+
+
+class AlertTracker:
+    """Persistence and hold for ``V`` vehicles by ``O`` obstacles.
+
+    Parameters
+    ----------
+    config : AlertConfig
+    n_vehicles, n_obstacles : int
+    """
+
+    def __init__(self, config: AlertConfig, n_vehicles: int, n_obstacles: int) -> None:
+        self.config = config
+        shape = (n_vehicles, n_obstacles)
+        self._history = np.zeros((config.raise_n,) + shape, dtype=np.int8)  # raw levels, ring buffer
+        self._slot = np.zeros(n_vehicles, dtype=np.int64)                    # next ring slot per vehicle
+        self._last = np.full((3,) + shape, -np.inf)                          # last time level l+1 was confirmed
+        self.level = np.zeros(shape, dtype=np.int8)                          # reported level
+
+    def reset(self, vehicles: np.ndarray | None = None) -> None:
+        """Forget the history of ``vehicles`` (bool mask or indices; all when None)."""
+        sel = slice(None) if vehicles is None else vehicles
+        self._history[:, sel] = 0
+        self._slot[sel] = 0
+        self._last[:, sel] = -np.inf
+        self.level[sel] = 0
+
+    def update(self, t: np.ndarray, raw: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+        """Advance one tick and return the reported levels ``(V, O)`` int8.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            ``(V,)`` measurement times (s).  Vehicles with a non-finite time are
+            left as they are.
+        raw : numpy.ndarray
+            ``(V, O)`` raw levels (:func:`raw_levels`); ignored where not predicted.
+        predicted : numpy.ndarray
+            ``(V,)`` bool: the tick has a prediction.  Vehicles without one keep
+            their level, and its hold restarts at ``t``.
+        """
+        t = np.asarray(t, dtype=float)
+        live = np.isfinite(t)
+        new = np.asarray(predicted, dtype=bool) & live
+        stale = ~np.asarray(predicted, dtype=bool) & live
+        vehicles = np.nonzero(new)[0]
+        if vehicles.size:
+            slots = self._slot[vehicles]
+            self._history[slots, vehicles] = np.asarray(raw, dtype=np.int8)[vehicles]
+            self._slot[vehicles] = (slots + 1) % self.config.raise_n
+        confirmed = np.zeros_like(self.level)
+        for level in range(1, 4):
+            confirmed += ((self._history >= level).sum(axis=0) >= self.config.raise_m).astype(np.int8)
+        levels = np.arange(1, 4)[:, None, None]
+        t_b = t[None, :, None]
+        # confirmation refreshes a level's time; a tick without a prediction refreshes the levels it shows
+        refresh = (new[None, :, None] & (confirmed[None] >= levels)) | (stale[None, :, None] & (self.level[None] >= levels))
+        self._last = np.where(refresh, np.maximum(self._last, t_b), self._last)
+        held = (t_b - self._last) < self.config.hold_s
+        shown = ((confirmed[None] >= levels) & new[None, :, None]) | held | (stale[None, :, None] & (self.level[None] >= levels))
+        self.level = np.where(live[:, None], shown.sum(axis=0).astype(np.int8), self.level)
+        return self.level.copy()
+
+
+def level_names(levels: np.ndarray) -> list[str]:
+    """``(O,)`` integer levels -> their names."""
+    return [LEVEL_NAMES[int(v)] for v in np.asarray(levels).ravel()]
