@@ -91,6 +91,8 @@ def add_alert_arguments(parser: argparse.ArgumentParser) -> None:
                         help="raise a level when M of the last N predicted ticks reach it (default 2/3)")
     parser.add_argument("--alert-hold", type=float, metavar="S", default=2.0,
                         help="seconds a level is held after its last confirmation before it is lowered (default 2)")
+    parser.add_argument("--no-alert-escalation", dest="alert_escalate", action="store_false",
+                        help="apply M/N also to a higher level while an alert stands (default: shown at once)")
 
 
 def alert_config_from_args(args):
@@ -103,7 +105,7 @@ def alert_config_from_args(args):
         raise InputError("--alert-persistence", f"{args.alert_persistence!r} is not M/N, e.g. 2/3") from None
     try:
         return AlertConfig(horizons=horizons, question=args.alert_question, raise_m=m, raise_n=n,
-                           hold_s=args.alert_hold)
+                           hold_s=args.alert_hold, escalate=args.alert_escalate)
     except ValueError as exc:
         raise InputError("alert options", str(exc)) from None
 

@@ -13,6 +13,9 @@ the spirit of DAIDALUS's bands (``none < preventive < corrective < warning``):
   longest horizon predicted);
 * **persistence**: a level is *confirmed* when at least ``M`` of the last ``N``
   ticks with a prediction had a raw level at least that high (default 2 of 3);
+* **escalation**: while an alert stands, a higher raw level is confirmed at once
+  (``escalate``, default on), so persistence delays only alerts out of a quiet
+  sky;
 * **hold**: the reported level stays at a confirmed level for ``hold_s`` seconds
   after its last confirmation before it is lowered (default 2 s); raising is
   immediate once confirmed.
@@ -76,6 +79,11 @@ class AlertConfig:
     hold_s : float
         Seconds a confirmed level is kept after its last confirmation before
         it is lowered (default 2; 0 lowers at once).
+    escalate : bool
+        While an alert stands (reported level above ``none``), a higher raw
+        level is shown at once, without waiting for ``raise_m`` ticks:
+        persistence then filters alerts out of a quiet sky, not escalations of
+        one already shown (default True).
     """
 
     horizons: tuple[float, ...] | None = None
@@ -83,6 +91,7 @@ class AlertConfig:
     raise_m: int = 2
     raise_n: int = 3
     hold_s: float = 2.0
+    escalate: bool = True
 
     def __post_init__(self) -> None:
         if self.horizons is not None:
@@ -229,6 +238,9 @@ class AlertTracker:
         confirmed = np.zeros_like(self.level)
         for level in range(1, 4):
             confirmed += ((self._history >= level).sum(axis=0) >= self.config.raise_m).astype(np.int8)
+        if self.config.escalate:
+            standing = new[:, None] & (self.level > 0)
+            confirmed = np.where(standing, np.maximum(confirmed, np.asarray(raw, dtype=np.int8)), confirmed)
         levels = np.arange(1, 4)[:, None, None]
         t_b = t[None, :, None]
         # confirmation refreshes a level's time; a tick without a prediction refreshes the levels it shows

@@ -1,0 +1,162 @@
+"""Alert levels, time to violation, persistence and hold (premonitor.monitor.alerts)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from premonitor.geometry.obstacles import ObstacleSet, square
+from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
+from premonitor.monitor.factory import MonitorSettings, build_monitor
+
+
+def test_raw_levels_pick_the_shortest_horizon_reaching_theta():
+    steps = AlertConfig().steps((2.0, 4.0, 6.0), 0.4)
+    assert steps.tolist() == [15, 10, 5]
+    n = 15
+    bounds = np.zeros((4, n, 1))
+    bounds[1, 14:] = 0.96          # reaches theta only at 6 s: preventive
+    bounds[2, 9:] = 0.96           # at 4 s: corrective
+    bounds[3, 4:] = 0.96           # at 2 s: warning
+    bounds[0, :] = 0.94            # never
+    assert raw_levels(bounds, steps, 0.95)[:, 0].tolist() == [0, 1, 2, 3]
+    # fewer horizons give the most urgent levels: (4, 2) s -> corrective, warning
+    steps2 = AlertConfig(horizons=(4.0, 2.0)).steps((2.0, 4.0, 6.0), 0.4)
+    assert steps2.tolist() == [0, 10, 5]
+    assert raw_levels(bounds, steps2, 0.95)[:, 0].tolist() == [0, 0, 2, 3]
+    # NaN never reaches theta (the monitor masks unknown ticks itself)
+    assert raw_levels(np.full((1, n, 1), np.nan), steps, 0.95).tolist() == [[0]]
+
+
+def test_time_to_violation_is_the_first_step_reaching_theta():
+    within = np.zeros((3, 15, 2))
+    within[0, 6:, 0] = 0.99                          # step 7 -> 2.8 s
+    within[1, :, 1] = np.linspace(0.1, 0.97, 15)     # first >= 0.95 at the last step
+    ttv = time_to_violation(within, 0.4, 0.95)
+    assert ttv[0, 0] == pytest.approx(2.8)
+    assert ttv[1, 1] == pytest.approx(6.0)
+    assert np.isnan(ttv[0, 1]) and np.isnan(ttv[2]).all()
+
+
+def test_config_is_checked():
+    with pytest.raises(ValueError):
+        AlertConfig(horizons=(2.0, 4.0))          # not longest first
+    with pytest.raises(ValueError):
+        AlertConfig(raise_m=3, raise_n=2)
+    with pytest.raises(ValueError):
+        AlertConfig(hold_s=-1.0)
+    with pytest.raises(ValueError):
+        AlertConfig(question="maybe")
+    with pytest.raises(ValueError):
+        AlertConfig(horizons=(8.0, 4.0, 2.0)).resolved((2.0, 4.0, 6.0))
+    with pytest.raises(ValueError):
+        AlertConfig(horizons=(1.0,)).steps((2.0,), 0.4)   # 2.5 steps
+
+
+def _run(tracker, raws, dt=0.4, predicted=None):
+    out = []
+    for i, raw in enumerate(raws):
+        p = True if predicted is None else predicted[i]
+        out.append(int(tracker.update(np.array([i * dt]), np.array([[raw]], np.int8), np.array([p]))[0, 0]))
+    return out
+
+
+def test_m_of_n_raises_and_hold_lowers():
+    tracker = AlertTracker(AlertConfig(raise_m=2, raise_n=3, hold_s=2.0), 1, 1)
+    # a single-tick blip is not confirmed; two of three are
+    levels = _run(tracker, [3, 0, 0, 0, 3, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])
+    assert levels[:4] == [0, 0, 0, 0]
+    assert levels[6] == 3                          # 3, 0, 3 in the window
+    # confirmed at t = 2.4 (and 2.8: window 0,3,0 has only one): held until 2.4 + 2 s
+    assert levels[7:11] == [3, 3, 3, 3]            # t = 2.8 .. 4.0
+    assert levels[11] == 0                         # t = 4.4 >= 2.4 + 2.0
+    assert max(levels[11:]) == 0
+
+
+def test_no_persistence_follows_raw_levels():
+    tracker = AlertTracker(AlertConfig(raise_m=1, raise_n=1, hold_s=0.0), 1, 1)
+    raws = [0, 1, 3, 2, 0, 3, 0]
+    assert _run(tracker, raws) == raws
+
+
+def test_lowering_goes_through_held_levels():
+    tracker = AlertTracker(AlertConfig(raise_m=1, raise_n=1, hold_s=1.0), 1, 1)
+    levels = _run(tracker, [3, 2, 2, 2, 0, 0, 0, 0], dt=0.5)
+    # warning confirmed at t=0, held while less than 1 s old; corrective confirmed up to t=1.5, held to 2.5
+    assert levels == [3, 3, 2, 2, 2, 0, 0, 0]
+
+
+def test_ticks_without_prediction_never_lower():
+    tracker = AlertTracker(AlertConfig(raise_m=1, raise_n=1, hold_s=1.0), 1, 1)
+    levels = _run(tracker, [2, 0, 0, 0, 0, 0, 0, 0], dt=0.5,
+                  predicted=[True, False, False, False, False, True, True, True])
+    # unknown ticks at 0.5..2.0 keep corrective and restart its hold; lowered 1 s after the last one
+    assert levels == [2, 2, 2, 2, 2, 2, 0, 0]
+
+
+def test_batch_vehicles_are_independent():
+    tracker = AlertTracker(AlertConfig(raise_m=2, raise_n=3, hold_s=0.0), 3, 2)
+    raw = np.array([[3, 0], [1, 1], [0, 2]], np.int8)
+    for k in range(2):
+        out = tracker.update(np.full(3, 0.4 * k), raw, np.array([True, True, False]))
+    assert out.tolist() == [[3, 0], [1, 1], [0, 0]]
+    tracker.reset(np.array([0]))
+    assert tracker.level.tolist() == [[0, 0], [1, 1], [0, 0]]
+
+
+def _straight_track(n=40, speed=15.0):
+    from premonitor.io.track import Track
+    t = np.arange(n) * 0.4
+    return Track(t, speed * t, np.zeros(n), np.full(n, speed), np.zeros(n))
+
+
+def test_monitor_reports_alerts_and_time_to_violation():
+    # obstacle 60 m ahead on the path of a vehicle at 15 m/s: 4 s away at t = 0
+    track = _straight_track()
+    obstacles = ObstacleSet((square(60.0, 0.0, 4.0, "ahead"), square(60.0, 200.0, 4.0, "far")))
+    settings = MonitorSettings(method="sampling", samples_per_point=10, grid_points=7)
+    monitor = build_monitor(obstacles, settings)
+    results = monitor.replay(track)
+    record = results[3].to_dict()
+    assert set(record) >= {"alert", "alert_raw", "time_to_violation_s"}
+    assert len(record["alert"]) == 2 and record["alert"][1] == "none"
+    for r in results:
+        assert r.time_to_violation is not None
+        assert np.isnan(r.time_to_violation[1])
+        # the within-horizon bounds at the monitor's horizons are rows of the per-step bounds
+        assert np.array_equal(r.within_steps[np.array(monitor.steps) - 1], r.probability_within)
+        ttv = r.time_to_violation[0]
+        if np.isfinite(ttv):
+            # the distance left divided by speed is about the time to violation (entry at x = 58)
+            assert abs(ttv - (58.0 - 15.0 * r.t) / 15.0) <= 0.8
+    raws = [int(r.alert_raw[0]) for r in results]
+    assert max(raws) == 3                      # warning before it passes through
+    first_warning = next(i for i, v in enumerate(raws) if v == 3)
+    # 2 of 3: reported one tick after the first raw warning at the latest, never before it
+    shown = [int(r.alert[0]) for r in results]
+    assert shown.index(3) in (first_warning, first_warning + 1)
+    json.dumps(record)
+
+
+def test_monitor_skipped_tick_keeps_the_level():
+    track = _straight_track(12)
+    obstacles = ObstacleSet((square(60.0, 0.0, 4.0, "ahead"),))
+    monitor = build_monitor(obstacles, MonitorSettings(method="sampling", samples_per_point=10, grid_points=7))
+    results = [monitor.update(track.t[i], track.x[i], track.y[i], track.vx[i], track.vy[i]) for i in range(8)]
+    level = int(results[-1].alert[0])
+    assert level > 0
+    skipped = monitor.update(track.t[7], track.x[7], track.y[7], track.vx[7], track.vy[7])   # repeated timestamp
+    assert skipped.status.value == "SKIPPED"
+    d = skipped.to_dict()
+    assert d["alert_raw"] is None and d["time_to_violation_s"] is None
+    assert int(skipped.alert[0]) == level
+
+
+def test_escalation_of_a_standing_alert_is_immediate():
+    raws = [1, 1, 3, 3, 0]
+    with_escalation = _run(AlertTracker(AlertConfig(raise_m=2, raise_n=3, hold_s=0.0), 1, 1), raws)
+    without = _run(AlertTracker(AlertConfig(raise_m=2, raise_n=3, hold_s=0.0, escalate=False), 1, 1), raws)
+    assert with_escalation[:4] == [0, 1, 3, 3]
+    assert without[:4] == [0, 1, 1, 3]
+    # out of a quiet sky persistence still applies
+    assert _run(AlertTracker(AlertConfig(hold_s=0.0), 1, 1), [3, 0, 0])[0] == 0
