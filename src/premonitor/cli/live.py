@@ -50,6 +50,9 @@ def register(subparsers) -> None:
     parser.set_defaults(method=None)  # reach when --table is given, else sampling
     parser.add_argument("--jsonl", metavar="OUT", default="-",
                         help="write one JSON object per record to OUT ('-', the default, for stdout)")
+    parser.add_argument("--emit", metavar="udpout:HOST:PORT",
+                        help="also send MAVLink COLLISION messages for the alert levels to this address "
+                             "(on a change of level, refreshed at 1 Hz while an alert stands; docs/live.md)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow listening on a non-loopback address (e.g. udpin:0.0.0.0:14550)")
     parser.add_argument("--ref", type=_ref, metavar="LAT,LON",
@@ -75,17 +78,19 @@ def run(args) -> int:
     """Run ``premonitor live`` with parsed ``args``; returns the exit code (0 after a stop)."""
     from premonitor.io.obstacles import read_obstacles
     from premonitor.live import JsonlWriter, LiveConfig, LiveMonitor, parse_endpoint
+    from premonitor.live.emit import CollisionEmitter
 
     if args.method is None:
         args.method = "reach" if args.table else "sampling"
     endpoint = parse_endpoint(args.endpoint, allow_remote=args.allow_remote)
+    emitter = None if args.emit is None else CollisionEmitter(args.emit)
     settings = settings_from_args(args)
     obstacles = read_obstacles(args.obstacles)
     config = LiveConfig(silence_timeout=args.silence_timeout, reboot_threshold=args.reboot_threshold, ref=args.ref,
                         position_source=args.source,
                         system_ids=None if args.system_ids is None else frozenset(args.system_ids))
     try:
-        live = LiveMonitor(obstacles, settings, endpoint, config)
+        live = LiveMonitor(obstacles, settings, endpoint, config, emitter=emitter)
     except ImportError as exc:
         raise InputError("--method reach", f"the reach table predictor is not available ({exc}); "
                                            f"use --method sampling") from None

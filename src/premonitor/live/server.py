@@ -142,6 +142,9 @@ class LiveMonitor:
         Allow a non-loopback host in a string ``endpoint``.
     monitor_factory : callable, optional
         ``factory(system_id) -> Monitor``, overriding ``obstacles``/``settings``.
+    emitter : CollisionEmitter, optional
+        Also sends MAVLink ``COLLISION`` messages for the records' alert levels
+        (:mod:`premonitor.live.emit`); :meth:`run` refreshes standing alerts.
 
     Raises
     ------
@@ -154,7 +157,7 @@ class LiveMonitor:
     def __init__(self, obstacles: ObstacleSet | None = None, settings: MonitorSettings = MonitorSettings(),
                  endpoint: str | Endpoint = "udpin:127.0.0.1:14550", config: LiveConfig = LiveConfig(),
                  sink: Sink | None = None, *, allow_remote: bool = False,
-                 monitor_factory: MonitorFactory | None = None) -> None:
+                 monitor_factory: MonitorFactory | None = None, emitter=None) -> None:
         self.endpoint = endpoint if isinstance(endpoint, Endpoint) else parse_endpoint(endpoint, allow_remote)
         if monitor_factory is None:
             if obstacles is None:
@@ -162,6 +165,7 @@ class LiveMonitor:
             monitor_factory = default_factory(obstacles, settings)
         self.config = config
         self.sink = sink
+        self.emitter = emitter
         self.tracker = VehicleTracker(monitor_factory, config)
         self.decoder = FrameDecoder()
         self.counts = ReceiveCounts()
@@ -256,6 +260,10 @@ class LiveMonitor:
         return self.tracker.check_silence(now, wall)
 
     def _emit(self, records: list[LiveRecord]) -> None:
+        if self.emitter is not None:
+            for record in records:
+                self.emitter(record)
+            self.emitter.refresh()
         if self.sink is None or not records:
             return
         for record in records:
@@ -324,6 +332,8 @@ class LiveMonitor:
                     break
         finally:
             self._stop.clear()  # a later run() starts afresh
+            if self.emitter is not None:
+                self.emitter.close()
             flush = getattr(self.sink, "flush", None)
             if flush is not None:
                 flush()
@@ -332,4 +342,5 @@ class LiveMonitor:
     def summary(self) -> dict:
         """Counters of reception, decoding and every vehicle."""
         endpoint = self.address_text if self._sock is not None else str(self.endpoint)
-        return {"endpoint": endpoint, **self.counts.as_dict(), **self.tracker.summary()}
+        extra = {} if self.emitter is None else {"collision_messages_sent": self.emitter.sent}
+        return {"endpoint": endpoint, **self.counts.as_dict(), **extra, **self.tracker.summary()}
