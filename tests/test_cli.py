@@ -85,7 +85,7 @@ def test_geojson_obstacles(files):
         {"type": "Feature", "properties": {"name": "g"},
          "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [5, 0], [5, 5], [0, 5], [0, 0]]]}}]}))
     proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.geojson"), "--samples", "5",
-                "--jsonl", "-")
+                "--obstacle-crs", "local", "--jsonl", "-")
     assert proc.returncode == 0 and json.loads(proc.stdout.splitlines()[0])["obstacles"] == ["g"]
 
 

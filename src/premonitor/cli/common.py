@@ -117,3 +117,39 @@ def settings_from_args(args):
                            threshold=args.threshold, samples_per_point=args.samples, seed=args.seed,
                            sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table,
                            alerts=alert_config_from_args(args))
+
+
+def add_obstacle_arguments(parser: argparse.ArgumentParser, ref: bool = True) -> None:
+    """``--obstacle-crs`` (and ``--ref``) for commands that read an obstacle file."""
+    parser.add_argument("--obstacle-crs", choices=("wgs84", "local"), default="wgs84",
+                        help="GeoJSON obstacle coordinates: wgs84 longitude/latitude per RFC 7946 (default), "
+                             "projected about --ref or the track's reference; or local ENU metres")
+    if ref:
+        parser.add_argument("--ref", type=parse_ref, metavar="LAT,LON",
+                            help="reference point of the ENU plane for lon/lat obstacles "
+                                 "(default: the reference the track records)")
+
+
+def parse_ref(text: str) -> tuple[float, float]:
+    """argparse type: ``LAT,LON`` in degrees."""
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON in degrees") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+        raise argparse.ArgumentTypeError(f"{text!r}: latitude must be in [-90, 90], longitude in [-180, 180]")
+    return lat, lon
+
+
+def load_obstacles(args, track=None):
+    """Obstacles of ``args.obstacles`` in ENU metres, lon/lat projected about ``--ref`` or the track's reference."""
+    from premonitor.io.obstacles import is_geodetic_file, read_obstacles
+    from premonitor.io.track import track_reference
+    ref = getattr(args, "ref", None)
+    if ref is None and track is not None and is_geodetic_file(args.obstacles, args.obstacle_crs):
+        ref = track_reference(track)
+        if ref is None:
+            raise InputError(args.obstacles, "GeoJSON obstacles are WGS84 longitude/latitude (RFC 7946), and the "
+                                             "track records no reference point: pass --ref LAT,LON (the point "
+                                             "its ENU frame is about), or --obstacle-crs local for metres")
+    return read_obstacles(args.obstacles, ref=ref, crs=args.obstacle_crs)

@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from premonitor.cli.common import add_monitor_arguments, open_output, positive_float, positive_int, settings_from_args
+from premonitor.cli.common import add_monitor_arguments, add_obstacle_arguments, open_output, positive_float, positive_int, settings_from_args
 from premonitor.io.errors import InputError
 
 
@@ -45,7 +45,10 @@ def register(subparsers) -> None:
                     "with the output flushed. Listens on loopback only unless --allow-remote is given.")
     parser.add_argument("endpoint", help="udpin:HOST:PORT to listen on, e.g. udpin:127.0.0.1:14550 "
                                          "(port 0: an ephemeral port, printed on stderr)")
-    parser.add_argument("--obstacles", required=True, help="obstacle file (.toml or .geojson, ENU metres)")
+    parser.add_argument("--obstacles", required=True,
+                        help="obstacle file (.toml in ENU metres, or .geojson in WGS84 lon/lat, projected about "
+                             "--ref or the link's first fix)")
+    add_obstacle_arguments(parser, ref=False)
     add_monitor_arguments(parser)
     parser.set_defaults(method=None)  # reach when --table is given, else sampling
     parser.add_argument("--jsonl", metavar="OUT", default="-",
@@ -76,7 +79,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Run ``premonitor live`` with parsed ``args``; returns the exit code (0 after a stop)."""
-    from premonitor.io.obstacles import read_obstacles
+    from premonitor.io.obstacles import is_geodetic_file, read_geojson_lonlat, read_obstacles
     from premonitor.live import JsonlWriter, LiveConfig, LiveMonitor, parse_endpoint
     from premonitor.live.emit import CollisionEmitter
 
@@ -85,7 +88,16 @@ def run(args) -> int:
     endpoint = parse_endpoint(args.endpoint, allow_remote=args.allow_remote)
     emitter = None if args.emit is None else CollisionEmitter(args.emit)
     settings = settings_from_args(args)
-    obstacles = read_obstacles(args.obstacles)
+    if is_geodetic_file(args.obstacles, args.obstacle_crs) and args.ref is None:
+        # lon/lat obstacles about the live link's origin: the first GLOBAL_POSITION_INT fix. A LOCAL_POSITION_NED
+        # frame is about the autopilot's origin, which the link does not give: those fixes cannot meet them
+        if args.source == "local":
+            raise InputError("--source local", "lon/lat (GeoJSON) obstacles need --ref LAT,LON, the autopilot's "
+                                               "local origin, to be placed in a LOCAL_POSITION_NED frame")
+        args.source = "global"
+        obstacles = read_geojson_lonlat(args.obstacles)
+    else:
+        obstacles = read_obstacles(args.obstacles, ref=args.ref, crs=args.obstacle_crs)
     config = LiveConfig(silence_timeout=args.silence_timeout, reboot_threshold=args.reboot_threshold, ref=args.ref,
                         position_source=args.source,
                         system_ids=None if args.system_ids is None else frozenset(args.system_ids))

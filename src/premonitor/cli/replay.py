@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
-from premonitor.cli.common import add_monitor_arguments, open_output, settings_from_args
+from premonitor.cli.common import (add_monitor_arguments, add_obstacle_arguments, load_obstacles, open_output,
+                                  settings_from_args)
 
 
 def register(subparsers) -> None:
@@ -14,7 +15,9 @@ def register(subparsers) -> None:
         description="Replay a track (CSV or JSON Lines: t,x,y,vx,vy in local ENU metres) through the monitor "
                     "and write one JSON object per tick.")
     parser.add_argument("track", help="track file (.csv or .jsonl)")
-    parser.add_argument("--obstacles", required=True, help="obstacle file (.toml or .geojson, ENU metres)")
+    parser.add_argument("--obstacles", required=True,
+                        help="obstacle file (.toml in ENU metres, or .geojson in WGS84 lon/lat)")
+    add_obstacle_arguments(parser)
     add_monitor_arguments(parser)
     parser.add_argument("--jsonl", metavar="OUT", help="write one JSON object per tick to OUT ('-' for stdout)")
     parser.add_argument("--figure", metavar="PNG", help="also draw the replay to this image file")
@@ -22,14 +25,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from premonitor.io.obstacles import read_obstacles
     from premonitor.io.track import read_track
     from premonitor.monitor.factory import build_monitor
     from premonitor.monitor.monitor import summarize
 
     settings = settings_from_args(args)
     track = read_track(args.track)
-    obstacles = read_obstacles(args.obstacles)
+    obstacles = load_obstacles(args, track)
     monitor = build_monitor(obstacles, settings)
     out = open_output(args.jsonl)
     results = []

@@ -85,3 +85,52 @@ def geodetic_to_enu(lat_deg: ArrayLike, lon_deg: ArrayLike, lat0: float, lon0: f
     east = -np.sin(lam) * dx + np.cos(lam) * dy
     north = -np.sin(phi) * np.cos(lam) * dx - np.sin(phi) * np.sin(lam) * dy + np.cos(phi) * dz
     return east, north
+
+
+def enu_to_geodetic(east: ArrayLike, north: ArrayLike, lat0: float, lon0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`geodetic_to_enu`: tangent-plane metres back to latitude/longitude.
+
+    Returns the latitude and longitude of the point at ellipsoidal height 0
+    that :func:`geodetic_to_enu` (heights 0) maps to ``(east, north)``: a point
+    of the reference's ENU frame goes to ECEF and to geodetic coordinates
+    (Bowring's iteration), and a few fixed-point corrections through the
+    forward projection remove the offset of the tangent plane above the
+    ellipsoid, so the pair round-trips to well under a millimetre within
+    100 km.
+
+    Parameters
+    ----------
+    east, north : array_like
+        Metres east and north of the reference point.
+    lat0, lon0 : float
+        Reference point (degrees).
+
+    Returns
+    -------
+    lat_deg, lon_deg : numpy.ndarray
+    """
+    east, north = (np.asarray(v, dtype=float) for v in (east, north))
+    aim_e, aim_n = east, north
+    lat, lon = _plane_to_geodetic(aim_e, aim_n, lat0, lon0)
+    for _ in range(4):          # move the aim point by what the forward projection misses
+        e, n = geodetic_to_enu(lat, lon, lat0, lon0)
+        aim_e, aim_n = aim_e + (east - e), aim_n + (north - n)
+        lat, lon = _plane_to_geodetic(aim_e, aim_n, lat0, lon0)
+    return lat, lon
+
+
+def _plane_to_geodetic(east, north, lat0, lon0):
+    """Latitude/longitude of the tangent-plane point ``(east, north, 0)`` (ECEF, Bowring)."""
+    X0, Y0, Z0 = geodetic_to_ecef(lat0, lon0, 0.0)
+    phi, lam = np.radians(lat0), np.radians(lon0)
+    X = X0 - np.sin(lam) * east - np.sin(phi) * np.cos(lam) * north
+    Y = Y0 + np.cos(lam) * east - np.sin(phi) * np.sin(lam) * north
+    Z = Z0 + np.cos(phi) * north
+    lon = np.arctan2(Y, X)
+    p = np.hypot(X, Y)
+    lat = np.arctan2(Z, p * (1.0 - WGS84_E2))
+    for _ in range(6):
+        n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(lat) ** 2)
+        h = p / np.cos(lat) - n
+        lat = np.arctan2(Z, p * (1.0 - WGS84_E2 * n / (n + h)))
+    return np.degrees(lat), np.degrees(lon)

@@ -7,6 +7,13 @@ JSON Lines (``.jsonl``): one object per line with the same keys.
 
 Rows are kept as read (no sorting, no dropping): repeated, out-of-order or
 non-finite rows are the monitor's business, which reports them per tick.
+
+Reference point: a track projected from geodetic positions records the point
+of its ENU plane as comment lines ``# ref_lat: LAT`` and ``# ref_lon: LON``
+(degrees; JSON Lines: a first line ``{"#": "reference", "ref_lat": ..,
+"ref_lon": ..}``).  :func:`read_track` puts them in ``metadata`` and
+:func:`track_reference` returns them, so lon/lat obstacles can be projected
+about the same point.
 """
 
 from __future__ import annotations
@@ -108,6 +115,31 @@ def _rows_to_track(rows: list[tuple[int, dict]], source: str, columns: list[str]
     return Track(**{c: np.array(v) for c, v in data.items()}, name=str(source))
 
 
+def track_reference(track: Track) -> tuple[float, float] | None:
+    """The ``(lat, lon)`` the track's ENU plane is about, if it records one."""
+    lat, lon = track.metadata.get("ref_lat"), track.metadata.get("ref_lon")
+    if lat is None or lon is None:
+        return None
+    return float(lat), float(lon)
+
+
+def _reference_metadata(pairs, source: str) -> dict:
+    """``ref_lat``/``ref_lon`` values (text or numbers) checked as degrees."""
+    meta = {}
+    for key, value in pairs:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise InputError(source, f"{key} {value!r} is not a number") from None
+        limit = 90.0 if key == "ref_lat" else 180.0
+        if not (math.isfinite(number) and abs(number) <= limit):
+            raise InputError(source, f"{key} {value!r} is not a {'latitude' if limit == 90 else 'longitude'} in degrees")
+        meta[key] = number
+    if len(meta) == 1:
+        raise InputError(source, "the track records only one of ref_lat / ref_lon")
+    return meta
+
+
 def read_track(path: str | Path) -> Track:
     """Read a track from CSV or JSON Lines (by suffix ``.jsonl``/``.ndjson``).
 
@@ -130,7 +162,7 @@ def read_track(path: str | Path) -> Track:
     source = str(path)
     text = read_text(path)
     if path.suffix.lower() in (".jsonl", ".ndjson"):
-        rows, columns = [], set()
+        rows, columns, meta = [], set(), {}
         for number, raw in enumerate(text.splitlines(), start=1):
             if not raw.strip():
                 continue
@@ -140,11 +172,16 @@ def read_track(path: str | Path) -> Track:
                 raise InputError(source, f"invalid JSON: {exc.msg}", number) from None
             if not isinstance(obj, dict):
                 raise InputError(source, "each line must be a JSON object", number)
+            if "#" in obj:          # a metadata line (the reference point)
+                meta.update(_reference_metadata([(k, obj[k]) for k in ("ref_lat", "ref_lon") if k in obj], source))
+                continue
             columns.update(obj)
             rows.append((number, {k: (None if v is None else str(v)) for k, v in obj.items()}))
         if not rows:
             raise InputError(source, "no data rows")
-        return _rows_to_track(rows, source, sorted(columns))
+        track = _rows_to_track(rows, source, sorted(columns))
+        track.metadata.update(meta)
+        return track
     lines = [(i, raw) for i, raw in enumerate(text.splitlines(), start=1)
              if raw.strip() and not raw.lstrip().startswith("#")]
     if not lines:
@@ -156,7 +193,11 @@ def read_track(path: str | Path) -> Track:
         if len(values) != len(header):
             raise InputError(source, f"expected {len(header)} fields, found {len(values)}", number)
         rows.append((number, {h: v.strip() for h, v in zip(header, values)}))
-    return _rows_to_track(rows, source, header)
+    track = _rows_to_track(rows, source, header)
+    refs = [tuple(part.strip() for part in raw.lstrip()[1:].split(":", 1)) for raw in text.splitlines()
+            if raw.lstrip().startswith("#") and raw.lstrip()[1:].strip().startswith(("ref_lat:", "ref_lon:"))]
+    track.metadata.update(_reference_metadata(refs, source))
+    return track
 
 
 def write_track(track: Track, path: str | Path, comment: str | None = None) -> None:
@@ -172,11 +213,16 @@ def write_track(track: Track, path: str | Path, comment: str | None = None) -> N
     path = Path(path)
     columns = list(REQUIRED_COLUMNS) + [c for c in OPTIONAL_COLUMNS if getattr(track, c) is not None]
     arrays = [getattr(track, c) for c in columns]
+    ref = track_reference(track)
     if path.suffix.lower() in (".jsonl", ".ndjson"):
         with path.open("w", encoding="utf-8") as f:
+            if ref is not None:
+                f.write(json.dumps({"#": "reference", "ref_lat": ref[0], "ref_lon": ref[1]}) + "\n")
             for i in range(len(track)):
                 f.write(json.dumps({c: float(a[i]) for c, a in zip(columns, arrays)}) + "\n")
         return
+    if ref is not None and "ref_lat:" not in (comment or ""):
+        comment = "\n".join(([comment] if comment else []) + [f"ref_lat: {ref[0]!r}", f"ref_lon: {ref[1]!r}"])
     with path.open("w", encoding="utf-8", newline="") as f:
         if comment:
             for line in comment.splitlines():

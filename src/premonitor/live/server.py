@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import IO
 
 from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.io.obstacles import GeodeticObstacles
 from premonitor.live.base import Endpoint, LiveConfig, LiveRecord, parse_endpoint
 from premonitor.live.mavlink import DecodeCounts, FrameDecoder, fix_from_message
 from premonitor.live.tracker import MonitorFactory, VehicleTracker
@@ -99,8 +100,13 @@ class ReceiveCounts:
         return d
 
 
-def default_factory(obstacles: ObstacleSet, settings: MonitorSettings) -> MonitorFactory:
+def default_factory(obstacles: ObstacleSet | GeodeticObstacles, settings: MonitorSettings,
+                    ref_of=None) -> MonitorFactory:
     """``factory(system_id) -> Monitor`` from the monitor settings.
+
+    ``obstacles`` may be :class:`~premonitor.io.obstacles.GeodeticObstacles`
+    (lon/lat, not yet projected); then ``ref_of()`` gives the reference point
+    when a vehicle's monitor is built (the live link's origin).
 
     A prototype monitor is built at once, so bad settings (a missing table)
     fail here and not at the first message.  A loaded reach table (and its
@@ -108,15 +114,30 @@ def default_factory(obstacles: ObstacleSet, settings: MonitorSettings) -> Monito
     built per vehicle with the same seed, so a vehicle's answers do not depend
     on the others.
     """
-    prototype = build_monitor(obstacles, settings)
+    geodetic = isinstance(obstacles, GeodeticObstacles)
+    if geodetic and ref_of is None:
+        raise ValueError("lon/lat obstacles need ref_of, the live link's reference point")
+    # lon/lat obstacles are projected when the first vehicle appears (the link's origin is known then);
+    # the prototype, for checking the settings at once, uses them about their own first vertex
+    local = obstacles.project((obstacles.rings[0][0, 1], obstacles.rings[0][0, 0])) if geodetic else obstacles
+    prototype = build_monitor(local, settings)
     shared = prototype.predictor if settings.method == "reach" else None
     grid = prototype.filter.grid  # the table's grid for reach, the default grid otherwise
-    first = [prototype]
+    first = [] if geodetic else [prototype]
+    projected = {}
 
     def factory(system_id: int):
         if first:
             return first.pop()
-        return build_monitor(obstacles, settings, grid=grid, predictor=shared)
+        if not geodetic:
+            return build_monitor(obstacles, settings, grid=grid, predictor=shared)
+        ref = ref_of()
+        if ref is None:
+            raise ValueError("lon/lat obstacles cannot be placed in a LOCAL_POSITION_NED frame without --ref")
+        if ref not in projected:
+            projected[ref] = obstacles.project(ref)
+            log.info("obstacles projected about lat %.7f, lon %.7f", *ref)
+        return build_monitor(projected[ref], settings, grid=grid, predictor=shared)
 
     return factory
 
@@ -162,7 +183,7 @@ class LiveMonitor:
         if monitor_factory is None:
             if obstacles is None:
                 raise ValueError("LiveMonitor needs obstacles or a monitor_factory")
-            monitor_factory = default_factory(obstacles, settings)
+            monitor_factory = default_factory(obstacles, settings, ref_of=lambda: self.tracker.ref)
         self.config = config
         self.sink = sink
         self.emitter = emitter

@@ -163,6 +163,11 @@ class VehicleTracker:
             self.counts.invalid_fixes += 1
             return []
         vehicle = self.vehicles.get(fix.system_id)
+        if fix.is_geodetic and self.ref is None and (vehicle is None or vehicle.source != LOCAL_POSITION_NED):
+            # before a new vehicle's monitor is built: lon/lat obstacles are projected about this point
+            self.ref = (fix.north, fix.east)
+            log.info("reference point from the first fix of system %d: lat %.7f, lon %.7f",
+                     fix.system_id, *self.ref)
         notes = []
         if vehicle is None:
             vehicle = VehicleState(fix.system_id, self.factory(fix.system_id), first_seen=now,
@@ -181,10 +186,6 @@ class VehicleTracker:
             else:
                 self.counts.superseded += 1
                 return []
-        if fix.is_geodetic and self.ref is None:
-            self.ref = (fix.north, fix.east)
-            log.info("reference point from the first fix of system %d: lat %.7f, lon %.7f",
-                     fix.system_id, *self.ref)
         if vehicle.last_boot_ms is not None and \
                 fix.time_boot_ms < vehicle.last_boot_ms - cfg.reboot_threshold * 1000.0:
             back = (vehicle.last_boot_ms - fix.time_boot_ms) * 1e-3
