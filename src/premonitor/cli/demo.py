@@ -53,6 +53,8 @@ def register(subparsers) -> None:
     parser.set_defaults(method="reach")
     parser.add_argument("--figure", default="premonitor-demo.png", help="figure to write (default premonitor-demo.png)")
     parser.add_argument("--jsonl", metavar="OUT", help="also write one JSON object per tick to OUT")
+    parser.add_argument("--report", nargs="?", const="premonitor-demo-report.html", default=None, metavar="HTML",
+                        help="also write the replay report page (default premonitor-demo-report.html)")
     parser.set_defaults(func=run)
 
 
@@ -113,6 +115,10 @@ def run(args) -> int:
     fig.savefig(args.figure, dpi=120)
     plt.close(fig)
     print(f"figure: {args.figure}")
+    if args.report:
+        from premonitor.report import report_data, write_report
+        data = report_data(track, obstacles, monitor, results, title="premonitor demo: ALFA Carbon-Z flight")
+        print(f"report: {write_report(args.report, data)}")
     return 0
 
 

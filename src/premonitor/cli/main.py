@@ -15,7 +15,8 @@ import sys
 
 from premonitor.io.errors import InputError
 
-SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live")
+SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live",
+               "report")
 
 
 def build_parser() -> argparse.ArgumentParser:
