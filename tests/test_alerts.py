@@ -160,3 +160,40 @@ def test_escalation_of_a_standing_alert_is_immediate():
     assert without[:4] == [0, 1, 1, 3]
     # out of a quiet sky persistence still applies
     assert _run(AlertTracker(AlertConfig(hold_s=0.0), 1, 1), [3, 0, 0])[0] == 0
+
+
+def _reference_levels(raws, predicted, times, m, n, hold, escalate):
+    """The rules of premonitor.monitor.alerts written out for one vehicle and obstacle."""
+    window, last, shown, out = [], {1: -np.inf, 2: -np.inf, 3: -np.inf}, 0, []
+    for raw, pred, t in zip(raws, predicted, times):
+        if pred:
+            window = (window + [raw])[-n:]
+        kept = 0
+        for lv in (1, 2, 3):
+            if pred:
+                support = sum(r >= lv for r in window) >= m or (escalate and shown > 0 and raw >= lv)
+            else:
+                support = shown >= lv
+            if support:
+                last[lv] = max(last[lv], t)
+            if support or t - last[lv] < hold:
+                kept = lv
+        shown = kept
+        out.append(shown)
+    return out
+
+
+@pytest.mark.parametrize("m, n, hold, escalate", [(2, 3, 2.0, True), (2, 3, 1.0, False), (1, 1, 0.0, True),
+                                                  (3, 5, 0.8, True)])
+def test_batch_tracker_matches_the_rules_written_out(m, n, hold, escalate):
+    rng = np.random.default_rng(7)
+    steps, n_v, n_o = 60, 3, 4
+    raws = rng.choice(4, size=(steps, n_v, n_o), p=[0.5, 0.2, 0.15, 0.15]).astype(np.int8)
+    predicted = rng.random((steps, n_v)) > 0.15
+    times = np.cumsum(rng.choice([0.2, 0.4, 1.0], size=(steps, n_v)), axis=0)
+    tracker = AlertTracker(AlertConfig(raise_m=m, raise_n=n, hold_s=hold, escalate=escalate), n_v, n_o)
+    got = np.stack([tracker.update(times[k], raws[k], predicted[k]) for k in range(steps)])
+    for v in range(n_v):
+        for o in range(n_o):
+            want = _reference_levels(raws[:, v, o], predicted[:, v], times[:, v], m, n, hold, escalate)
+            assert got[:, v, o].tolist() == want

@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 class AlertLevel(enum.IntEnum):
@@ -157,13 +158,22 @@ def raw_levels(bound_steps: np.ndarray, level_steps: np.ndarray, threshold: floa
         ``(V, O)`` int8: the highest level whose step's bound is >= theta.
         NaN bounds reach nothing (the caller masks ticks without a prediction).
     """
-    bound_steps = np.asarray(bound_steps, dtype=float)
+    bound_steps = np.ascontiguousarray(bound_steps, dtype=float)
     out = np.zeros(bound_steps.shape[:1] + bound_steps.shape[2:], dtype=np.int8)
-    for level in range(1, 4):
-        step = int(level_steps[level - 1])
-        if step:
-            out = np.where(bound_steps[:, step - 1] >= threshold, np.int8(level), out)
+    _raw_levels(bound_steps, np.ascontiguousarray(level_steps, dtype=np.int64), float(threshold), out)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _raw_levels(bound_steps, level_steps, threshold, out):
+    for v in range(bound_steps.shape[0]):
+        for o in range(bound_steps.shape[2]):
+            level = 0
+            for lv in range(3):
+                step = level_steps[lv]
+                if step > 0 and bound_steps[v, step - 1, o] >= threshold:
+                    level = lv + 1
+            out[v, o] = level
 
 
 def time_to_violation(within_steps: np.ndarray, h: float, threshold: float) -> np.ndarray:
@@ -182,9 +192,21 @@ def time_to_violation(within_steps: np.ndarray, h: float, threshold: float) -> n
     numpy.ndarray
         ``(V, O)`` seconds; NaN where no step up to ``N`` reaches theta.
     """
-    reached = np.asarray(within_steps, dtype=float) >= threshold
-    first = np.argmax(reached, axis=1)
-    return np.where(reached.any(axis=1), (first + 1) * h, np.nan)
+    within_steps = np.ascontiguousarray(within_steps, dtype=float)
+    out = np.empty(within_steps.shape[:1] + within_steps.shape[2:])
+    _time_to_violation(within_steps, float(h), float(threshold), out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _time_to_violation(within_steps, h, threshold, out):
+    for v in range(within_steps.shape[0]):
+        for o in range(within_steps.shape[2]):
+            out[v, o] = np.nan
+            for n in range(within_steps.shape[1]):
+                if within_steps[v, n, o] >= threshold:
+                    out[v, o] = (n + 1) * h
+                    break
 
 
 class AlertTracker:
@@ -226,30 +248,46 @@ class AlertTracker:
             ``(V,)`` bool: the tick has a prediction.  Vehicles without one keep
             their level, and its hold restarts at ``t``.
         """
-        t = np.asarray(t, dtype=float)
-        live = np.isfinite(t)
-        new = np.asarray(predicted, dtype=bool) & live
-        stale = ~np.asarray(predicted, dtype=bool) & live
-        vehicles = np.nonzero(new)[0]
-        if vehicles.size:
-            slots = self._slot[vehicles]
-            self._history[slots, vehicles] = np.asarray(raw, dtype=np.int8)[vehicles]
-            self._slot[vehicles] = (slots + 1) % self.config.raise_n
-        confirmed = np.zeros_like(self.level)
-        for level in range(1, 4):
-            confirmed += ((self._history >= level).sum(axis=0) >= self.config.raise_m).astype(np.int8)
-        if self.config.escalate:
-            standing = new[:, None] & (self.level > 0)
-            confirmed = np.where(standing, np.maximum(confirmed, np.asarray(raw, dtype=np.int8)), confirmed)
-        levels = np.arange(1, 4)[:, None, None]
-        t_b = t[None, :, None]
-        # confirmation refreshes a level's time; a tick without a prediction refreshes the levels it shows
-        refresh = (new[None, :, None] & (confirmed[None] >= levels)) | (stale[None, :, None] & (self.level[None] >= levels))
-        self._last = np.where(refresh, np.maximum(self._last, t_b), self._last)
-        held = (t_b - self._last) < self.config.hold_s
-        shown = ((confirmed[None] >= levels) & new[None, :, None]) | held | (stale[None, :, None] & (self.level[None] >= levels))
-        self.level = np.where(live[:, None], shown.sum(axis=0).astype(np.int8), self.level)
+        t = np.ascontiguousarray(t, dtype=float)
+        raw = np.ascontiguousarray(raw, dtype=np.int8)
+        predicted = np.ascontiguousarray(predicted, dtype=np.bool_)
+        cfg = self.config
+        _advance(self._history, self._slot, self._last, self.level, t, raw, predicted, cfg.raise_m,
+                 float(cfg.hold_s), cfg.escalate)
         return self.level.copy()
+
+
+@njit(cache=True, nogil=True)
+def _advance(history, slot, last, level, t, raw, predicted, raise_m, hold, escalate):
+    """One tick of :meth:`AlertTracker.update`, in place (see the module docstring for the rules)."""
+    n_window = history.shape[0]
+    for v in range(level.shape[0]):
+        now = t[v]
+        if not np.isfinite(now):
+            continue
+        if predicted[v]:
+            s = slot[v]
+            for o in range(level.shape[1]):
+                history[s, v, o] = raw[v, o]
+            slot[v] = (s + 1) % n_window
+        for o in range(level.shape[1]):
+            shown = level[v, o]
+            out = 0
+            for lv in range(1, 4):
+                if predicted[v]:
+                    count = 0
+                    for k in range(n_window):
+                        if history[k, v, o] >= lv:
+                            count += 1
+                    # confirmed by M of N, or an escalation of a standing alert
+                    support = count >= raise_m or (escalate and shown > 0 and raw[v, o] >= lv)
+                else:
+                    support = shown >= lv          # no prediction: what is shown stays
+                if support and now > last[lv - 1, v, o]:
+                    last[lv - 1, v, o] = now
+                if support or now - last[lv - 1, v, o] < hold:
+                    out = lv
+            level[v, o] = out
 
 
 def level_names(levels: np.ndarray) -> list[str]:

@@ -101,6 +101,7 @@ class Monitor:
         self._rows = np.asarray(self.steps) - 1
         self._alert_steps = self.config.alerts.steps(self.config.horizons, self.predictor.h)
         self._alerts = AlertTracker(self.config.alerts, 1, len(self.obstacles))
+        self._no_raw = np.zeros((1, len(self.obstacles)), np.int8)
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
@@ -112,14 +113,13 @@ class Monitor:
         """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
         within_steps = result.within_steps
         predicted = within_steps is not None and result.probability is not None
-        n_o = len(self.obstacles)
         raw = ttv = None
         if predicted:
             threshold = self.config.threshold
             bounds = within_steps if self.config.alerts.question == "within" else self._at_steps
             raw = raw_levels(bounds[None], self._alert_steps, threshold)[0]
             ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
-        level = self._alerts.update(np.array([result.t]), raw[None] if predicted else np.zeros((1, n_o), np.int8),
+        level = self._alerts.update(np.array([result.t]), raw[None] if predicted else self._no_raw,
                                     np.array([predicted]))[0]
         return replace(result, alert=level, alert_raw=raw, time_to_violation=ttv)
 
