@@ -8,6 +8,7 @@ import pytest
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.factory import MonitorSettings, build_monitor
+from test_fleet import _obstacles as _fleet_obstacles, _scenario, table, table_path  # noqa: F401 (fixtures)
 
 
 def test_raw_levels_pick_the_shortest_horizon_reaching_theta():
@@ -197,3 +198,36 @@ def test_batch_tracker_matches_the_rules_written_out(m, n, hold, escalate):
         for o in range(n_o):
             want = _reference_levels(raws[:, v, o], predicted[:, v], times[:, v], m, n, hold, escalate)
             assert got[:, v, o].tolist() == want
+
+
+def test_fleet_alert_levels_equal_single_monitors(table):
+    """The fleet's alert levels are the single monitors' (within question, same persistence)."""
+    from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor
+    rng = np.random.default_rng(1)
+    obstacles = _fleet_obstacles(rng)
+    config = FleetConfig()
+    data = _scenario()
+    ticks, v = data["t"].shape
+    fleet = FleetMonitor(table, obstacles, config, vehicles=v)
+    singles = [single_monitor(table, obstacles, config) for _ in range(v)]
+    raised = 0
+    for i in range(ticks):
+        row = {k: a[i] for k, a in data.items()}
+        tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+        for j, m in enumerate(singles):
+            r = m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j], row["sp"][j],
+                         row["sv"][j])
+            f = tick.tick_result(j)
+            np.testing.assert_array_equal(f.alert, r.alert)
+            if r.alert_raw is None:
+                assert f.alert_raw is None
+            else:
+                np.testing.assert_array_equal(f.alert_raw, r.alert_raw)
+            raised += int(np.count_nonzero(r.alert))
+    assert raised > 20
+    # a removed and re-added vehicle starts with no alert
+    fleet.remove([0])
+    fleet.add(["new"])
+    assert not fleet._alerts.level[fleet.slot("new")].any()
+    with pytest.raises(ValueError, match="fleet"):
+        FleetMonitor(table, obstacles, FleetConfig(horizons=(2.0, 6.0), alerts=AlertConfig(horizons=(4.0, 2.0))))

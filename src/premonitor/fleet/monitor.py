@@ -44,6 +44,7 @@ from scipy.special import logsumexp
 from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.models import CoordinatedTurn
+from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels
 from premonitor.monitor.base import Status, TickResult
 from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps
 from premonitor.table.predictor import TablePredictor
@@ -84,6 +85,11 @@ class FleetConfig:
         ``("at",)``: only the position at each horizon (the paper's question;
         only the horizon steps are tested); ``("at", "within")``: also "any
         step up to the horizon" (every step up to the largest horizon is tested).
+    alerts : AlertConfig
+        Alert levels as the single monitor's; the alert horizons must be
+        fleet horizons.  The raw level uses the within-horizon bounds when the
+        fleet answers that question (as the single monitor), else the
+        at-horizon ones; the fleet gives no time to violation.
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
@@ -94,6 +100,7 @@ class FleetConfig:
     max_gap: float = 2.0
     mismatch_chi2: float = 50.0
     questions: tuple[str, ...] = ("at", "within")
+    alerts: AlertConfig = field(default_factory=AlertConfig)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizons", tuple(float(h) for h in self.horizons))
@@ -111,7 +118,7 @@ class FleetConfig:
     def monitor_config(self) -> MonitorConfig:
         """The equivalent single-monitor settings."""
         return MonitorConfig(horizons=self.horizons, threshold=self.threshold, sigma_position=self.sigma_position,
-                             sigma_velocity=self.sigma_velocity)
+                             sigma_velocity=self.sigma_velocity, alerts=self.alerts)
 
     def filter_config(self) -> FilterConfig:
         """The equivalent filter settings (noise comes with each measurement, as in the single monitor)."""
@@ -187,6 +194,8 @@ class FleetTick:
     max_gap: float
     mismatch_chi2: float
     speed_range: tuple[float, float]
+    alert: np.ndarray | None = None
+    alert_raw: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -252,7 +261,9 @@ class FleetTick:
                           alarm_within=self.alarm_within[i].copy() if within else None,
                           input_mode=(float(self.input_mode[i]),) if has_input else None,
                           input_mean=(float(self.input_mean[i]),) if has_input else None,
-                          predictor="reach:unknown" if code == UNKNOWN else "reach")
+                          predictor="reach:unknown" if code == UNKNOWN else "reach",
+                          alert=None if self.alert is None else self.alert[i].copy(),
+                          alert_raw=self.alert_raw[i].copy() if has and self.alert_raw is not None else None)
 
 
 def _union_boxes(bbox: np.ndarray, scale: np.ndarray, nscale: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -315,6 +326,12 @@ class FleetMonitor:
             needed = np.array(sorted(set(self.h_steps)))
         self.steps_needed = needed.astype(np.int64)
         self.at_row = np.array([int(np.searchsorted(needed, n)) for n in self.h_steps], dtype=np.int64)
+        # alert level -> 1 + its horizon's index (0: level unused), for raw_levels on (V, H, O) bounds
+        alert_steps = self.config.alerts.steps(self.config.horizons, spec.h)
+        if not set(int(n) for n in alert_steps if n) <= set(self.h_steps):
+            raise ValueError(f"alert horizons {self.config.alerts.resolved(self.config.horizons)} must be fleet "
+                             f"horizons {self.config.horizons}")
+        self._alert_rows = np.array([self.h_steps.index(int(n)) + 1 if n else 0 for n in alert_steps], np.int64)
         s_cells, k, n, p = self.table.vertices.shape[:4]
         self._k, self._p = k, p
         # the single predictor's own set arrays (rows (step, k, piece) per speed cell), so both test the same sets
@@ -352,6 +369,7 @@ class FleetMonitor:
         self._posterior = np.tile(self.grid.base, (v, 1))
         self._prior = np.tile(self.grid.base, (v, 1))
         self._index = np.zeros(v, dtype=np.int64)
+        self._alerts = AlertTracker(self.config.alerts, v, len(self.obstacles))
 
     def _grow(self, extra: int) -> None:
         k = len(self.points)
@@ -363,6 +381,7 @@ class FleetMonitor:
         self._prior = np.concatenate([self._prior, np.tile(self.grid.base, (extra, 1))])
         self._index = np.concatenate([self._index, np.zeros(extra, dtype=np.int64)])
         self.ids.extend([None] * extra)
+        self._alerts.grow(extra)
         assert self._posterior.shape[1] == k
 
     def _forget(self, slots: np.ndarray) -> None:
@@ -372,6 +391,7 @@ class FleetMonitor:
         self._posterior[slots] = self.grid.base
         self._prior[slots] = self.grid.base
         self._index[slots] = 0
+        self._alerts.reset(slots)
 
     @property
     def size(self) -> int:
@@ -574,12 +594,16 @@ class FleetMonitor:
         with np.errstate(invalid="ignore"):
             alarm = prob >= threshold
             alarm_within = within >= threshold if self.config.within else None
+        use_within = self.config.within and self.config.alerts.question == "within"
+        raw = raw_levels(within if use_within else prob, self._alert_rows, threshold)
+        predicted = (status == OK) | (status == RESET) | (status == MODEL_MISMATCH)
+        alert = self._alerts.update(np.where(live, t, np.nan), raw, predicted)   # IDLE slots untouched
         return FleetTick(t=t, index=index, status=status, reason_code=reason, dt=dt, min_chi2=min_chi2,
                          speed=speed, probability=prob, probability_within=within if self.config.within else None,
                          alarm=alarm, alarm_within=alarm_within, input_mode=mode, input_mean=mean,
                          horizons=self.config.horizons, obstacles=tuple(self.obstacles.names),
                          max_gap=self.config.max_gap, mismatch_chi2=self.config.mismatch_chi2,
-                         speed_range=(edges[0], edges[-1]))
+                         speed_range=(edges[0], edges[-1]), alert=alert, alert_raw=raw)
 
     def replay(self, t, x, y, vx, vy, sigma_position=None, sigma_velocity=None) -> "FleetReplay":
         """Feed ``(T, V)`` arrays tick by tick; returns the stacked results."""

@@ -234,6 +234,14 @@ class AlertTracker:
         self._last[:, sel] = -np.inf
         self.level[sel] = 0
 
+    def grow(self, extra: int) -> None:
+        """Add ``extra`` vehicles (fresh state) at the end."""
+        n_o = self.level.shape[1]
+        self._history = np.concatenate([self._history, np.zeros((self.config.raise_n, extra, n_o), np.int8)], axis=1)
+        self._slot = np.concatenate([self._slot, np.zeros(extra, np.int64)])
+        self._last = np.concatenate([self._last, np.full((3, extra, n_o), -np.inf)], axis=1)
+        self.level = np.concatenate([self.level, np.zeros((extra, n_o), np.int8)])
+
     def update(self, t: np.ndarray, raw: np.ndarray, predicted: np.ndarray) -> np.ndarray:
         """Advance one tick and return the reported levels ``(V, O)`` int8.
 
