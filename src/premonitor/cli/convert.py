@@ -5,7 +5,10 @@ Example::
     premonitor convert ../shared/data/alfa-sequence --resample 0.4 -o flight.csv
 
 The output CSV starts with ``#`` comment lines recording the source file, format,
-frame, reference point and the rest of the reader's metadata.
+frame, reference point and the rest of the reader's metadata.  The reference
+point lines (``# ref_lat: ...``, ``# ref_lon: ...``) are read back by
+:func:`premonitor.io.track.read_track`, so lon/lat (GeoJSON) obstacles are
+projected about the same point as the track (``docs/obstacles.md``).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from premonitor.cli.common import positive_float
 from premonitor.io.errors import InputError
 from premonitor.io.flight import FORMATS, read_flight
-from premonitor.io.track import Track, write_track
+from premonitor.io.track import Track, track_reference, write_track
 
 
 def register(subparsers) -> None:
@@ -68,4 +71,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.input} -> {args.output}: {len(track)} rows ({int(finite.sum())} with data) from "
           f"{track.metadata.get('source_format', args.format)}, {track.t[-1] - track.t[0]:.1f} s{dt}",
           file=sys.stdout)
+    ref = track_reference(track)
+    if ref is not None:
+        print(f"reference point (recorded in the track; lon/lat obstacles are projected about it): "
+              f"lat {ref[0]:.7f}, lon {ref[1]:.7f}", file=sys.stdout)
     return 0

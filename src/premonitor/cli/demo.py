@@ -83,6 +83,9 @@ def run(args) -> int:
           f"{len(obstacles)} obstacles, predictor {monitor.predictor.name}, "
           f"{1e3 * elapsed / max(1, len(results)):.2f} ms per tick")
     print(f"statuses: {summary['status_counts']}")
+    if "alert_pairs" in summary:
+        print(f"alert levels (tick x obstacle pairs, after {settings.alerts.raise_m}-of-{settings.alerts.raise_n} "
+              f"persistence and a {settings.alerts.hold_s:g} s hold): {summary['alert_pairs']}")
     names = obstacles.names
     times = np.array([r.t for r in results])
     alarm = np.array([np.zeros((len(monitor.steps), len(names)), bool) if r.alarm is None else r.alarm

@@ -201,4 +201,20 @@ def summarize(results: list[TickResult]) -> dict:
         "status_counts": counts,
         "alarm_ticks_per_horizon": {f"{h:g}s": int(n) for h, n in zip(horizons, alarms)} if alarms.size else {},
         "first_alarm_t": first_alarm,
+        **_alert_summary(results),
     }
+
+
+def _alert_summary(results: list[TickResult]) -> dict:
+    """Per alert level: how many (tick, obstacle) pairs showed it, and when it was first shown."""
+    from premonitor.monitor.alerts import LEVEL_NAMES
+    shown = [r for r in results if r.alert is not None]
+    if not shown:
+        return {}
+    levels = np.array([r.alert for r in shown])                      # (ticks, O)
+    counts = {name: int(np.count_nonzero(levels == k)) for k, name in enumerate(LEVEL_NAMES) if k}
+    first = {}
+    for k, name in enumerate(LEVEL_NAMES):
+        hit = np.flatnonzero((levels == k).any(axis=1)) if k else []
+        first[name] = float(shown[hit[0]].t) if k and len(hit) else None
+    return {"alert_pairs": counts, "first_alert_t": {k: v for k, v in first.items() if k != "none"}}
