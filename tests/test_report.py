@@ -136,6 +136,8 @@ def test_report_cli_page_in_headless_chromium(tmp_path, reach_table):
     x = np.concatenate([[0.0], np.cumsum(0.4 * 0.5 * (vx[1:] + vx[:-1]))])
     y = np.concatenate([[0.0], np.cumsum(0.4 * 0.5 * (vy[1:] + vy[:-1]))])
     from premonitor.io.track import write_track
+    x[12] = np.nan                                               # a SKIPPED tick (null in the page)
+    t[20] = t[19]                                                # and a repeated timestamp
     track_path = tmp_path / "turn.csv"
     write_track(Track(t, x, y, vx, vy), track_path)
     obstacles = ObstacleSet((square(x[40], y[40], 5.0, "on_path"), square(x[40] + 60, y[40] - 60, 5.0, "away")))
@@ -147,6 +149,8 @@ def test_report_cli_page_in_headless_chromium(tmp_path, reach_table):
     assert proc.returncode == 0, proc.stderr
     data = _page_data(out)
     assert [o["name"] for o in data["obstacles"]] == ["on_path", "away"] and len(data["ticks"]["t"]) == n
+    assert data["ticks"]["status"][12] == "SKIPPED" and data["ticks"]["status"][20] == "SKIPPED"
+    assert data["ticks"]["x"][12] is None and data["posterior"][12] is None
     seen = _check_page_in_chromium(out, _shots_dir(tmp_path), tmp_path / "profile")
     assert data["ticks"]["alert"][seen["first"]][0] == 3        # the page opens on the first warning
 

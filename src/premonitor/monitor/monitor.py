@@ -212,9 +212,9 @@ def _alert_summary(results: list[TickResult]) -> dict:
     if not shown:
         return {}
     levels = np.array([r.alert for r in shown])                      # (ticks, O)
-    counts = {name: int(np.count_nonzero(levels == k)) for k, name in enumerate(LEVEL_NAMES) if k}
-    first = {}
-    for k, name in enumerate(LEVEL_NAMES):
-        hit = np.flatnonzero((levels == k).any(axis=1)) if k else []
-        first[name] = float(shown[hit[0]].t) if k and len(hit) else None
-    return {"alert_pairs": counts, "first_alert_t": {k: v for k, v in first.items() if k != "none"}}
+    counts, first = {}, {}
+    for k, name in enumerate(LEVEL_NAMES[1:], start=1):
+        counts[name] = int(np.count_nonzero(levels == k))
+        ticks = np.flatnonzero((levels == k).any(axis=1))
+        first[name] = float(shown[ticks[0]].t) if ticks.size else None
+    return {"alert_pairs": counts, "first_alert_t": first}
