@@ -96,6 +96,9 @@ def run(args) -> int:
                                                "local origin, to be placed in a LOCAL_POSITION_NED frame")
         args.source = "global"
         obstacles = read_geojson_lonlat(args.obstacles)
+        if not args.quiet:
+            print("premonitor live: lon/lat obstacles without --ref: projected about the first GLOBAL_POSITION_INT "
+                  "fix; LOCAL_POSITION_NED is not read (--source global)", file=sys.stderr, flush=True)
     else:
         obstacles = read_obstacles(args.obstacles, ref=args.ref, crs=args.obstacle_crs)
     config = LiveConfig(silence_timeout=args.silence_timeout, reboot_threshold=args.reboot_threshold, ref=args.ref,
