@@ -197,3 +197,26 @@ def test_live_projects_lonlat_obstacles_about_the_links_first_fix():
     assert any(r.result.alarm[0, 0] for r in records[13:17])
     assert not any(r.result.alarm[0, 0] for r in records[:8])
     assert records[15].result.alert[0] == 3
+
+
+def test_multipolygon_and_antimeridian(tmp_path):
+    parts = [[_lonlat_box(0, 5, 0, 5)], [_lonlat_box(20, 30, 0, 5)]]
+    path = tmp_path / "multi.geojson"
+    path.write_text(json.dumps({"type": "Feature", "properties": {"name": "site"},
+                                "geometry": {"type": "MultiPolygon", "coordinates": parts}}))
+    obstacles = read_obstacles(path, ref=REF)
+    assert obstacles.names == ["site.1", "site.2"]
+    assert np.allclose(np.asarray(obstacles.obstacles[1].vertices).min(axis=0), [20, 0], atol=1e-6)
+    # a 10 m box astride the antimeridian (Fiji): not 360 degrees wide, and where it should be
+    ref = (-16.5, 179.99999)
+    ring = _lonlat_box(-5, 5, -5, 5, ref=ref)
+    assert max(p[0] for p in ring) > 179.9999 and min(p[0] for p in ring) < -179.9999
+    path.write_text(json.dumps(_feature_collection([ring])))
+    box_ = read_obstacles(path, ref=ref).obstacles[0]
+    assert np.allclose(np.sort(np.asarray(box_.vertices), axis=0)[[0, -1]], [[-5, -5], [5, 5]], atol=1e-6)
+    # a non-convex ring is refused after projection
+    path.write_text(json.dumps(_feature_collection([[p for p in _lonlat_box(0, 10, 0, 10)[:2]] +
+                                                    [_lonlat_box(5, 5, 2, 2)[0]] +
+                                                    _lonlat_box(0, 10, 0, 10)[2:]])))
+    with pytest.raises(InputError):
+        read_obstacles(path, ref=REF)

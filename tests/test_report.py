@@ -172,3 +172,14 @@ def test_report_cli_errors(tmp_path):
     proc = _cli("report", str(DEMO), "--obstacles", str(tmp_path / "missing.toml"), "--method", "sampling",
                 "--out", str(tmp_path / "r.html"))
     assert proc.returncode == 2 and "missing.toml" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_missing_chromium_skips_locally_and_fails_in_ci(monkeypatch):
+    import browser
+    monkeypatch.setattr(browser.shutil, "which", lambda name: None)
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="chromium is not installed"):
+        browser.chromium_or_skip()
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI must run the browser test"):
+        browser.chromium_or_skip()

@@ -14,8 +14,9 @@ TOML::
     type = "polygon"
     vertices = [[0, 0], [5, 0], [2, 4]]
 
-GeoJSON: a FeatureCollection (or a single Feature / geometry) of ``Polygon``
-geometries; polygons with holes are refused; ``properties.name`` names it.
+GeoJSON: a FeatureCollection (or a single Feature / geometry) of ``Polygon`` or
+``MultiPolygon`` geometries (the parts of a MultiPolygon named ``NAME.1``,
+``NAME.2``, ...); polygons with holes are refused; ``properties.name`` names it.
 Polygons must be convex.  Per RFC 7946 the positions are ``[longitude,
 latitude(, altitude)]`` in WGS84 degrees; they are projected onto the monitor's
 ENU plane about a reference point (:func:`premonitor.io.geodesy.geodetic_to_enu`,
@@ -67,13 +68,19 @@ def _number(value, source: str, what: str) -> float:
     return float(value)
 
 
-def _polygon(vertices, name: str, source: str) -> ConvexPolygon:
+def _points(vertices, name: str, source: str) -> list[list[float]]:
+    """``[[x, y], ...]`` of a ring (finite numbers; a closing repeat of the first vertex dropped)."""
     if not isinstance(vertices, list) or not all(isinstance(p, list) and len(p) >= 2 for p in vertices):
         raise InputError(source, f"obstacle {name!r}: vertices must be a list of [x, y] pairs")
     pts = [[_number(p[0], source, f"obstacle {name!r} vertex"), _number(p[1], source, f"obstacle {name!r} vertex")]
            for p in vertices]
     if len(pts) > 1 and pts[0] == pts[-1]:
         pts = pts[:-1]  # closed ring
+    return pts
+
+
+def _polygon(vertices, name: str, source: str) -> ConvexPolygon:
+    pts = _points(vertices, name, source)
     try:
         return ConvexPolygon(np.array(pts), name)
     except ValueError as exc:
@@ -124,14 +131,18 @@ def _geojson_rings(text: str, source: str) -> tuple[dict, list[tuple[str, list]]
         geometry = feature.get("geometry", feature) if isinstance(feature, dict) else None
         props = (feature.get("properties") or {}) if isinstance(feature, dict) else {}
         name = str(props.get("name", f"obstacle{i}"))
-        if not isinstance(geometry, dict) or geometry.get("type") != "Polygon":
-            raise InputError(source, f"feature {i}: only Polygon geometries are supported")
-        rings = geometry.get("coordinates")
-        if not isinstance(rings, list) or not rings:
-            raise InputError(source, f"feature {i}: Polygon has no coordinates")
-        if len(rings) > 1:
-            raise InputError(source, f"feature {i}: polygons with holes are not supported")
-        out.append((name, rings[0]))
+        kind = geometry.get("type") if isinstance(geometry, dict) else None
+        if kind not in ("Polygon", "MultiPolygon"):
+            raise InputError(source, f"feature {i}: only Polygon and MultiPolygon geometries are supported")
+        parts = [geometry.get("coordinates")] if kind == "Polygon" else geometry.get("coordinates")
+        if not isinstance(parts, list) or not parts:
+            raise InputError(source, f"feature {i}: {kind} has no coordinates")
+        for k, rings in enumerate(parts):      # a MultiPolygon's parts are obstacles NAME.1, NAME.2, ...
+            if not isinstance(rings, list) or not rings:
+                raise InputError(source, f"feature {i}: {kind} has no coordinates")
+            if len(rings) > 1:
+                raise InputError(source, f"feature {i}: polygons with holes are not supported")
+            out.append((name if kind == "Polygon" else f"{name}.{k + 1}", rings[0]))
     return doc, out
 
 
@@ -209,10 +220,11 @@ def read_geojson_lonlat(path: str | Path) -> GeodeticObstacles:
                                      "reproject it, or for local ENU metres pass --obstacle-crs local")
     names, out = [], []
     for name, ring in rings:
-        poly = _polygon(ring, name, source)      # structure, numbers, convexity (in degrees)
-        lonlat = poly.vertices
+        lonlat = np.array(_points(ring, name, source), dtype=float)   # convexity is checked once projected
         bad = ~((np.abs(lonlat[:, 0]) <= 180) & (np.abs(lonlat[:, 1]) <= 90))
-        extent = float(np.ptp(lonlat, axis=0).max())
+        # longitudes relative to the first vertex, so a polygon across the antimeridian is not 360 degrees wide
+        relative = np.column_stack([(lonlat[:, 0] - lonlat[0, 0] + 180.0) % 360.0 - 180.0, lonlat[:, 1]])
+        extent = float(np.ptp(relative, axis=0).max())
         if bad.any() or extent > MAX_OBSTACLE_DEGREES:
             example = lonlat[int(np.argmax(bad))] if bad.any() else lonlat[0]
             why = "outside longitude/latitude ranges" if bad.any() else f"{extent:g} degrees across"
