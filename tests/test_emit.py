@@ -144,7 +144,8 @@ def test_live_cli_emits_collision(tmp_path, mav_rx):
     proc = subprocess.Popen([sys.executable, "-m", "premonitor.cli.main", "live", "udpin:127.0.0.1:0",
                              "--obstacles", str(obs), "--method", "sampling", "--samples", "20",
                              "--sigma-position", "0.3", "--sigma-velocity", "0.1", "--jsonl", str(tmp_path / "o.jsonl"),
-                             "--emit", f"udpout:127.0.0.1:{mav_rx.port}", "--max-messages", str(len(frames))],
+                             "--emit", f"udpout:127.0.0.1:{mav_rx.port}", "--max-messages", str(len(frames)),
+                             "--max-seconds", "25"],
                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env)
     try:
         port = None
