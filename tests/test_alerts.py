@@ -231,3 +231,42 @@ def test_fleet_alert_levels_equal_single_monitors(table):
     assert not fleet._alerts.level[fleet.slot("new")].any()
     with pytest.raises(ValueError, match="fleet"):
         FleetMonitor(table, obstacles, FleetConfig(horizons=(2.0, 6.0), alerts=AlertConfig(horizons=(4.0, 2.0))))
+
+
+@pytest.mark.parametrize("options, words", [
+    (["--alert-persistence", "3/2"], "1 <= M <= N"),
+    (["--alert-persistence", "two"], "M/N"),
+    (["--alert-hold", "-1"], "hold"),
+    (["--alert-horizons", "8,4,2"], "longer than the monitor's longest horizon"),
+    (["--alert-horizons", "2,4"], "decreasing"),
+])
+def test_cli_alert_options_are_checked(tmp_path, capsys, options, words):
+    from premonitor.cli.main import main
+    track = tmp_path / "t.csv"
+    track.write_text("t,x,y,vx,vy\n0,0,0,15,0\n0.4,6,0,15,0\n")
+    obstacles = tmp_path / "o.toml"
+    obstacles.write_text('[[obstacle]]\nxmin = 50\nxmax = 55\nymin = -2\nymax = 2\n')
+    assert main(["replay", str(track), "--obstacles", str(obstacles), "--samples", "5", *options]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_cli_alert_options_take_effect(tmp_path, capsys):
+    from premonitor.cli.main import main
+    track = tmp_path / "t.csv"
+    track.write_text("t,x,y,vx,vy\n" + "".join(f"{0.4 * i},{6.0 * i},0,15,0\n" for i in range(12)))
+    obstacles = tmp_path / "o.toml"
+    obstacles.write_text('[[obstacle]]\nxmin = 50\nxmax = 55\nymin = -2\nymax = 2\n')
+    out = {}
+    for name, options in (("default", []), ("raw", ["--alert-persistence", "1/1", "--alert-hold", "0"]),
+                          ("two", ["--alert-horizons", "4,2"])):
+        path = tmp_path / f"{name}.jsonl"
+        assert main(["replay", str(track), "--obstacles", str(obstacles), "--samples", "10", "--jsonl", str(path),
+                     *options]) == 0
+        out[name] = [json.loads(line) for line in path.read_text().splitlines()]
+    raw = [r["alert"][0] for r in out["raw"]]
+    assert raw == [r["alert_raw"][0] for r in out["raw"]]          # 1/1 and no hold: shown = raw
+    first_raw = next(i for i, v in enumerate(raw) if v != "none")    # 50 m ahead at 15 m/s
+    shown = [r["alert"][0] for r in out["default"]]
+    assert shown[:first_raw + 1] == ["none"] * (first_raw + 1)       # 2 of 3: one tick later
+    assert shown[first_raw + 1] != "none"
+    assert "preventive" not in {r["alert_raw"][0] for r in out["two"]}   # 4 s corrective, 2 s warning only
