@@ -167,6 +167,37 @@ def add_monitor_arguments(parser: argparse.ArgumentParser) -> None:
                         help="GPS position standard deviation in m when the track has none (default 1.0)")
     parser.add_argument("--sigma-velocity", type=positive_float, default=0.5,
                         help="GPS velocity standard deviation in m/s when the track has none (default 0.5)")
+    add_alert_arguments(parser)
+
+
+def add_alert_arguments(parser: argparse.ArgumentParser) -> None:
+    """Alert-level options (see premonitor.monitor.alerts)."""
+    parser.add_argument("--alert-horizons", metavar="P,C,W", default=None,
+                        help="alert horizons in s, longest first: preventive,corrective,warning "
+                             "(default: the three shortest --horizons, 6,4,2)")
+    parser.add_argument("--alert-question", choices=("within", "at"), default="within",
+                        help="bound that sets the alert level: within the horizon (default) or at it")
+    parser.add_argument("--alert-persistence", metavar="M/N", default="2/3",
+                        help="raise a level when M of the last N predicted ticks reach it (default 2/3)")
+    parser.add_argument("--alert-hold", type=float, metavar="S", default=2.0,
+                        help="seconds a level is held after its last confirmation before it is lowered (default 2)")
+    parser.add_argument("--no-alert-escalation", dest="alert_escalate", action="store_false",
+                        help="apply M/N also to a higher level while an alert stands (default: shown at once)")
+
+
+def alert_config_from_args(args):
+    """AlertConfig from parsed :func:`add_alert_arguments` options (InputError on bad values)."""
+    from premonitor.monitor.alerts import AlertConfig
+    horizons = None if args.alert_horizons is None else parse_horizons(args.alert_horizons)
+    try:
+        m, n = (int(v) for v in str(args.alert_persistence).split("/"))
+    except ValueError:
+        raise InputError("--alert-persistence", f"{args.alert_persistence!r} is not M/N, e.g. 2/3") from None
+    try:
+        return AlertConfig(horizons=horizons, question=args.alert_question, raise_m=m, raise_n=n,
+                           hold_s=args.alert_hold, escalate=args.alert_escalate)
+    except ValueError as exc:
+        raise InputError("alert options", str(exc)) from None
 
 
 def settings_from_args(args):
@@ -174,4 +205,41 @@ def settings_from_args(args):
     from premonitor.monitor.factory import MonitorSettings
     return MonitorSettings(method=args.method, horizons=parse_horizons(args.horizons), epsilon=args.epsilon,
                            threshold=args.threshold, samples_per_point=args.samples, seed=args.seed,
-                           sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table)
+                           sigma_position=args.sigma_position, sigma_velocity=args.sigma_velocity, table=args.table,
+                           alerts=alert_config_from_args(args))
+
+
+def add_obstacle_arguments(parser: argparse.ArgumentParser, ref: bool = True) -> None:
+    """``--obstacle-crs`` (and ``--ref``) for commands that read an obstacle file."""
+    parser.add_argument("--obstacle-crs", choices=("wgs84", "local"), default="wgs84",
+                        help="GeoJSON obstacle coordinates: wgs84 longitude/latitude per RFC 7946 (default), "
+                             "projected about --ref or the track's reference; or local ENU metres")
+    if ref:
+        parser.add_argument("--ref", type=parse_ref, metavar="LAT,LON",
+                            help="reference point of the ENU plane for lon/lat obstacles "
+                                 "(default: the reference the track records)")
+
+
+def parse_ref(text: str) -> tuple[float, float]:
+    """argparse type: ``LAT,LON`` in degrees."""
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON in degrees") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+        raise argparse.ArgumentTypeError(f"{text!r}: latitude must be in [-90, 90], longitude in [-180, 180]")
+    return lat, lon
+
+
+def load_obstacles(args, track=None):
+    """Obstacles of ``args.obstacles`` in ENU metres, lon/lat projected about ``--ref`` or the track's reference."""
+    from premonitor.io.obstacles import is_geodetic_file, read_obstacles
+    from premonitor.io.track import track_reference
+    ref = getattr(args, "ref", None)
+    if ref is None and track is not None and is_geodetic_file(args.obstacles, args.obstacle_crs):
+        ref = track_reference(track)
+        if ref is None:
+            raise InputError(args.obstacles, "GeoJSON obstacles are WGS84 longitude/latitude (RFC 7946), and the "
+                                             "track records no reference point: pass --ref LAT,LON (the point "
+                                             "its ENU frame is about), or --obstacle-crs local for metres")
+    return read_obstacles(args.obstacles, ref=ref, crs=args.obstacle_crs)

@@ -53,6 +53,8 @@ def register(subparsers) -> None:
     parser.set_defaults(method="reach")
     parser.add_argument("--figure", default="premonitor-demo.png", help="figure to write (default premonitor-demo.png)")
     parser.add_argument("--jsonl", metavar="OUT", help="also write one JSON object per tick to OUT")
+    parser.add_argument("--report", nargs="?", const="premonitor-demo-report.html", default=None, metavar="HTML",
+                        help="also write the replay report page (default premonitor-demo-report.html)")
     parser.set_defaults(func=run)
 
 
@@ -87,6 +89,9 @@ def run(args) -> int:
                                                                extra["unknown_reasons"].items()))
     if extra["online_fallback_ticks"]:
         print(f"{extra['online_fallback_ticks']} tick(s) answered by online reach computation (speed outside the table)")
+    if "alert_pairs" in summary:
+        print(f"alert levels (tick x obstacle pairs, after {settings.alerts.raise_m}-of-{settings.alerts.raise_n} "
+              f"persistence and a {settings.alerts.hold_s:g} s hold): {summary['alert_pairs']}")
     names = obstacles.names
     times = np.array([r.t for r in results])
     alarm = np.array([np.zeros((len(monitor.steps), len(names)), bool) if r.alarm is None else r.alarm
@@ -119,6 +124,10 @@ def run(args) -> int:
     fig.savefig(args.figure, dpi=120)
     plt.close(fig)
     print(f"figure: {args.figure}")
+    if args.report:
+        from premonitor.report import report_data, write_report
+        data = report_data(track, obstacles, monitor, results, title="premonitor demo: ALFA Carbon-Z flight")
+        print(f"report: {write_report(args.report, data)}")
     return 0
 
 

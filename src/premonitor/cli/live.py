@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from premonitor.cli.common import add_monitor_arguments, open_output, positive_float, positive_int, settings_from_args
+from premonitor.cli.common import add_monitor_arguments, add_obstacle_arguments, open_output, positive_float, positive_int, settings_from_args
 from premonitor.io.errors import InputError
 
 
@@ -45,11 +45,17 @@ def register(subparsers) -> None:
                     "with the output flushed. Listens on loopback only unless --allow-remote is given.")
     parser.add_argument("endpoint", help="udpin:HOST:PORT to listen on, e.g. udpin:127.0.0.1:14550 "
                                          "(port 0: an ephemeral port, printed on stderr)")
-    parser.add_argument("--obstacles", required=True, help="obstacle file (.toml or .geojson, ENU metres)")
+    parser.add_argument("--obstacles", required=True,
+                        help="obstacle file (.toml in ENU metres, or .geojson in WGS84 lon/lat, projected about "
+                             "--ref or the link's first fix)")
+    add_obstacle_arguments(parser, ref=False)
     add_monitor_arguments(parser)
     parser.set_defaults(method=None)  # reach when --table is given, else sampling
     parser.add_argument("--jsonl", metavar="OUT", default="-",
                         help="write one JSON object per record to OUT ('-', the default, for stdout)")
+    parser.add_argument("--emit", metavar="udpout:HOST:PORT",
+                        help="also send MAVLink COLLISION messages for the alert levels to this address "
+                             "(on a change of level, refreshed at 1 Hz while an alert stands; docs/live.md)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow listening on a non-loopback address (e.g. udpin:0.0.0.0:14550)")
     parser.add_argument("--ref", type=_ref, metavar="LAT,LON",
@@ -73,19 +79,33 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     """Run ``premonitor live`` with parsed ``args``; returns the exit code (0 after a stop)."""
-    from premonitor.io.obstacles import read_obstacles
+    from premonitor.io.obstacles import is_geodetic_file, read_geojson_lonlat, read_obstacles
     from premonitor.live import JsonlWriter, LiveConfig, LiveMonitor, parse_endpoint
+    from premonitor.live.emit import CollisionEmitter
 
     if args.method is None:
         args.method = "reach" if args.table else "sampling"
     endpoint = parse_endpoint(args.endpoint, allow_remote=args.allow_remote)
+    emitter = None if args.emit is None else CollisionEmitter(args.emit)
     settings = settings_from_args(args)
-    obstacles = read_obstacles(args.obstacles)
+    if is_geodetic_file(args.obstacles, args.obstacle_crs) and args.ref is None:
+        # lon/lat obstacles about the live link's origin: the first GLOBAL_POSITION_INT fix. A LOCAL_POSITION_NED
+        # frame is about the autopilot's origin, which the link does not give: those fixes cannot meet them
+        if args.source == "local":
+            raise InputError("--source local", "lon/lat (GeoJSON) obstacles need --ref LAT,LON, the autopilot's "
+                                               "local origin, to be placed in a LOCAL_POSITION_NED frame")
+        args.source = "global"
+        obstacles = read_geojson_lonlat(args.obstacles)
+        if not args.quiet:
+            print("premonitor live: lon/lat obstacles without --ref: projected about the first GLOBAL_POSITION_INT "
+                  "fix; LOCAL_POSITION_NED is not read (--source global)", file=sys.stderr, flush=True)
+    else:
+        obstacles = read_obstacles(args.obstacles, ref=args.ref, crs=args.obstacle_crs)
     config = LiveConfig(silence_timeout=args.silence_timeout, reboot_threshold=args.reboot_threshold, ref=args.ref,
                         position_source=args.source,
                         system_ids=None if args.system_ids is None else frozenset(args.system_ids))
     try:
-        live = LiveMonitor(obstacles, settings, endpoint, config)
+        live = LiveMonitor(obstacles, settings, endpoint, config, emitter=emitter)
     except ImportError as exc:
         raise InputError("--method reach", f"the reach table predictor is not available ({exc}); "
                                            f"use --method sampling") from None

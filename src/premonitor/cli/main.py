@@ -19,7 +19,8 @@ from premonitor.io.errors import InputError
 #: Exit code after a closed output pipe (128 + SIGPIPE, what a tool killed by SIGPIPE reports).
 EXIT_BROKEN_PIPE = 141
 
-SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live")
+SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live",
+               "report")
 
 
 def build_parser() -> argparse.ArgumentParser:

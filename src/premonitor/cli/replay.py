@@ -15,7 +15,8 @@ import itertools
 import json
 import sys
 
-from premonitor.cli.common import StopSignals, add_monitor_arguments, open_output, settings_from_args
+from premonitor.cli.common import (StopSignals, add_monitor_arguments, add_obstacle_arguments, load_obstacles,
+                                  open_output, settings_from_args)
 
 
 def register(subparsers) -> None:
@@ -25,7 +26,9 @@ def register(subparsers) -> None:
                     "and write one JSON object per tick, as it goes. SIGINT or SIGTERM stops it with every "
                     "complete record flushed.")
     parser.add_argument("track", help="track file (.csv or .jsonl)")
-    parser.add_argument("--obstacles", required=True, help="obstacle file (.toml or .geojson, ENU metres)")
+    parser.add_argument("--obstacles", required=True,
+                        help="obstacle file (.toml in ENU metres, or .geojson in WGS84 lon/lat)")
+    add_obstacle_arguments(parser)
     add_monitor_arguments(parser)
     parser.add_argument("--jsonl", metavar="OUT", help="write one JSON object per tick to OUT ('-' for stdout)")
     parser.add_argument("--figure", metavar="PNG",
@@ -39,17 +42,16 @@ def tick_record(result) -> str:
 
 
 def run(args) -> int:
-    from premonitor.io.obstacles import read_obstacles
     from premonitor.io.track import iter_track_chunks
     from premonitor.monitor.factory import build_monitor
     from premonitor.monitor.monitor import ReplaySummary
 
     with StopSignals() as signals:
         settings = settings_from_args(args)
-        obstacles = read_obstacles(args.obstacles)
-        monitor = build_monitor(obstacles, settings)
         chunks = iter_track_chunks(args.track)
         first = next(chunks)  # a missing file or bad header fails before the output file is created
+        obstacles = load_obstacles(args, first)   # lon/lat obstacles about the track's recorded reference
+        monitor = build_monitor(obstacles, settings)
         out = open_output(args.jsonl)
         summary = ReplaySummary()
         kept = [] if args.figure else None    # the figure needs every tick; nothing else does

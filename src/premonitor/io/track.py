@@ -7,6 +7,13 @@ JSON Lines (``.jsonl``): one object per line with the same keys.
 
 Rows are kept as read (no sorting, no dropping): repeated, out-of-order or
 non-finite rows are the monitor's business, which reports them per tick.
+
+Reference point: a track projected from geodetic positions records the point
+of its ENU plane as comment lines ``# ref_lat: LAT`` and ``# ref_lon: LON``
+(degrees; JSON Lines: a first line ``{"#": "reference", "ref_lat": ..,
+"ref_lon": ..}``).  :func:`read_track` puts them in ``metadata`` and
+:func:`track_reference` returns them, so lon/lat obstacles can be projected
+about the same point.
 """
 
 from __future__ import annotations
@@ -122,8 +129,9 @@ class _Columns:
             self.data[c].append(v)
         self.rows += 1
 
-    def take(self) -> Track:
-        track = Track(**{c: np.array(v, dtype=float) for c, v in self.data.items()}, name=self.source)
+    def take(self, metadata: dict | None = None) -> Track:
+        track = Track(**{c: np.array(v, dtype=float) for c, v in self.data.items()}, name=self.source,
+                      metadata=dict(metadata or {}))
         self.data = {c: [] for c in self.names}
         self.rows = 0
         return track
@@ -155,13 +163,23 @@ def _text_lines(path: Path, source: str):
 
 
 def _csv_chunks(path: Path, source: str, chunk_rows: int):
-    lines = ((n, raw) for n, raw in _text_lines(path, source) if raw.strip() and not raw.lstrip().startswith("#"))
     current = [0]
+    refs = []   # ("ref_lat" | "ref_lon", text) from comment lines, as they stream past
 
     def texts():
-        for n, raw in lines:
-            current[0] = n
-            yield raw
+        for n, raw in _text_lines(path, source):
+            stripped = raw.lstrip()
+            if stripped.startswith("#"):
+                comment = stripped[1:].strip()
+                if comment.startswith(("ref_lat:", "ref_lon:")):
+                    refs.append(tuple(part.strip() for part in comment.split(":", 1)))
+                continue
+            if raw.strip():
+                current[0] = n
+                yield raw
+
+    def meta() -> dict:
+        return _reference_metadata(refs, source)
 
     reader = csv.reader(texts())
     columns = None
@@ -179,14 +197,14 @@ def _csv_chunks(path: Path, source: str, chunk_rows: int):
                 columns.add(current[0], {h: v.strip() for h, v in zip(header, values)})
                 if columns.rows >= chunk_rows:
                     emitted = True
-                    yield columns.take()
+                    yield columns.take(meta())
         except InputError:
             if columns.rows:  # the good rows before the bad one, then the error
-                yield columns.take()
+                yield columns.take(meta())
             raise
     except csv.Error as exc:
         if columns is not None and columns.rows:
-            yield columns.take()
+            yield columns.take(meta())
         if "field larger than field limit" in str(exc):
             raise InputError(source, f"a field is longer than {csv.field_size_limit()} bytes "
                                      "(not a track file?)", current[0]) from None
@@ -194,12 +212,13 @@ def _csv_chunks(path: Path, source: str, chunk_rows: int):
     if columns.rows or not emitted:
         if not columns.rows:
             raise InputError(source, "no data rows")
-        yield columns.take()
+        yield columns.take(meta())
 
 
 def _jsonl_chunks(path: Path, source: str, chunk_rows: int):
     columns = None
     emitted = False
+    meta: dict = {}
     try:
         for number, raw in _text_lines(path, source):
             if not raw.strip():
@@ -212,6 +231,9 @@ def _jsonl_chunks(path: Path, source: str, chunk_rows: int):
                 raise InputError(source, "invalid JSON: nested too deeply", number) from None
             if not isinstance(obj, dict):
                 raise InputError(source, "each line must be a JSON object", number)
+            if "#" in obj:          # a metadata line (the reference point)
+                meta.update(_reference_metadata([(k, obj[k]) for k in ("ref_lat", "ref_lon") if k in obj], source))
+                continue
             if columns is None:
                 columns = _Columns(source, obj)
             else:
@@ -221,15 +243,15 @@ def _jsonl_chunks(path: Path, source: str, chunk_rows: int):
             columns.add(number, {k: (None if v is None else str(v)) for k, v in obj.items()})
             if columns.rows >= chunk_rows:
                 emitted = True
-                yield columns.take()
+                yield columns.take(meta)
     except InputError:
         if columns is not None and columns.rows:  # the good rows before the bad one, then the error
-            yield columns.take()
+            yield columns.take(meta)
         raise
     if columns is None or not (columns.rows or emitted):
         raise InputError(source, "no data rows")
     if columns.rows:
-        yield columns.take()
+        yield columns.take(meta)
 
 
 def iter_track_chunks(path: str | Path, chunk_rows: int = CHUNK_ROWS):
@@ -252,6 +274,31 @@ def iter_track_chunks(path: str | Path, chunk_rows: int = CHUNK_ROWS):
         yield from _jsonl_chunks(path, str(path), chunk_rows)
     else:
         yield from _csv_chunks(path, str(path), chunk_rows)
+
+
+def track_reference(track: Track) -> tuple[float, float] | None:
+    """The ``(lat, lon)`` the track's ENU plane is about, if it records one."""
+    lat, lon = track.metadata.get("ref_lat"), track.metadata.get("ref_lon")
+    if lat is None or lon is None:
+        return None
+    return float(lat), float(lon)
+
+
+def _reference_metadata(pairs, source: str) -> dict:
+    """``ref_lat``/``ref_lon`` values (text or numbers) checked as degrees."""
+    meta = {}
+    for key, value in pairs:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise InputError(source, f"{key} {value!r} is not a number") from None
+        limit = 90.0 if key == "ref_lat" else 180.0
+        if not (math.isfinite(number) and abs(number) <= limit):
+            raise InputError(source, f"{key} {value!r} is not a {'latitude' if limit == 90 else 'longitude'} in degrees")
+        meta[key] = number
+    if len(meta) == 1:
+        raise InputError(source, "the track records only one of ref_lat / ref_lon")
+    return meta
 
 
 def read_track(path: str | Path) -> Track:
@@ -283,7 +330,7 @@ def read_track(path: str | Path) -> Track:
     cols = ["t", "x", "y", "vx", "vy", "sigma_position", "sigma_velocity"]
     joined = {c: None if getattr(chunks[0], c) is None else np.concatenate([getattr(k, c) for k in chunks])
               for c in cols}
-    return Track(**joined, name=chunks[0].name)
+    return Track(**joined, name=chunks[0].name, metadata=dict(chunks[-1].metadata))
 
 
 def write_track(track: Track, path: str | Path, comment: str | None = None) -> None:
@@ -299,11 +346,16 @@ def write_track(track: Track, path: str | Path, comment: str | None = None) -> N
     path = Path(path)
     columns = list(REQUIRED_COLUMNS) + [c for c in OPTIONAL_COLUMNS if getattr(track, c) is not None]
     arrays = [getattr(track, c) for c in columns]
+    ref = track_reference(track)
     if path.suffix.lower() in (".jsonl", ".ndjson"):
         with path.open("w", encoding="utf-8") as f:
+            if ref is not None:
+                f.write(json.dumps({"#": "reference", "ref_lat": ref[0], "ref_lon": ref[1]}) + "\n")
             for i in range(len(track)):
                 f.write(json.dumps({c: float(a[i]) for c, a in zip(columns, arrays)}) + "\n")
         return
+    if ref is not None and "ref_lat:" not in (comment or ""):
+        comment = "\n".join(([comment] if comment else []) + [f"ref_lat: {ref[0]!r}", f"ref_lon: {ref[1]!r}"])
     with path.open("w", encoding="utf-8", newline="") as f:
         if comment:
             for line in comment.splitlines():

@@ -27,6 +27,7 @@ from typing import IO
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.io.errors import InputError
+from premonitor.io.obstacles import GeodeticObstacles
 from premonitor.live.base import Endpoint, LiveConfig, LiveRecord, parse_endpoint
 from premonitor.live.mavlink import DecodeCounts, FrameDecoder, fix_from_message
 from premonitor.live.tracker import MonitorFactory, VehicleTracker
@@ -100,8 +101,13 @@ class ReceiveCounts:
         return d
 
 
-def default_factory(obstacles: ObstacleSet, settings: MonitorSettings) -> MonitorFactory:
+def default_factory(obstacles: ObstacleSet | GeodeticObstacles, settings: MonitorSettings,
+                    ref_of=None) -> MonitorFactory:
     """``factory(system_id) -> Monitor`` from the monitor settings.
+
+    ``obstacles`` may be :class:`~premonitor.io.obstacles.GeodeticObstacles`
+    (lon/lat, not yet projected); then ``ref_of()`` gives the reference point
+    when a vehicle's monitor is built (the live link's origin).
 
     A prototype monitor is built at once, so bad settings (a missing table)
     fail here and not at the first message.  A loaded reach table (and its
@@ -109,15 +115,30 @@ def default_factory(obstacles: ObstacleSet, settings: MonitorSettings) -> Monito
     built per vehicle with the same seed, so a vehicle's answers do not depend
     on the others.
     """
-    prototype = build_monitor(obstacles, settings)
+    geodetic = isinstance(obstacles, GeodeticObstacles)
+    if geodetic and ref_of is None:
+        raise ValueError("lon/lat obstacles need ref_of, the live link's reference point")
+    # lon/lat obstacles are projected when the first vehicle appears (the link's origin is known then);
+    # the prototype, for checking the settings at once, uses them about their own first vertex
+    local = obstacles.project((obstacles.rings[0][0, 1], obstacles.rings[0][0, 0])) if geodetic else obstacles
+    prototype = build_monitor(local, settings)
     shared = prototype.predictor if settings.method == "reach" else None
     grid = prototype.filter.grid  # the table's grid for reach, the default grid otherwise
-    first = [prototype]
+    first = [] if geodetic else [prototype]
+    projected = {}
 
     def factory(system_id: int):
         if first:
             return first.pop()
-        return build_monitor(obstacles, settings, grid=grid, predictor=shared)
+        if not geodetic:
+            return build_monitor(obstacles, settings, grid=grid, predictor=shared)
+        ref = ref_of()
+        if ref is None:
+            raise ValueError("lon/lat obstacles cannot be placed in a LOCAL_POSITION_NED frame without --ref")
+        if ref not in projected:
+            projected[ref] = obstacles.project(ref)
+            log.info("obstacles projected about lat %.7f, lon %.7f", *ref)
+        return build_monitor(projected[ref], settings, grid=grid, predictor=shared)
 
     return factory
 
@@ -143,6 +164,9 @@ class LiveMonitor:
         Allow a non-loopback host in a string ``endpoint``.
     monitor_factory : callable, optional
         ``factory(system_id) -> Monitor``, overriding ``obstacles``/``settings``.
+    emitter : CollisionEmitter, optional
+        Also sends MAVLink ``COLLISION`` messages for the records' alert levels
+        (:mod:`premonitor.live.emit`); :meth:`run` refreshes standing alerts.
 
     Raises
     ------
@@ -155,14 +179,15 @@ class LiveMonitor:
     def __init__(self, obstacles: ObstacleSet | None = None, settings: MonitorSettings = MonitorSettings(),
                  endpoint: str | Endpoint = "udpin:127.0.0.1:14550", config: LiveConfig = LiveConfig(),
                  sink: Sink | None = None, *, allow_remote: bool = False,
-                 monitor_factory: MonitorFactory | None = None) -> None:
+                 monitor_factory: MonitorFactory | None = None, emitter=None) -> None:
         self.endpoint = endpoint if isinstance(endpoint, Endpoint) else parse_endpoint(endpoint, allow_remote)
         if monitor_factory is None:
             if obstacles is None:
                 raise ValueError("LiveMonitor needs obstacles or a monitor_factory")
-            monitor_factory = default_factory(obstacles, settings)
+            monitor_factory = default_factory(obstacles, settings, ref_of=lambda: self.tracker.ref)
         self.config = config
         self.sink = sink
+        self.emitter = emitter
         self.tracker = VehicleTracker(monitor_factory, config)
         self.decoder = FrameDecoder()
         self.counts = ReceiveCounts()
@@ -267,6 +292,10 @@ class LiveMonitor:
         return self.tracker.check_silence(now, wall)
 
     def _emit(self, records: list[LiveRecord]) -> None:
+        if self.emitter is not None:
+            for record in records:
+                self.emitter(record)
+            self.emitter.refresh()
         if self.sink is None or not records:
             return
         for record in records:
@@ -335,6 +364,8 @@ class LiveMonitor:
                     break
         finally:
             self._stop.clear()  # a later run() starts afresh
+            if self.emitter is not None:
+                self.emitter.close()
             flush = getattr(self.sink, "flush", None)
             if flush is not None:
                 flush()
@@ -343,4 +374,5 @@ class LiveMonitor:
     def summary(self) -> dict:
         """Counters of reception, decoding and every vehicle."""
         endpoint = self.address_text if self._sock is not None else str(self.endpoint)
-        return {"endpoint": endpoint, **self.counts.as_dict(), **self.tracker.summary()}
+        extra = {} if self.emitter is None else {"collision_messages_sent": self.emitter.sent}
+        return {"endpoint": endpoint, **self.counts.as_dict(), **extra, **self.tracker.summary()}

@@ -10,13 +10,14 @@ forward model's input drift stands for).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import GridBayesFilter
 from premonitor.geometry.obstacles import ObstacleSet
+from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor
 
@@ -49,6 +50,8 @@ class MonitorConfig:
     max_speed : float
         A measured speed above this (m/s; default 1e4, beyond orbital speed)
         is non-physical: the tick is SKIPPED.
+    alerts : AlertConfig
+        Alert levels, persistence and hold (:mod:`premonitor.monitor.alerts`).
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
@@ -57,6 +60,7 @@ class MonitorConfig:
     sigma_velocity: float = 0.5
     max_abs_position: float = 1e8
     max_speed: float = 1e4
+    alerts: AlertConfig = field(default_factory=AlertConfig)
 
     def __post_init__(self) -> None:
         if not self.horizons or not all(math.isfinite(h) and h > 0 for h in self.horizons):
@@ -108,10 +112,37 @@ class Monitor:
     def __post_init__(self) -> None:
         self.steps = horizon_steps(self.config.horizons, self.predictor.h)
         self._index = 0
+        # the predictor answers every step 1..N (the per-step bounds give the time to violation);
+        # the configured horizons are rows of that answer
+        self._all_steps = tuple(range(1, max(self.steps) + 1))
+        self._rows = np.asarray(self.steps) - 1
+        self._alert_steps = self.config.alerts.steps(self.config.horizons, self.predictor.h)
+        self._alerts = AlertTracker(self.config.alerts, 1, len(self.obstacles))
+        self._no_raw = np.zeros((1, len(self.obstacles)), np.int8)
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
-        """Process one ENU measurement and return the tick's result."""
+        """Process one ENU measurement and return the tick's result, alert levels included."""
+        result = self._predict_tick(t, x, y, vx, vy, sigma_position, sigma_velocity)
+        return self._with_alerts(result)
+
+    def _with_alerts(self, result: TickResult) -> TickResult:
+        """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
+        within_steps = result.within_steps
+        predicted = within_steps is not None and result.probability is not None
+        raw = ttv = None
+        if predicted:
+            threshold = self.config.threshold
+            bounds = within_steps if self.config.alerts.question == "within" else self._at_steps
+            raw = raw_levels(bounds[None], self._alert_steps, threshold)[0]
+            ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
+        level = self._alerts.update(np.array([result.t]), raw[None] if predicted else self._no_raw,
+                                    np.array([predicted]))[0]
+        return replace(result, alert=level, alert_raw=raw, time_to_violation=ttv)
+
+    def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,
+                      sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
+        """Filter update and prediction of one measurement (no alert state)."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
         base = dict(index=index, t=float(t), horizons=tuple(self.config.horizons),
@@ -136,7 +167,7 @@ class Monitor:
         mode = tuple(float(v) for v in points[int(np.argmax(weights))])
         mean = tuple(float(v) for v in weights @ points)
         try:
-            prediction = self.predictor.predict(state, points, weights, self.obstacles, self.steps)
+            prediction = self.predictor.predict(state, points, weights, self.obstacles, self._all_steps)
         except Exception as exc:  # a predictor failure must never read as SAFE
             return TickResult(status=Status.UNKNOWN, reason=f"predictor failed: {exc}", probability=None,
                               probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
@@ -153,11 +184,12 @@ class Monitor:
         if prediction.detail:
             reason = f"{reason}; {prediction.detail}" if reason else prediction.detail
         threshold = self.config.threshold
-        return TickResult(status=status, reason=reason, probability=prediction.at_horizon,
-                          probability_within=prediction.within_horizon,
-                          alarm=prediction.at_horizon >= threshold,
-                          alarm_within=prediction.within_horizon >= threshold,
-                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights, **base)
+        at, within = prediction.at_horizon[self._rows], prediction.within_horizon[self._rows]
+        self._at_steps = prediction.at_horizon
+        return TickResult(status=status, reason=reason, probability=at, probability_within=within,
+                          alarm=at >= threshold, alarm_within=within >= threshold,
+                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights,
+                          within_steps=prediction.within_horizon, **base)
 
     def _implausible(self, x, y, vx, vy) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
@@ -197,6 +229,8 @@ class ReplaySummary:
         self.horizons: tuple[float, ...] = ()
         self.unknown_reasons: dict[str, int] = {}
         self.online_fallback_ticks = 0
+        self.alert_pairs: dict[str, int] | None = None      # per level, once a tick carried alert levels
+        self.first_alert: dict[str, float | None] = {}
 
     def add(self, result: TickResult) -> None:
         """Count one tick."""
@@ -214,6 +248,21 @@ class ReplaySummary:
             self.alarms = a if self.alarms.size == 0 else self.alarms + a
             if self.first_alarm is None and a.any():
                 self.first_alarm = result.t
+        if result.alert is not None:
+            self._add_alerts(result)
+
+    def _add_alerts(self, result: TickResult) -> None:
+        """Per alert level: how many (tick, obstacle) pairs showed it, and when it was first shown."""
+        from premonitor.monitor.alerts import LEVEL_NAMES
+        if self.alert_pairs is None:
+            self.alert_pairs = {name: 0 for name in LEVEL_NAMES[1:]}
+            self.first_alert = {name: None for name in LEVEL_NAMES[1:]}
+        levels = np.asarray(result.alert)
+        for k, name in enumerate(LEVEL_NAMES[1:], start=1):
+            shown = int(np.count_nonzero(levels == k))
+            self.alert_pairs[name] += shown
+            if shown and self.first_alert[name] is None:
+                self.first_alert[name] = float(result.t)
 
     def as_dict(self) -> dict:
         """The summary: ``ticks``, ``status_counts``, ``alarm_ticks_per_horizon``, ``first_alarm_t``,
@@ -227,6 +276,8 @@ class ReplaySummary:
             "first_alarm_t": self.first_alarm,
             "unknown_reasons": dict(self.unknown_reasons),
             "online_fallback_ticks": self.online_fallback_ticks,
+            **({} if self.alert_pairs is None else
+               {"alert_pairs": dict(self.alert_pairs), "first_alert_t": dict(self.first_alert)}),
         }
 
 
