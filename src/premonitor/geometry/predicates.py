@@ -157,7 +157,8 @@ def convex_polygon_ccw(vertices, name: str = "polygon") -> np.ndarray:
     if not np.all(np.isfinite(v)):
         raise ValueError(f"obstacle {name!r}: vertices must be finite")
     keep = np.any(v != np.roll(v, 1, axis=0), axis=1)  # drop repeats (and a closing vertex)
-    v = v[keep] if keep.any() else v[:1]
+    given = np.flatnonzero(keep) if keep.any() else np.array([0])   # index in the input, for messages
+    v = v[given]
     hull = convex_hull_ccw(v)
     if len(hull) < 3:
         raise ValueError(f"obstacle {name!r}: polygon has zero area")
@@ -181,7 +182,7 @@ def convex_polygon_ccw(vertices, name: str = "polygon") -> np.ndarray:
         i = (ci + 1) % n
         while i != cj:
             if _distance_to_segment(v[i], a, b) > tol:
-                raise ValueError(f"obstacle {name!r}: polygon is not convex at vertex {i} "
+                raise ValueError(f"obstacle {name!r}: polygon is not convex at vertex {int(given[i])} "
                                  "(split it into convex parts)")
             i = (i + 1) % n
     return np.ascontiguousarray(v[hull])
