@@ -4,7 +4,7 @@ Writes a synthetic constant-turn track of about ``--megabytes`` MB (CSV, full
 ``repr`` floats), replays it with the reach table and ``--jsonl`` to a sink
 that records when the first record arrived, and prints for a small and the
 large track: rows, file size, wall time, seconds to the first record, and the
-peak resident set size of the replay process (``ru_maxrss`` of the child).
+peak resident set size of the replay process (``ru_maxrss`` of that process alone).
 
     python benchmarks/bench_memory.py --megabytes 100 [--table small-ct.npz]
 """
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -43,11 +42,23 @@ def write_track(path: Path, megabytes: float) -> int:
     return rows
 
 
+# A child's ru_maxrss counts the memory of the process it was forked from (Linux keeps the high-water
+# mark across fork and exec), so the replay is forked from a small trampoline, which reports it on stderr.
+_TRAMPOLINE = """
+import os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.executable, [sys.executable, "-m", "premonitor.cli.main", *sys.argv[1:]])
+_, status, usage = os.wait4(pid, 0)
+print("peak_rss_kib", usage.ru_maxrss, file=sys.stderr)
+sys.exit(os.waitstatus_to_exitcode(status))
+"""
+
+
 def replay(track: Path, obstacles: Path, table: Path) -> dict:
     """Run one replay in a child process; wall time, time to the first record, peak RSS (MB)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "premonitor.cli.main", "replay", str(track), "--obstacles",
+    proc = subprocess.Popen([sys.executable, "-c", _TRAMPOLINE, "replay", str(track), "--obstacles",
                              str(obstacles), "--method", "reach", "--table", str(table), "--jsonl", "-"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     first = {}
@@ -61,15 +72,13 @@ def replay(track: Path, obstacles: Path, table: Path) -> dict:
 
     reader = threading.Thread(target=drain)
     reader.start()
-    err = proc.stderr.read()
+    err = proc.stderr.read().decode()
     proc.wait()
     reader.join()
     wall = time.monotonic() - start
     if proc.returncode != 0:
-        raise SystemExit(f"replay failed: {err.decode()}")
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # KiB on Linux, max over children so far
-    if peak <= before:
-        peak = before  # a smaller run after a larger one cannot be told apart: run the small one first
+        raise SystemExit(f"replay failed: {err}")
+    peak = int(err.split("peak_rss_kib")[-1].split()[0])
     return {"records": count[0], "wall_s": wall, "first_record_s": first.get("t"), "peak_rss_mb": peak / 1024}
 
 

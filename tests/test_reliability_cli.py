@@ -308,3 +308,49 @@ def test_fleet_skips_garbage_as_the_single_monitor_does(tmp_path):
         assert tick.status_of(0) is r.status and tick.reason(0) == r.reason, (i, tick.reason(0), r.reason)
         if i in (2, 3, 4, 6):
             assert r.status is Status.SKIPPED and r.probability is None
+
+
+def test_replay_in_small_chunks_equals_one_chunk_and_draws_the_figure(files, monkeypatch, capsys):
+    import premonitor.io.track as track_module
+    whole = files / "whole.jsonl"
+    assert main(["replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--samples", "5",
+                 "--jsonl", str(whole)]) == 0
+    original = track_module.iter_track_chunks
+    monkeypatch.setattr(track_module, "iter_track_chunks", lambda path: original(path, chunk_rows=7))
+    chunked = files / "chunked.jsonl"
+    assert main(["replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--samples", "5",
+                 "--jsonl", str(chunked), "--figure", str(files / "f.png")]) == 0
+    assert chunked.read_text() == whole.read_text() and whole.read_text().count("\n") == 40
+    assert (files / "f.png").stat().st_size > 10_000
+
+
+# A child's ru_maxrss counts the memory of the process it was forked from (Linux keeps the high-water
+# mark across fork and exec), so the replay is forked from a small trampoline, which reports it.
+_TRAMPOLINE = """
+import os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.executable, [sys.executable, "-m", "premonitor.cli.main", *sys.argv[1:]])
+_, status, usage = os.wait4(pid, 0)
+print(usage.ru_maxrss)
+sys.exit(os.waitstatus_to_exitcode(status))
+"""
+
+
+def _peak_rss_mb(args) -> float:
+    """Peak resident set size (MB) of one ``premonitor`` run."""
+    proc = subprocess.run([sys.executable, "-c", _TRAMPOLINE, *args], capture_output=True, text=True, env=ENV,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return int(proc.stdout.split()[-1]) / 1024
+
+
+@pytest.mark.slow
+def test_replay_memory_does_not_grow_with_the_track(files):
+    """100,000 rows take no more memory than 100 (main at 338de84: +100 MB, every row and tick kept)."""
+    for name, n in (("short.csv", 100), ("long.csv", 100_000)):
+        (files / name).write_text("t,x,y,vx,vy\n" + "".join(f"{0.4 * i!r},nan,0.0,15.0,0.0\n" for i in range(n)))
+    common = ["--obstacles", str(files / "obs.toml"), "--jsonl", os.devnull]
+    short = _peak_rss_mb(["replay", str(files / "short.csv"), *common])
+    long = _peak_rss_mb(["replay", str(files / "long.csv"), *common])
+    assert long - short < 40, (short, long)
