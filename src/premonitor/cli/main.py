@@ -4,7 +4,9 @@ Each subcommand lives in its own module under :mod:`premonitor.cli` exposing
 ``register(subparsers)``, which adds its parser and sets ``func`` (a callable
 taking the parsed arguments and returning an exit code).  Bad input raises
 :class:`~premonitor.io.errors.InputError` (or ``ValueError``), printed here as one
-line with exit code 2.
+line with exit code 2.  A closed output pipe (``| head``) ends the command
+quietly with exit code 141 (128 + SIGPIPE).  Negative numbers in scientific
+notation (``--turn-rate -1e-12``) are values, not options.
 """
 
 from __future__ import annotations
