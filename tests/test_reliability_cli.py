@@ -298,16 +298,21 @@ def test_fleet_skips_garbage_as_the_single_monitor_does(tmp_path):
     table = load_table(_small_table(tmp_path))
     obstacles = ObstacleSet((box(95, 105, -5, 5, "a"),))
     rows = [(0.0, 0.0, 15.0, 0.0), (6.0, 0.0, 15.0, 0.0), (1e308, 0.0, 15.0, 0.0), (18.0, 0.0, 1e308, 0.0),
-            (24.0, -2e8, 15.0, 0.0), (30.0, 0.0, 15.0, 0.0), (36.0, 0.0, 15.0, 0.0)]
+            (24.0, -2e8, 15.0, 0.0), (30.0, 0.0, 15.0, 0.0), (36.0, 0.0, 15.0, 0.0), (42.0, 0.0, 15.0, 0.0),
+            (48.0, 0.0, 15.0, 0.0)]
+    sigmas = {6: (1.0, 1e-300), 7: (1e300, 0.5), 8: (1.0, 1e20)}
     fleet = FleetMonitor(table, obstacles, FleetConfig(), vehicles=1)
     single = single_monitor(table, obstacles, FleetConfig())
     for i, (x, y, vx, vy) in enumerate(rows):
+        sp, sv = sigmas.get(i, (1.0, 0.5))
         tick = fleet.update(np.array([0.4 * i]), np.array([x]), np.array([y]), np.array([vx]), np.array([vy]),
-                            np.array([1.0]), np.array([1e-300 if i == 6 else 0.5]))
-        r = single.update(0.4 * i, x, y, vx, vy, 1.0, 1e-300 if i == 6 else 0.5)
+                            np.array([sp]), np.array([sv]))
+        r = single.update(0.4 * i, x, y, vx, vy, sp, sv)
         assert tick.status_of(0) is r.status and tick.reason(0) == r.reason, (i, tick.reason(0), r.reason)
-        if i in (2, 3, 4, 6):
-            assert r.status is Status.SKIPPED and r.probability is None
+        if i in (2, 3, 4, 6, 7, 8):
+            assert r.status is Status.SKIPPED and r.probability is None, (i, r.status, r.reason)
+        else:
+            assert r.probability is not None
 
 
 def test_replay_in_small_chunks_equals_one_chunk_and_draws_the_figure(files, monkeypatch, capsys):

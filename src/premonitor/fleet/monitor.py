@@ -63,7 +63,7 @@ _BLOCK = 2048
 """Vehicles per block of the vectorised filter update."""
 
 (R_NONE, R_NONFINITE, R_REPEATED, R_EARLIER, R_STARTED, R_GAP, R_MISMATCH, R_SPEED, R_IDLE,
- R_POSITION, R_VELOCITY, R_RESIDUAL) = range(12)
+ R_POSITION, R_VELOCITY, R_RESIDUAL, R_NOISE) = range(13)
 """Reason codes of :attr:`FleetTick.reason_code` (R_POSITION/R_VELOCITY: non-physical, as the single monitor)."""
 
 
@@ -223,8 +223,9 @@ class FleetTick:
         if code == R_MISMATCH:
             return (f"no grid point explains the measurement (min chi2 {float(self.min_chi2[i]):.1f} > "
                     f"{self.mismatch_chi2}): reset to p0")
-        if code in (R_POSITION, R_VELOCITY):
-            return nonphysical_reason(MonitorConfig(), "position" if code == R_POSITION else "velocity")
+        if code in (R_POSITION, R_VELOCITY, R_NOISE):
+            what = {R_POSITION: "position", R_VELOCITY: "velocity", R_NOISE: "noise"}[code]
+            return nonphysical_reason(MonitorConfig(), what)
         if code == R_RESIDUAL:
             return NONFINITE_RESIDUAL
         if code == R_SPEED:
@@ -542,8 +543,10 @@ class FleetMonitor:
         with np.errstate(invalid="ignore", over="ignore"):
             far = (np.abs(x) > limits.max_abs_position) | (np.abs(y) > limits.max_abs_position)
             fast = np.isfinite(vx) & np.isfinite(vy) & ~(np.hypot(vx, vy) <= limits.max_speed)
-        status, reason, dt, min_chi2 = self._filter(t, state, sigma, live & ~far & ~fast)
-        # garbage never reaches the filter (the single monitor's order: position first, then velocity)
+            loud = (sp > limits.max_abs_position) | (sv > limits.max_speed)
+        status, reason, dt, min_chi2 = self._filter(t, state, sigma, live & ~far & ~fast & ~loud)
+        # garbage never reaches the filter (the single monitor's order: position, velocity, noise)
+        status[live & loud], reason[live & loud] = SKIPPED, R_NOISE
         status[live & fast], reason[live & fast] = SKIPPED, R_VELOCITY
         status[live & far], reason[live & far] = SKIPPED, R_POSITION
 

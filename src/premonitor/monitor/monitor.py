@@ -45,10 +45,12 @@ class MonitorConfig:
         measurement carries none.
     max_abs_position : float
         A measured ``|x|`` or ``|y|`` above this (m; default 1e8, beyond any
-        point on Earth in a local frame) is non-physical: the tick is SKIPPED.
+        point on Earth in a local frame) is non-physical: the tick is SKIPPED;
+        so is a position standard deviation above it.
     max_speed : float
         A measured speed above this (m/s; default 1e4, beyond orbital speed)
-        is non-physical: the tick is SKIPPED.
+        is non-physical: the tick is SKIPPED; so is a velocity standard
+        deviation above it.
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
@@ -70,10 +72,13 @@ class MonitorConfig:
 
 
 def nonphysical_reason(config: MonitorConfig, what: str) -> str:
-    """The reason of a tick SKIPPED for a non-physical ``"position"`` or ``"velocity"``."""
+    """The reason of a tick SKIPPED for a non-physical ``"position"``, ``"velocity"`` or ``"noise"``."""
     if what == "position":
         return f"non-physical position: |x| or |y| > {config.max_abs_position:g} m"
-    return f"non-physical velocity: speed > {config.max_speed:g} m/s"
+    if what == "velocity":
+        return f"non-physical velocity: speed > {config.max_speed:g} m/s"
+    return (f"non-physical measurement noise: sigma_position > {config.max_abs_position:g} m or "
+            f"sigma_velocity > {config.max_speed:g} m/s")
 
 
 def horizon_steps(horizons: tuple[float, ...], h: float) -> tuple[int, ...]:
@@ -116,14 +121,14 @@ class Monitor:
         index, self._index = self._index, self._index + 1
         base = dict(index=index, t=float(t), horizons=tuple(self.config.horizons),
                     obstacles=tuple(self.obstacles.names))
-        implausible = self._implausible(x, y, vx, vy)
+        sp = self.config.sigma_position if sigma_position is None else sigma_position
+        sv = self.config.sigma_velocity if sigma_velocity is None else sigma_velocity
+        implausible = self._implausible(x, y, vx, vy, sp, sv)
         if implausible:  # garbage never reaches the filter or the predictor (no prediction from it)
             return TickResult(status=Status.SKIPPED, reason=implausible, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
         state = model.state_from_track(x, y, vx, vy)
-        sp = self.config.sigma_position if sigma_position is None else sigma_position
-        sv = self.config.sigma_velocity if sigma_velocity is None else sigma_velocity
         noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy) else 1.0)
         update = self.filter.update(float(t), state, noise)
         status = _EVENT_STATUS[update.event]
@@ -159,12 +164,14 @@ class Monitor:
                           alarm_within=prediction.within_horizon >= threshold,
                           input_mode=mode, input_mean=mean, predictor=label, posterior=weights, **base)
 
-    def _implausible(self, x, y, vx, vy) -> str:
+    def _implausible(self, x, y, vx, vy, sigma_position, sigma_velocity) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
         if any(math.isfinite(v) and abs(v) > self.config.max_abs_position for v in (x, y)):
             return nonphysical_reason(self.config, "position")
         if math.isfinite(vx) and math.isfinite(vy) and not math.hypot(vx, vy) <= self.config.max_speed:
             return nonphysical_reason(self.config, "velocity")
+        if sigma_position > self.config.max_abs_position or sigma_velocity > self.config.max_speed:
+            return nonphysical_reason(self.config, "noise")
         return ""
 
     def replay(self, track, progress=None) -> list[TickResult]:
