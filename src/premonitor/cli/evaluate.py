@@ -36,7 +36,10 @@ def register(subparsers) -> None:
         description="Run the paper's evaluation protocol (docs/evaluation.md) on flight files: segments with 8 s of "
                     "history, obstacles at 0-200 m from the true position at each horizon, both predictors "
                     "(reach table and sampling) at eps 0.3, theta 0.95. Writes table1.csv/.md, table2.md, "
-                    "fig4.png, fig2.png and summary.json into --out.")
+                    "fig4.png, fig2.png and summary.json into --out, and beside them reliability.csv, "
+                    "operating_point.csv, soc.csv, report.md and their figures; --placement unselected adds "
+                    "obstacles placed from what is known at t0 and encounters.csv; --baselines adds cv, ct, "
+                    "disc and ct-conformal to every table and curve.")
     parser.add_argument("--data", nargs="+", required=True, metavar="PATH",
                         help="flight files in any supported format (a folder stands for its files; an ALFA "
                              "sequence folder is one flight)")
