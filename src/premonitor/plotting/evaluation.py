@@ -86,19 +86,27 @@ def plot_reliability(rel_rows: list[dict], horizon: float, ax=None, question: st
     return drawn
 
 
-def _gallery_items(scores, method: str, question: str, want_collision: bool, count: int):
-    """Rows of the worst cases: missed collisions with the lowest figure, or SAFE rows with the highest, one per tick."""
+def _gallery_items(scores, method: str, question: str, want_collision: bool, count: int, miss_distance=None):
+    """Rows of the worst cases, one per tick and at most two per flight: missed collisions with the lowest
+    figure, or SAFE rows with the highest (ties: the obstacle farthest from the true position,
+    ``miss_distance(rows)``, first)."""
     p = scores.probability[method][question]
     truth = scores.truth[question]
     sel = np.flatnonzero(truth if want_collision else ~truth)
     sel = sel[np.isfinite(p[sel])]
-    order = sel[np.argsort(p[sel], kind="stable")] if want_collision else sel[np.argsort(-p[sel], kind="stable")]
-    out, seen = [], set()
+    if want_collision:
+        order = sel[np.argsort(p[sel], kind="stable")]
+    else:
+        top = sel[np.argsort(-p[sel], kind="stable")][:2000]
+        far = miss_distance(top) if miss_distance is not None else np.zeros(len(top))
+        order = top[np.lexsort((-far, -p[top]))]
+    out, seen, per_flight = [], set(), {}
     for r in order:
-        t = int(scores.tick[r])
-        if t in seen:
+        t, f = int(scores.tick[r]), int(scores.track[r])
+        if t in seen or per_flight.get(f, 0) >= 2:
             continue
         seen.add(t)
+        per_flight[f] = per_flight.get(f, 0) + 1
         out.append(int(r))
         if len(out) == count:
             break
@@ -106,7 +114,7 @@ def _gallery_items(scores, method: str, question: str, want_collision: bool, cou
 
 
 def plot_case(ax_track, ax_post, track, i0: int, steps: int, horizon: float, obstacle, posterior, table_predictor,
-              figure: float, name: str):
+              figure: float, name: str, miss: bool = True):
     """One gallery panel: track, reach sets shaded by posterior weight, obstacle, true position; posterior bars."""
     from matplotlib.patches import Polygon
     from premonitor.evaluation.figures import track_state, world_reach_sets
@@ -137,10 +145,13 @@ def plot_case(ax_track, ax_post, track, i0: int, steps: int, horizon: float, obs
     ax_post.tick_params(labelsize=7)
     mode = float(points[int(np.argmax(posterior))])
     step = width / 0.8
-    if abs(mode - true_rate) > 2 * step:
+    if not miss:
+        gap = float(np.hypot(*(np.mean(obstacle, axis=0) - [track.x[i0 + steps], track.y[i0 + steps]])))
+        why = f"why: the sets of the probable turn rates reach {gap:.0f} m beyond the true position"
+    elif abs(mode - true_rate) > 2 * step:
         why = "why: the turn rate changed after t0 (turn entry/exit) faster than the model lets it drift"
     else:
-        why = "why: the posterior fits the flight; the sets' width decides"
+        why = "why: the posterior fits the flight, yet its sets miss the true position"
     ax_track.set_title(f"{Path(name).name[:34]}\nt0 = {track.t[i0]:.1f} s, {horizon:g} s: figure {figure:.2f}; "
                        f"mode {mode:+.2f}, true {true_rate:+.2f} rad/s\n{why}", fontsize=7)
     return drawn
@@ -150,7 +161,14 @@ def plot_gallery(path, scores, tick_info, tracks, names, table_predictor, method
                  misses: bool = True, count: int = 6, question: str = "at_horizon"):
     """The ``count`` worst misses (lowest figure on a collision) or false alarms (highest on SAFE), one file."""
     import matplotlib.pyplot as plt
-    items = _gallery_items(scores, method, question, misses, count)
+    def miss_distance(rows):
+        out = np.empty(len(rows))
+        for n, r in enumerate(rows):
+            ti, i0, obstacle, _ = tick_info(int(scores.tick[r]), int(scores.obstacle[r]))
+            k = i0 + int(scores.horizon_steps[int(scores.horizon_index[r])])
+            out[n] = np.hypot(*(np.mean(obstacle, axis=0) - [tracks[ti].x[k], tracks[ti].y[k]]))
+        return out
+    items = _gallery_items(scores, method, question, misses, count, miss_distance)
     if not items:
         return None
     cols = min(3, len(items))
@@ -163,9 +181,9 @@ def plot_gallery(path, scores, tick_info, tracks, names, table_predictor, method
         ax_t = fig.add_subplot(grid[2 * (n // cols), n % cols])
         ax_p = fig.add_subplot(grid[2 * (n // cols) + 1, n % cols])
         plot_case(ax_t, ax_p, tracks[ti], i0, int(scores.horizon_steps[j]), scores.horizons[j], obstacle, posterior,
-                  table_predictor, float(scores.probability[method][question][r]), names[ti])
+                  table_predictor, float(scores.probability[method][question][r]), names[ti], misses)
     what = "missed collisions (lowest figure on a COLLISION row)" if misses else \
-        "false alarms (highest figure on a SAFE row)"
+        "false alarms (highest figure on a SAFE row, farthest obstacle first)"
     fig.suptitle(f"{method}: worst {what}. Grey: reach sets shaded by posterior weight; red square: obstacle; "
                  "dot: t0; diamond: true position at the horizon", fontsize=9)
     fig.tight_layout()
