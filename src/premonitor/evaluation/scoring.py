@@ -296,7 +296,3 @@ def encounter_rows(enc: Encounters, methods, folds: bool = False, late_s: float 
                     rows.append(dict({"method": method, "horizon_s": horizon, "obstacle": kind,
                                       "fold": "all" if fold is None else fold}, **m))
     return rows
-
-
-def finite_or_none(v):
-    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
