@@ -24,24 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from premonitor.geometry.obstacles import ConvexPolygon
+from premonitor.geometry.predicates import convex_polygons_meet_exact
 from premonitor.table import load_table, precompute, preset, save_table
 from premonitor.table.kernels import prepare_sets, table_hits
 
 OFFSETS = (0.0, 5e3, 5e5, 5e6)
 
-
-def exact_meet(fa, fb) -> bool:
-    for poly in (fa, fb):
-        for i in range(len(poly)):
-            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % len(poly)]
-            nx, ny = y1 - y0, x0 - x1
-            if nx == 0 and ny == 0:
-                continue
-            pa = [nx * x + ny * y for x, y in fa]
-            pb = [nx * x + ny * y for x, y in fb]
-            if max(pa) < min(pb) or max(pb) < min(pa):
-                return False
-    return True
 
 
 def main() -> None:
@@ -89,7 +77,7 @@ def main() -> None:
         exact_body = [(fc * (Fraction(float(x)) - fx) + fs * (Fraction(float(y)) - fy),
                        -fs * (Fraction(float(x)) - fx) + fc * (Fraction(float(y)) - fy)) for x, y in stored]
         fa = [(Fraction(float(x)), Fraction(float(y))) for x, y in body]
-        meets = exact_meet(fa, exact_body)
+        meets = convex_polygons_meet_exact(fa, exact_body)
         verts = np.ascontiguousarray(body[None])
         normals, offs, bbox, scale, nscale = prepare_sets(verts, np.array([len(body)]), np.zeros((1, 2)),
                                                           np.zeros((1, 2)), False)

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from premonitor.geometry import ConvexPolygon, convex_polygons_intersect, points_in_convex_polygons
 from premonitor.geometry.predicates import (RELATIVE_TOLERANCE, ULP_TOLERANCE, convex_hull_ccw, convex_polygon_ccw,
-                                           orient, orient2d)
+                                           convex_polygons_meet_exact, orient, orient2d)
 
 # derandomized: CI runs the same examples every time (a local run with max_examples=1500 explored further)
 FAST = settings(max_examples=150, deadline=None, derandomize=True,
@@ -54,7 +54,7 @@ def exact_inside(p, poly) -> bool:
 
 def exact_polygons_meet(a, b) -> bool:
     """Closed convex polygons meet, exactly: no edge normal of either separates them strictly."""
-    return _exact_meet_fractions([(Fraction(float(x)), Fraction(float(y))) for x, y in a],
+    return convex_polygons_meet_exact([(Fraction(float(x)), Fraction(float(y))) for x, y in a],
                                  [(Fraction(float(x)), Fraction(float(y))) for x, y in b])
 
 
@@ -197,7 +197,7 @@ def test_table_kernel_never_misses_a_meeting_pair_at_any_offset(p_body, p_obs, o
     exact_body = [((fc * (Fraction(float(x)) - fx) + fs * (Fraction(float(y)) - fy)),
                    (-fs * (Fraction(float(x)) - fx) + fc * (Fraction(float(y)) - fy))) for x, y in world]
     fa = [(Fraction(float(x)), Fraction(float(y))) for x, y in body]
-    meets = _exact_meet_fractions(fa, exact_body)
+    meets = convex_polygons_meet_exact(fa, exact_body)
     verts = np.ascontiguousarray(body[None])
     count = np.array([len(body)])
     normals, offs, bbox, scale, nscale = prepare_sets(verts, count, np.zeros((1, 2)), np.zeros((1, 2)), False)
@@ -207,16 +207,3 @@ def test_table_kernel_never_misses_a_meeting_pair_at_any_offset(p_body, p_obs, o
     if meets:
         assert out[0, 0, 0]
 
-
-def _exact_meet_fractions(fa, fb) -> bool:
-    for poly in (fa, fb):
-        for i in range(len(poly)):
-            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % len(poly)]
-            nx, ny = y1 - y0, x0 - x1
-            if nx == 0 and ny == 0:
-                continue
-            pa = [nx * x + ny * y for x, y in fa]
-            pb = [nx * x + ny * y for x, y in fb]
-            if max(pa) < min(pb) or max(pb) < min(pa):
-                return False
-    return True

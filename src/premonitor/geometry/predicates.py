@@ -186,3 +186,25 @@ def convex_polygon_ccw(vertices, name: str = "polygon") -> np.ndarray:
                                  "(split it into convex parts)")
             i = (i + 1) % n
     return np.ascontiguousarray(v[hull])
+
+
+def convex_polygons_meet_exact(a, b) -> bool:
+    """Whether two convex polygons (sequences of exact ``(x, y)`` pairs) share a point.
+
+    The separating-axis test done in whatever exact number type the vertices
+    carry (:class:`fractions.Fraction` for a reference answer): the polygons
+    are apart exactly when the projections onto some edge normal are apart.
+    Touching counts as meeting.  A reference oracle for tests and benchmarks
+    of the float kernels, not a run-time path.
+    """
+    for poly in (a, b):
+        for i in range(len(poly)):
+            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % len(poly)]
+            nx, ny = y1 - y0, x0 - x1
+            if nx == 0 and ny == 0:
+                continue
+            pa = [nx * x + ny * y for x, y in a]
+            pb = [nx * x + ny * y for x, y in b]
+            if max(pa) < min(pb) or max(pb) < min(pa):
+                return False
+    return True
