@@ -45,6 +45,7 @@ class TimedPredictor:
         self.inner = inner
         self.name = inner.name
         self.h = inner.h
+        self.accepts_measurement_sigma = getattr(inner, "accepts_measurement_sigma", False)
         self.times: list[float] = []
 
     def predict(self, *args, **kwargs):

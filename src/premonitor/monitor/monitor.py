@@ -114,7 +114,11 @@ class Monitor:
         mode = tuple(float(v) for v in points[int(np.argmax(weights))])
         mean = tuple(float(v) for v in weights @ points)
         try:
-            prediction = self.predictor.predict(state, points, weights, self.obstacles, self.steps)
+            if getattr(self.predictor, "accepts_measurement_sigma", False):   # noise-aware sets
+                prediction = self.predictor.predict(state, points, weights, self.obstacles, self.steps,
+                                                    measurement_sigma=(sp, sv))
+            else:
+                prediction = self.predictor.predict(state, points, weights, self.obstacles, self.steps)
         except Exception as exc:  # a predictor failure must never read as SAFE
             return TickResult(status=Status.UNKNOWN, reason=f"predictor failed: {exc}", probability=None,
                               probability_within=None, alarm=None, alarm_within=None, input_mode=mode,

@@ -304,6 +304,26 @@ def _condense(tms: list[TaylorModelArray], max_lin: int) -> list[TaylorModelArra
             for c, tm in enumerate(tms)]
 
 
+def _step_disturbances(forward_model, step: int, low, high, u0, hw):
+    """Centres and half widths ``(B, n_dist)`` of the disturbances of step ``step`` (0-based).
+
+    A forward model may bound its disturbances per cell and per step with
+    ``step_disturbance_bounds(step, low, high, inputs) -> (centre, half)`` (e.g. a
+    bank-limited turn rate that depends on the cell's speed and grid point); the
+    others use ``0 +- disturbance_half_widths()`` for every cell and step.
+    """
+    B = low.shape[0]
+    bounds = getattr(forward_model, "step_disturbance_bounds", None)
+    if bounds is None:
+        return np.zeros((B, hw.shape[0])), np.broadcast_to(hw, (B, hw.shape[0]))
+    centre, half = bounds(step, low, high, u0)
+    centre = np.broadcast_to(np.asarray(centre, dtype=float), (B, hw.shape[0]))
+    half = np.broadcast_to(np.asarray(half, dtype=float), (B, hw.shape[0]))
+    if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(half)) and np.all(half >= 0)):
+        raise ValueError("step_disturbance_bounds must give finite centres and half widths >= 0")
+    return centre, half
+
+
 # --------------------------------------------------------------------------- Taylor-model engine
 
 
@@ -338,10 +358,11 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         state = [tm.lifted(st, L) for tm in state]
         inputs = [tm.lifted(st, L) for tm in inputs]
         dist = [None] * n_dist
+        centre, half = _step_disturbances(forward_model, k, low, high, u0, hw)
         for a, i in enumerate(full_d):
-            dist[i] = TaylorModelArray.full_symbol(0.0, hw[i], first_full + a, B, n_full, d, L)
+            dist[i] = TaylorModelArray.full_symbol(centre[:, i], half[:, i], first_full + a, B, n_full, d, L)
         for a, i in enumerate(lin_d):
-            dist[i] = TaylorModelArray.linear_symbol(0.0, hw[i], L0 + a, B, n_full, d, L)
+            dist[i] = TaylorModelArray.linear_symbol(centre[:, i], half[:, i], L0 + a, B, n_full, d, L)
         new_state, new_inputs = forward_model.forward_step(tuple(state), tuple(inputs), tuple(dist), h, ops=TM_OPS)
         ref = state[0]
         state = [_as_tm(v, ref) for v in new_state]
@@ -467,10 +488,15 @@ def _interval_hulls(forward_model, low, high, u0, steps, h):
     hw = np.asarray(forward_model.disturbance_half_widths(), dtype=float)
     state = tuple(IntervalArray(low[:, i].copy(), high[:, i].copy()) for i in range(n_state))
     inputs = tuple(IntervalArray(u0[:, i].copy(), u0[:, i].copy()) for i in range(n_in))
-    dist = tuple(IntervalArray(np.full(B, -w), np.full(B, w)) for w in hw)
     out = [np.empty((B, steps, n_state)), np.empty((B, steps, n_state)),
            np.empty((B, steps, n_in)), np.empty((B, steps, n_in))]
     for k in range(steps):
+        if getattr(forward_model, "step_disturbance_bounds", None) is None:
+            dist = tuple(IntervalArray(np.full(B, -w), np.full(B, w)) for w in hw)
+        else:   # outward: [c - r, c + r] with c, r as stored is what the Taylor models use
+            centre, half = _step_disturbances(forward_model, k, low, high, u0, hw)
+            dist = tuple(IntervalArray(np.nextafter(centre[:, i] - half[:, i], -np.inf),
+                                       np.nextafter(centre[:, i] + half[:, i], np.inf)) for i in range(hw.shape[0]))
         state, inputs = forward_model.forward_step(state, inputs, dist, float(h), ops=INTERVAL_OPS)
         state = tuple(IntervalArray._wrap(v) for v in state)
         inputs = tuple(IntervalArray._wrap(v) for v in inputs)

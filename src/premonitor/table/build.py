@@ -34,12 +34,57 @@ def compute_chunk(spec_json: str, first: int, stop: int) -> dict[str, np.ndarray
     edges = spec.speed_edges()
     k = len(grid)
     speeds = np.repeat(np.arange(first, stop), k)
-    sets = compute_reach_sets(spec.forward_model(), edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)),
-                              steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
-                              config=ReachConfig(max_generators=spec.max_generators))
+    run = lambda fm: compute_reach_sets(fm, edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)),  # noqa: E731
+                                        steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
+                                        config=ReachConfig(max_generators=spec.max_generators))
+    sets = run(spec.forward_model())
+    out = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high", "input_low", "input_high")}
+    if spec.manoeuvre_probability > 0:
+        out = join_manoeuvre(out, run(spec.manoeuvre_forward_model()))
     shape = (stop - first, k)
-    return {name: getattr(sets, name).reshape(shape + getattr(sets, name).shape[1:])
-            for name in ("vertices", "hull_low", "hull_high", "input_low", "input_high")}
+    return {name: a.reshape(shape + a.shape[1:]) for name, a in out.items()}
+
+
+def join_manoeuvre(steady: dict, manoeuvre) -> dict:
+    """Two pieces per set: the steady polygon, and a polygon holding both modes' sets.
+
+    Piece 1 is the manoeuvre polygon where it contains every steady vertex with a
+    margin, else the convex hull of both polygons' vertices scaled outward by a
+    relative 1e-9 about their mean (covers the hull algorithm's rounding).  Hulls
+    (boxes) are the union of both modes' hulls, so each piece's box contains it.
+    """
+    from scipy.spatial import ConvexHull
+    sv = steady["vertices"][:, :, 0]                 # (B, N, V, 2), split = 1
+    mv = manoeuvre.vertices[:, :, 0]
+    nxt = np.roll(mv, -1, axis=-2)
+    normal = np.stack([nxt[..., 1] - mv[..., 1], -(nxt[..., 0] - mv[..., 0])], axis=-1)   # outward for CCW
+    offset = np.einsum("...vi,...vi->...v", normal, mv)
+    scale = np.abs(np.concatenate([sv, mv], axis=-2)).max(axis=(-2, -1)) + 1.0
+    nscale = np.abs(normal).max(axis=(-2, -1)) + 1.0
+    side = np.einsum("...ei,...vi->...ve", normal, sv) - offset[..., None, :]               # (B, N, Vs, E)
+    degenerate = np.all(normal == 0.0, axis=-1)[..., None, :]
+    inside = np.all((side <= -1e-9 * (scale * nscale)[..., None, None]) | degenerate, axis=(-2, -1))
+    V = mv.shape[-2]
+    joined = [[None] * mv.shape[1] for _ in range(mv.shape[0])]
+    vmax = V
+    for b, n in zip(*np.nonzero(~inside)):
+        pts = np.concatenate([sv[b, n], mv[b, n]])
+        hull = pts[ConvexHull(pts).vertices]          # CCW in 2-D
+        centre = pts.mean(axis=0)
+        hull = centre + (hull - centre) * (1.0 + 1e-9)
+        joined[b][n] = hull
+        vmax = max(vmax, len(hull))
+    out_v = np.empty(mv.shape[:2] + (2, vmax, 2))
+    pad = lambda v: np.concatenate([v, np.repeat(v[-1:], vmax - len(v), axis=0)]) if len(v) < vmax else v  # noqa: E731
+    for b in range(mv.shape[0]):
+        for n in range(mv.shape[1]):
+            out_v[b, n, 0] = pad(sv[b, n])
+            out_v[b, n, 1] = pad(joined[b][n] if joined[b][n] is not None else mv[b, n])
+    return {"vertices": out_v,
+            "hull_low": np.minimum(steady["hull_low"], manoeuvre.hull_low),
+            "hull_high": np.maximum(steady["hull_high"], manoeuvre.hull_high),
+            "input_low": np.minimum(steady["input_low"], manoeuvre.input_low),
+            "input_high": np.maximum(steady["input_high"], manoeuvre.input_high)}
 
 
 def precompute(spec: TableSpec, workers: int = 1, scheduler: str | None = None, progress: bool | None = None,

@@ -38,8 +38,10 @@ import numpy as np
 from premonitor.estimation.grid import InputGrid
 from premonitor.io.errors import InputError
 from premonitor.models import CTForwardParameters, DubinsForwardParameters, get_forward_model, get_model
+from premonitor.models.fixedwing import FixedWingForwardModel, FixedWingParameters
 
 _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParameters}
+FORWARD_KINDS = ("default", "fixed-wing")
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,16 @@ class TableSpec:
         ``"linspace"`` (inclusive end points) or ``"cell_centres"``.
     max_generators : int
         Zonotope generators per polygon (vertices = 2 x this).
+    forward_kind : str
+        ``"default"`` (the model's own forward model: Ex. 5.1 for CT) or
+        ``"fixed-wing"`` (CT dynamics with bank and roll-rate limits, a calibrated
+        turn-rate band and measurement error, :mod:`premonitor.models.fixedwing`;
+        ``forward`` then holds :class:`FixedWingParameters`).  Written to the spec
+        only when not the default, so older specs keep their JSON.
+    noise_k : float
+        Run-time measurement-error multiple: the predictor's sets hold for every
+        error within ``noise_k`` standard deviations (0 = the paper's behaviour: no
+        run-time noise handling).  Only written when non-zero.
     """
 
     model: str = "ct"
@@ -80,9 +92,19 @@ class TableSpec:
     forward: tuple[tuple[str, float], ...] = ()
     grid: str = "linspace"
     max_generators: int = 12
+    forward_kind: str = "default"
+    noise_k: float = 0.0
 
     def __post_init__(self) -> None:
         model = get_model(self.model)
+        if self.forward_kind not in FORWARD_KINDS:
+            raise ValueError(f"forward_kind must be one of {FORWARD_KINDS}, got {self.forward_kind!r}")
+        if self.forward_kind == "fixed-wing" and self.model != "ct":
+            raise ValueError("forward_kind 'fixed-wing' needs model 'ct'")
+        if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
+            raise ValueError("noise_k must be finite and >= 0")
+        if self.manoeuvre_probability > 0 and self.split != 1:
+            raise ValueError("a table with a manoeuvre mode needs split = 1")
         names = tuple(a[0] for a in self.inputs)
         if names != model.input_names:
             raise ValueError(f"inputs must be {model.input_names} for model {self.model!r}, got {names}")
@@ -102,7 +124,7 @@ class TableSpec:
             raise ValueError("(speed_max - speed_min) must be a whole number of speed cells")
         if self.grid not in ("linspace", "cell_centres"):
             raise ValueError("grid must be 'linspace' or 'cell_centres'")
-        known = {f.name for f in dataclasses.fields(_FORWARD_PARAMETERS[self.model])}
+        known = {f.name for f in dataclasses.fields(self._parameter_class())}
         unknown = [k for k, _ in self.forward if k not in known]
         if unknown:
             raise ValueError(f"unknown forward-model parameter(s) {unknown} for {self.model!r} (known: {sorted(known)})")
@@ -111,13 +133,29 @@ class TableSpec:
         object.__setattr__(self, "forward", tuple(sorted((k, float(v)) for k, v in full.items())))
 
     # ------------------------------------------------------------------ derived
+    def _parameter_class(self):
+        return FixedWingParameters if self.forward_kind == "fixed-wing" else _FORWARD_PARAMETERS[self.model]
+
     def forward_parameters(self):
         """The forward-model parameter dataclass."""
-        return _FORWARD_PARAMETERS[self.model](**dict(self.forward))
+        return self._parameter_class()(**dict(self.forward))
 
     def forward_model(self):
-        """The forward model the table was computed for."""
+        """The forward model the table was computed for (the steady mode for a fixed-wing table)."""
+        if self.forward_kind == "fixed-wing":
+            return FixedWingForwardModel(self.forward_parameters(), h=self.h, steady=True)
         return get_forward_model(self.model, self.forward_parameters())
+
+    @property
+    def manoeuvre_probability(self) -> float:
+        """Weight of the manoeuvre piece (0 when the table has none)."""
+        return float(dict(self.forward).get("manoeuvre_probability", 0.0)) if self.forward_kind == "fixed-wing" else 0.0
+
+    def manoeuvre_forward_model(self):
+        """The manoeuvre mode (band dropped) of a fixed-wing table, or None."""
+        if self.forward_kind != "fixed-wing":
+            return None
+        return FixedWingForwardModel(self.forward_parameters(), h=self.h, steady=False)
 
     @property
     def speed_cells(self) -> int:
@@ -143,10 +181,15 @@ class TableSpec:
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict:
         full = dataclasses.asdict(self.forward_parameters())
-        return {"model": self.model, "h": self.h, "steps": self.steps, "degree": self.degree, "split": self.split,
+        doc = {"model": self.model, "h": self.h, "steps": self.steps, "degree": self.degree, "split": self.split,
                 "speed_min": self.speed_min, "speed_max": self.speed_max, "speed_cell": self.speed_cell,
                 "inputs": [{"name": n, "low": lo, "high": hi, "count": int(c)} for n, lo, hi, c in self.inputs],
                 "forward": full, "grid": self.grid, "max_generators": self.max_generators}
+        if self.forward_kind != "default":
+            doc["forward_kind"] = self.forward_kind
+        if self.noise_k:
+            doc["noise_k"] = self.noise_k
+        return doc
 
     def to_json(self) -> str:
         """Canonical JSON (sorted keys) of the full spec, forward defaults filled in."""
@@ -165,14 +208,14 @@ class TableSpec:
                 inputs = tuple((v["name"], float(v["low"]), float(v["high"]), int(v["count"])) for v in inputs_doc)
             forward = tuple(sorted((str(k), float(v)) for k, v in (doc.get("forward") or {}).items()))
             scalars = {k: doc[k] for k in ("h", "steps", "degree", "split", "speed_min", "speed_max", "speed_cell",
-                                           "grid", "max_generators") if k in doc}
+                                           "grid", "max_generators", "forward_kind", "noise_k") if k in doc}
             unknown = set(doc) - set(scalars) - {"model", "inputs", "forward"}
             if unknown:
                 raise ValueError(f"unknown key(s) {sorted(unknown)}")
             for k in ("steps", "degree", "split", "max_generators"):
                 if k in scalars:
                     scalars[k] = int(scalars[k])
-            for k in ("h", "speed_min", "speed_max", "speed_cell"):
+            for k in ("h", "speed_min", "speed_max", "speed_cell", "noise_k"):
                 if k in scalars:
                     scalars[k] = float(scalars[k])
             return cls(model=model, inputs=inputs, forward=forward, **scalars)

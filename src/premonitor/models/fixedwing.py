@@ -1,0 +1,204 @@
+"""A manoeuvre-aware fixed-wing forward model over the coordinated-turn dynamics.
+
+The vehicle model is the CT model (:mod:`premonitor.models.ct`, state ``x, vx, y, vy``,
+input the turn rate ``Omega``); the filter's grid point ``Omega_0`` is the turn rate
+of the step that ended at the measurement.  What changes is the forward model,
+i.e. which futures the reach sets must contain (docs/forward-model.md):
+
+* **bank limit** -- a coordinated turn at bank ``phi`` has ``Omega = g tan(phi) / v``,
+  so ``|Omega| <= g tan(phi_max) / v``;
+* **roll rate** -- the bank changes by at most ``p_max h`` per step, so the turn
+  rate of one step differs from the previous step's by at most
+  ``R(v) = g (tan(phi_max) - tan(phi_max - p_max h)) / v`` (``tan`` is convex on
+  ``[0, pi/2)``, so the largest change of ``tan`` over a bank step lies at the limit);
+* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= B`` for every
+  step ``n`` of the horizon: the pilot or autopilot holds its turn within ``B``;
+  ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
+  coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
+  physical limits;
+* **speed and slip** -- each body-frame velocity component changes by at most
+  ``velocity_disturbance`` per step (a speed change of up to ``sqrt 2`` times that);
+* **measurement error** -- the initial box holds every true velocity within
+  ``velocity_error`` (Euclidean, m/s) of the measured one: speed cell widened by it
+  and lateral velocity up to it (so the sets hold for a velocity measured with that
+  error, heading error included, with no rotation bound needed).
+
+Step ``n`` (1-based) applies the CT step with the turn rate ``Omega_0 + delta_n``, with
+``delta_n`` in ``[-min(B, n R), min(B, n R)]`` intersected with the bank limit
+(``Omega_0 + delta_n`` in ``[-Omega_max, Omega_max]``, widened to include ``Omega_0``
+itself for a grid point beyond the limit), where ``R`` and ``Omega_max`` are taken at
+the lowest speed the cell can have reached by step ``n`` (the widest bounds).  Each
+``delta_n`` is a fresh symbol: the set covers every turn-rate sequence inside these
+per-step intervals, in particular every sequence that obeys the roll-rate and bank
+limits and the band (it does not use the roll-rate limit *between* steps beyond the
+ramp ``n R``, which only loosens).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from premonitor.models.base import NUMPY_OPS, Ops
+from premonitor.models.ct import CoordinatedTurn
+
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2)."""
+
+SPEED_FLOOR = 0.5
+"""Speeds below this (m/s) are taken as this when bounding turn rates (bounds then are huge anyway)."""
+
+
+@dataclass(frozen=True)
+class FixedWingParameters:
+    """Physical and calibrated bounds of the fixed-wing forward model.
+
+    Attributes
+    ----------
+    bank_limit : float
+        Largest bank angle (deg); PX4 ``FW_R_LIM`` 50, ArduPlane ``LIM_ROLL_CD`` 45.
+    roll_rate : float
+        Largest roll rate (deg/s); PX4 ``FW_R_RMAX`` 70.
+    turn_rate_band : float
+        Steady mode: largest deviation (rad/s) of any step's turn rate from the
+        turn rate at the measurement, over the whole horizon (calibrated).
+    velocity_disturbance : float
+        Per-step change (m/s) of each body-frame velocity component.
+    velocity_error : float
+        Measurement error (m/s, Euclidean) of the velocity the sets must cover.
+    position_box : float
+        Half width (m) of the initial position box; larger position errors are
+        handled at run time by growing the obstacles (exact, translation invariance).
+    manoeuvre_probability : float
+        Probability, per prediction, that the turn rate leaves the band within the
+        table's horizon (calibrated upper bound).  0: steady sets only (one piece per
+        set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
+        joined with the steady set, weighted by this probability at run time.
+    """
+
+    bank_limit: float = 50.0
+    roll_rate: float = 70.0
+    turn_rate_band: float = 0.3
+    velocity_disturbance: float = 0.3
+    velocity_error: float = 0.6
+    position_box: float = 0.1
+    manoeuvre_probability: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
+                     "position_box", "manoeuvre_probability"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not 0.0 < self.bank_limit < 89.0:
+            raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
+        if not self.manoeuvre_probability <= 1.0:
+            raise ValueError("manoeuvre_probability must be in [0, 1]")
+
+    def max_turn_rate(self, speed) -> np.ndarray:
+        """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
+        v = np.maximum(np.asarray(speed, dtype=float), SPEED_FLOOR)
+        return GRAVITY * math.tan(math.radians(self.bank_limit)) / v
+
+    def max_turn_rate_change(self, speed, h: float) -> np.ndarray:
+        """Largest change of the turn rate in one step of ``h`` s (rad/s) at ``speed``."""
+        v = np.maximum(np.asarray(speed, dtype=float), SPEED_FLOOR)
+        phi = math.radians(self.bank_limit)
+        dphi = math.radians(self.roll_rate) * h
+        return GRAVITY * (math.tan(phi) - math.tan(max(phi - dphi, -phi))) / v
+
+
+def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half width whose interval contains ``[lo, hi]`` in floating point."""
+    lo = np.nextafter(lo, -np.inf)
+    hi = np.nextafter(hi, np.inf)
+    mid = 0.5 * (lo + hi)
+    rad = np.nextafter(np.maximum(hi - mid, mid - lo), np.inf)
+    return mid, rad
+
+
+@dataclass(frozen=True)
+class FixedWingForwardModel:
+    """CT dynamics with bank-limited, roll-rate-limited turn rates (module docstring).
+
+    ``steady=False`` gives the manoeuvre mode (no band).  Disturbances: body-frame
+    velocity changes ``w1, w2`` and the turn-rate deviation ``delta`` of the step;
+    their per-cell, per-step bounds come from :meth:`step_disturbance_bounds`
+    (the reachability engine's hook); :meth:`disturbance_half_widths` gives the
+    largest ones (for samplers and records).
+    """
+
+    parameters: FixedWingParameters = FixedWingParameters()
+    h: float = 0.4
+    steady: bool = True
+    model: CoordinatedTurn = CoordinatedTurn()
+    n_disturbances: int = 3
+
+    def disturbance_half_widths(self) -> np.ndarray:
+        p = self.parameters
+        band = 2.0 * float(p.max_turn_rate(SPEED_FLOOR))
+        if self.steady:
+            band = min(band, p.turn_rate_band)
+        return np.array([p.velocity_disturbance, p.velocity_disturbance, band])
+
+    def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
+        p = self.parameters
+        lateral = max(p.velocity_error, 0.0)
+        low = np.array([-p.position_box, max(speed_low - p.velocity_error, 0.0), -p.position_box, -lateral])
+        high = np.array([p.position_box, speed_high + p.velocity_error, p.position_box, lateral])
+        return low, high
+
+    def turn_rate_interval(self, step: int, speed_low, turn_rate) -> tuple[np.ndarray, np.ndarray]:
+        """Turn rates ``[lo, hi]`` (rad/s) step ``step`` (0-based) may use, per cell.
+
+        ``speed_low`` is the lowest initial speed of each cell (the initial box's),
+        ``turn_rate`` the grid point ``Omega_0``.
+        """
+        p = self.parameters
+        n = step + 1
+        # lowest speed reachable by the start of step n: each step changes the speed by <= sqrt(2) w
+        v = np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
+        ramp = n * p.max_turn_rate_change(v, self.h)
+        if self.steady:
+            ramp = np.minimum(ramp, p.turn_rate_band)
+        omega0 = np.asarray(turn_rate, dtype=float)
+        limit = p.max_turn_rate(v)
+        lo = np.maximum(omega0 - ramp, np.minimum(-limit, omega0))
+        hi = np.minimum(omega0 + ramp, np.maximum(limit, omega0))
+        return lo, hi
+
+    def step_disturbance_bounds(self, step: int, low: np.ndarray, high: np.ndarray,
+                                inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-cell centres and half widths ``(B, 3)`` of step ``step``'s disturbances.
+
+        ``low``/``high`` are the cells' initial boxes ``(B, 4)``, ``inputs`` the grid
+        points ``(B, 1)``.  Intervals are rounded outward.
+        """
+        p = self.parameters
+        B = low.shape[0]
+        omega0 = inputs[:, 0]
+        lo, hi = self.turn_rate_interval(step, low[:, 1], omega0)
+        mid, rad = _outward(lo - omega0, hi - omega0)
+        centre = np.zeros((B, 3))
+        half = np.empty((B, 3))
+        half[:, :2] = p.velocity_disturbance
+        centre[:, 2] = mid
+        half[:, 2] = rad
+        return centre, half
+
+    def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
+                     ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
+        (omega,) = inputs
+        w_vx, w_vy, delta = disturbance
+        x, vx, y, vy = self.model.step_components(state, (omega + delta,), h, ops)
+        return (x, vx + w_vx, y, vy + w_vy), (omega,)
+
+    def position(self, state: Sequence) -> tuple:
+        return state[0], state[2]
+
+    def body_state(self, speed, lateral_velocity=0.0, x=0.0, y=0.0) -> tuple:
+        """Body-frame state tuple from speed along +x and a lateral velocity."""
+        return (x, speed, y, lateral_velocity)

@@ -1,0 +1,202 @@
+"""Fixed-wing forward model: bank and roll limits, containment, noise-aware lookup, mode weighting."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from premonitor.geometry.obstacles import ObstacleSet, box
+from premonitor.models.fixedwing import GRAVITY, FixedWingForwardModel, FixedWingParameters
+from premonitor.reachability import compute_reach_sets
+from premonitor.reachability.zonotope import points_in_polygons
+from premonitor.table import TablePredictor, precompute
+from premonitor.table.noise import grow_obstacles
+from premonitor.table.spec import TableSpec
+
+H = 0.4
+
+
+def test_bank_and_roll_limits_bound_the_turn_rate_interval():
+    p = FixedWingParameters(bank_limit=50.0, roll_rate=70.0, turn_rate_band=0.3, velocity_disturbance=0.0)
+    steady = FixedWingForwardModel(p, h=H, steady=True)
+    free = FixedWingForwardModel(p, h=H, steady=False)
+    v = 18.0
+    limit = GRAVITY * math.tan(math.radians(50)) / v
+    ramp = GRAVITY * (math.tan(math.radians(50)) - math.tan(math.radians(50 - 28))) / v   # 70 deg/s x 0.4 s
+    assert p.max_turn_rate(v) == pytest.approx(limit)
+    assert p.max_turn_rate_change(v, H) == pytest.approx(ramp)
+    lo, hi = free.turn_rate_interval(0, v, 0.0)               # one step: the roll rate
+    assert (lo, hi) == (pytest.approx(-ramp), pytest.approx(ramp))
+    lo, hi = free.turn_rate_interval(9, v, 0.0)               # ten steps: the bank limit
+    assert (lo, hi) == (pytest.approx(-limit), pytest.approx(limit))
+    lo, hi = steady.turn_rate_interval(9, v, 0.2)             # the band
+    assert (lo, hi) == (pytest.approx(-0.1), pytest.approx(min(0.5, limit)))
+    lo, hi = free.turn_rate_interval(0, v, 0.6)               # near the limit: capped above
+    assert hi == pytest.approx(limit) and lo == pytest.approx(0.6 - ramp)
+    lo, hi = free.turn_rate_interval(3, v, 1.0)               # beyond the limit: may hold or come back
+    assert hi == pytest.approx(1.0) and lo < limit
+    # a larger bank limit or roll rate widens, a higher speed narrows
+    assert FixedWingParameters(bank_limit=60).max_turn_rate(v) > limit
+    assert FixedWingParameters(roll_rate=90).max_turn_rate_change(v, H) > ramp
+    assert p.max_turn_rate(25.0) < limit
+
+
+def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n):
+    """Trajectories (n, steps, 2) with turn-rate sequences at and inside the per-step limits."""
+    p = forward.parameters
+    x = np.zeros(n); y = np.zeros(n)
+    vx = np.full(n, v0, dtype=float); vy = np.full(n, lateral, dtype=float)
+    omega = np.full(n, omega0, dtype=float)
+    out = np.empty((n, steps, 2))
+    pattern = rng.integers(0, 3, size=n)   # 0: random, 1: bang to the top, 2: bang to the bottom
+    for k in range(steps):
+        lo, hi = forward.turn_rate_interval(k, np.full(n, v0 - 0.05), np.full(n, omega0))
+        u = rng.uniform(size=n)
+        u = np.where(pattern == 1, 1.0, np.where(pattern == 2, 0.0, u))
+        rate = lo + u * (hi - lo)
+        state = forward.model.step_components((x, vx, y, vy), (rate,), H)
+        w = rng.uniform(-1, 1, size=(2, n)) * p.velocity_disturbance
+        x, vx, y, vy = state[0], state[1] + w[0], state[2], state[3] + w[1]
+        out[:, k, 0], out[:, k, 1] = x, y
+    return out
+
+
+@pytest.mark.parametrize("steady", [True, False])
+def test_reach_sets_contain_limit_manoeuvres(steady):
+    p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5)
+    fm = FixedWingForwardModel(p, h=H, steady=steady)
+    rng = np.random.default_rng(3)
+    omegas = np.array([-0.5, 0.0, 0.3])
+    sets = compute_reach_sets(fm, np.full(3, 15.0), np.full(3, 15.1), omegas, steps=15, h=H)
+    for b, omega0 in enumerate(omegas):
+        # true initial speed and lateral velocity anywhere in the box (velocity error 0.5 included)
+        for v0, lat in ((15.0 - 0.5 + 0.05, 0.0), (15.1 + 0.5, 0.0), (15.05, 0.5), (15.05, -0.5)):
+            traj = _simulate(fm, v0, lat, omega0, 15, rng, 300)
+            for k in range(15):
+                inside = points_in_polygons(sets.vertices[b, k], traj[:, k])
+                assert inside.all(), (steady, omega0, v0, lat, k)
+
+
+def test_steady_sets_smaller_than_manoeuvre_sets():
+    p = FixedWingParameters(turn_rate_band=0.1)
+    a = compute_reach_sets(FixedWingForwardModel(p, h=H, steady=True), [15.0], [15.1], [0.0], steps=15, h=H)
+    b = compute_reach_sets(FixedWingForwardModel(p, h=H, steady=False), [15.0], [15.1], [0.0], steps=15, h=H)
+    wa = a.hull_high[0, -1] - a.hull_low[0, -1]
+    wb = b.hull_high[0, -1] - b.hull_low[0, -1]
+    assert wa[2] < 0.6 * wb[2]          # lateral (y) spread at 6 s
+
+
+def test_grow_obstacles_is_the_minkowski_sum_with_a_square():
+    obs = ObstacleSet((box(10, 15, -2, 3), box(-30, -20, 40, 44)))
+    grown = grow_obstacles(np.ascontiguousarray(obs.vertices), 0.0, 0.0, 2.0, 0.0)
+    for o, (x0, x1, y0, y1) in enumerate(((10, 15, -2, 3), (-30, -20, 40, 44))):
+        v = grown[o]
+        assert v[:, 0].min() == pytest.approx(x0 - 2) and v[:, 0].max() == pytest.approx(x1 + 2)
+        assert v[:, 1].min() == pytest.approx(y0 - 2) and v[:, 1].max() == pytest.approx(y1 + 2)
+        assert v[:, 0].min() <= x0 - 2 and v[:, 1].max() >= y1 + 2                  # outward
+        area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+        assert area == pytest.approx((x1 - x0 + 4) * (y1 - y0 + 4))                  # CCW, nothing more
+    # rotation part: a far obstacle grows by 2 rho sin(delta / 2)
+    rot = grow_obstacles(np.ascontiguousarray(obs.vertices), 0.0, 0.0, 0.0, math.sin(0.05))
+    rho = math.hypot(15, 3)
+    assert rot[0][:, 0].max() == pytest.approx(15 + 2 * rho * math.sin(0.05), rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def small_fixed_wing_table():
+    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
+                     forward_kind="fixed-wing", noise_k=3.0,
+                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1)))
+    return precompute(spec, workers=1)
+
+
+def _noisy_oracle(table, sigma_p, sigma_v, seed, trials=60):
+    """Simulate a true flight, measure it with errors on the k-sigma boundary, check the bound covers."""
+    pred = TablePredictor(table)
+    fm = table.spec.forward_model()
+    grid = table.grid_points
+    rng = np.random.default_rng(seed)
+    k = pred.noise_k
+    misses = 0
+    for _ in range(trials):
+        j = int(rng.integers(len(grid)))
+        omega0 = float(grid[j, 0])
+        v_true = float(rng.uniform(13.5, 16.5))
+        traj = _simulate(fm, v_true, 0.0, omega0, 15, rng, 1)[0]
+        psi = float(rng.uniform(-math.pi, math.pi))
+        c, s = math.cos(psi), math.sin(psi)
+        p_true = rng.uniform(-500, 500, size=2)
+        world = p_true + traj @ np.array([[c, s], [-s, c]])
+        # measurement errors on the boundary of the k-sigma discs
+        a, b = rng.uniform(0, 2 * math.pi, size=2)
+        p_meas = p_true + k * sigma_p * np.array([math.cos(a), math.sin(a)]) * 0.999
+        v_meas = v_true * np.array([c, s]) + k * sigma_v * np.array([math.cos(b), math.sin(b)]) * 0.999
+        state = np.array([p_meas[0], v_meas[0], p_meas[1], v_meas[1]])
+        weights = np.zeros(len(grid)); weights[j] = 1.0
+        obstacles = ObstacleSet(tuple(box(x - 0.01, x + 0.01, y - 0.01, y + 0.01, f"o{n}")
+                                      for n, (x, y) in enumerate(world[[4, 9, 14]])))
+        result = pred.predict(state, grid, weights, obstacles, (5, 10, 15), measurement_sigma=(sigma_p, sigma_v))
+        assert result.status.value in ("ok", "online_fallback")
+        # the steady piece is weighted 1 - q; any trajectory inside the steady model must get it
+        misses += int(np.any(np.diag(result.at_horizon) < (1 - pred.manoeuvre_probability) - 1e-12))
+    return misses
+
+
+@pytest.mark.parametrize("sigma_p, sigma_v", [(0.3, 0.1), (5.0, 0.15), (20.0, 1.0)])
+def test_noise_aware_bound_holds_for_errors_within_k_sigma(small_fixed_wing_table, sigma_p, sigma_v):
+    # 0.3 m / 0.1 m/s: inside the table's velocity error; 5 m: obstacles grown; 1 m/s: cells joined + rotation
+    assert _noisy_oracle(small_fixed_wing_table, sigma_p, sigma_v, seed=int(sigma_p * 10)) == 0
+
+
+def test_without_noise_handling_errors_escape(small_fixed_wing_table):
+    """The oracle can fail: the same errors with noise handling off miss the true position."""
+    table = small_fixed_wing_table
+    pred = TablePredictor(table, noise_k=3.0)
+    off = TablePredictor(table, noise_k=1e-9)
+    grid = table.grid_points
+    weights = np.zeros(len(grid)); weights[2] = 1.0
+    state = np.array([0.0, 15.0, 0.0, 0.0])
+    # true position 15 m north of the measured one (sigma 5 m, 3 sigma): straight flight at 15 m/s, 2 s
+    obstacles = ObstacleSet((box(30 - 0.5, 30 + 0.5, 15 - 0.5, 15 + 0.5),))
+    a = pred.predict(state, grid, weights, obstacles, (5,), measurement_sigma=(5.0, 0.1)).at_horizon[0, 0]
+    b = off.predict(state, grid, weights, obstacles, (5,), measurement_sigma=(5.0, 0.1)).at_horizon[0, 0]
+    assert a >= 1 - pred.manoeuvre_probability and b < 1 - pred.manoeuvre_probability
+
+
+def test_mode_weighting(small_fixed_wing_table):
+    table = small_fixed_wing_table
+    q = 0.1
+    pred = TablePredictor(table, sigma_position=0.01, sigma_velocity=0.01)
+    grid = table.grid_points
+    weights = np.zeros(len(grid)); weights[2] = 1.0      # straight flight
+    state = np.array([0.0, 15.0, 0.0, 0.0])
+    ahead = ObstacleSet((box(89, 91, -1, 1),))           # on the straight path at 6 s: both pieces
+    aside = ObstacleSet((box(40, 42, 40, 42),))          # reachable only by a hard turn: the manoeuvre piece
+    far = ObstacleSet((box(400, 402, 0, 2),))
+    r = pred.predict(state, grid, weights, ahead, (15,)).at_horizon[0, 0]
+    assert r == pytest.approx(1.0)
+    r = pred.predict(state, grid, weights, aside, (15,)).at_horizon[0, 0]
+    assert r == pytest.approx(q)
+    assert pred.predict(state, grid, weights, far, (15,)).at_horizon[0, 0] == 0.0
+    # within the horizon: the manoeuvre piece only, at any step up to 6 s
+    w = pred.predict(state, grid, weights, aside, (15,)).within_horizon[0, 0]
+    assert w == pytest.approx(q)
+    # the same table read without mode weighting (pieces joined): the full weight
+    joined = TablePredictor(table, manoeuvre_probability=0.0, sigma_position=0.01, sigma_velocity=0.01)
+    assert joined.predict(state, grid, weights, aside, (15,)).at_horizon[0, 0] == pytest.approx(1.0)
+
+
+def test_heading_unknown_when_velocity_error_exceeds_speed(small_fixed_wing_table):
+    pred = TablePredictor(small_fixed_wing_table)
+    grid = small_fixed_wing_table.grid_points
+    res = pred.predict(np.array([0.0, 2.0, 0.0, 0.0]), grid, np.full(len(grid), 1 / len(grid)),
+                       ObstacleSet((box(5, 6, 5, 6),)), (5,), measurement_sigma=(1.0, 1.0))
+    assert res.status.value == "unknown" and "heading unknown" in res.detail
+
+
+def test_paper_table_unchanged_by_default():
+    from premonitor.table.spec import preset
+    assert preset("paper-ct").noise_k == 0.0 and "noise_k" not in preset("paper-ct").to_json()
+    assert "forward_kind" not in preset("paper-ct").to_json()
