@@ -189,6 +189,22 @@ class FixedWingForwardModel:
         half[:, 2] = rad
         return centre, half
 
+    def position_radius(self, step: int, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """Sound bound ``(B,)`` on ``|position|`` after step ``step`` (0-based) from the initial boxes.
+
+        A CT step moves the position by ``h M v`` with ``|M| = |sinc(Omega h / 2)| <= 1``
+        and keeps ``|v|``; the disturbances then add at most ``sqrt 2 w`` to ``|v|``.
+        """
+        p = self.parameters
+        corner = np.hypot(np.maximum(np.abs(low[:, 0]), np.abs(high[:, 0])),
+                          np.maximum(np.abs(low[:, 2]), np.abs(high[:, 2])))
+        speed = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        n = step + 1
+        growth = math.sqrt(2.0) * p.velocity_disturbance * (n * (n - 1) / 2.0)
+        radius = corner + self.h * (n * speed + growth)
+        return radius * (1.0 + 1e-12) + 1e-12
+
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
         (omega,) = inputs

@@ -257,7 +257,7 @@ def _polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int) -> n
 
 
 def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int, box_lo: np.ndarray,
-                  box_hi: np.ndarray, D: int = 24) -> np.ndarray:
+                  box_hi: np.ndarray, D: int = 24, radius: np.ndarray | None = None) -> np.ndarray:
     """The smaller (in area) of two sound polygons of the range of ``(x, y)``.
 
     1. :func:`_polygon` (zonotope of the linear part plus a box);
@@ -265,7 +265,8 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
        half-planes ``d_i . p <= h_i`` of ``D`` evenly spaced directions with ``h_i``
        bounded on the exact linear combination ``d_i . (x, y)`` of the two Taylor
        models, intersected with the sound box ``[box_lo, box_hi]``; used only where
-       its edge check passed.
+       its edge check passed.  With ``radius`` (B,), a sound bound on ``|(x, y)|``,
+       every ``h_i`` is also capped by ``radius`` (the disc's support function).
     """
     zono = _polygon(x, y, max_generators)
     V = zono.shape[1]
@@ -273,6 +274,8 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
     if D < 8:
         return zono
     h = tm_support(x, y, D)
+    if radius is not None:   # unit directions: |d| <= 1 + a few ulp
+        h = np.minimum(h, (radius * (1 + 1e-12))[:, None])
     sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
     take = ok & (polygon_area(sup) <= polygon_area(zono))
     return np.where(take[:, None, None], sup, zono)
@@ -345,6 +348,9 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
     inputs = [TaylorModelArray.constant(u0[:, i], B, n_full, d) for i in range(n_in)]
     verts = np.empty((B, steps, S, V, 2))
     iv = _interval_hulls(forward_model, low, high, u0, steps, h)[:2] if cfg.intersect_interval else None
+    # optional hook: a sound bound on the distance of the position from the origin after each step
+    bound = getattr(forward_model, "position_radius", None)
+    radius = None if bound is None else [np.asarray(bound(k, low, high), dtype=float) for k in range(steps)]
     hull_lo = np.empty((B, steps, n_state))
     hull_hi = np.empty((B, steps, n_state))
     in_lo = np.empty((B, steps, n_in))
@@ -395,8 +401,15 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
             if iv is not None:  # both boxes contain the piece's positions
                 box_lo = np.maximum(box_lo, iv[0][:, k][:, [ix, iy]])
                 box_hi = np.minimum(box_hi, iv[1][:, k][:, [ix, iy]])
+            if radius is not None:
+                box_lo = np.maximum(box_lo, -radius[k][:, None])
+                box_hi = np.minimum(box_hi, radius[k][:, None])
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
-                                           cfg.support_directions)
+                                           cfg.support_directions, None if radius is None else radius[k])
+        if radius is not None:
+            for c in (ix, iy):
+                lo_acc[:, c] = np.maximum(lo_acc[:, c], -radius[k])
+                hi_acc[:, c] = np.minimum(hi_acc[:, c], radius[k])
         hull_lo[:, k], hull_hi[:, k] = lo_acc[:, :n_state], hi_acc[:, :n_state]
         in_lo[:, k], in_hi[:, k] = lo_acc[:, n_state:], hi_acc[:, n_state:]
         # ---- condensation
