@@ -16,6 +16,7 @@ import sys
 from premonitor.io.errors import InputError
 
 SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live")
+SUBCOMMANDS += ("calibrate",)
 
 
 def build_parser() -> argparse.ArgumentParser:

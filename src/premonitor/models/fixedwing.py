@@ -11,8 +11,8 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   rate of one step differs from the previous step's by at most
   ``R(v) = g (tan(phi_max) - tan(phi_max - p_max h)) / v`` (``tan`` is convex on
   ``[0, pi/2)``, so the largest change of ``tan`` over a bank step lies at the limit);
-* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= B`` for every
-  step ``n`` of the horizon: the pilot or autopilot holds its turn within ``B``;
+* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= b_n = min(B, b_1 + s (n - 1))``
+  for every step ``n`` of the horizon (the band opens linearly from ``b_1``): the pilot or autopilot holds its turn within ``B``;
   ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
   coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
   physical limits;
@@ -24,7 +24,7 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   error, heading error included, with no rotation bound needed).
 
 Step ``n`` (1-based) applies the CT step with the turn rate ``Omega_0 + delta_n``, with
-``delta_n`` in ``[-min(B, n R), min(B, n R)]`` intersected with the bank limit
+``delta_n`` in ``[-min(b_n, n R), min(b_n, n R)]`` intersected with the bank limit
 (``Omega_0 + delta_n`` in ``[-Omega_max, Omega_max]``, widened to include ``Omega_0``
 itself for a grid point beyond the limit), where ``R`` and ``Omega_max`` are taken at
 the lowest speed the cell can have reached by step ``n`` (the widest bounds).  Each
@@ -65,6 +65,10 @@ class FixedWingParameters:
     turn_rate_band : float
         Steady mode: largest deviation (rad/s) of any step's turn rate from the
         turn rate at the measurement, over the whole horizon (calibrated).
+    band_first_step, band_slope : float
+        Steady mode: the band opens linearly, ``|Omega_n - Omega_0| <= min(B,
+        band_first_step + band_slope (n - 1))`` (rad/s, rad/s per step; calibrated;
+        the default ``inf`` is a constant band ``B``).
     velocity_disturbance : float
         Per-step change (m/s) of each body-frame velocity component.
     velocity_error : float
@@ -82,14 +86,18 @@ class FixedWingParameters:
     bank_limit: float = 50.0
     roll_rate: float = 70.0
     turn_rate_band: float = 0.3
+    band_first_step: float = math.inf
+    band_slope: float = 0.0
     velocity_disturbance: float = 0.3
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (self.band_first_step >= 0 and self.band_slope >= 0 and math.isfinite(self.band_slope)):
+            raise ValueError("band_first_step and band_slope must be >= 0")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
-                     "position_box", "manoeuvre_probability"):
+                     "position_box", "manoeuvre_probability"):   # band_first_step may be inf
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -97,6 +105,10 @@ class FixedWingParameters:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
         if not self.manoeuvre_probability <= 1.0:
             raise ValueError("manoeuvre_probability must be in [0, 1]")
+
+    def band(self, n: int) -> float:
+        """Steady-mode band (rad/s) of step ``n`` (1-based)."""
+        return min(self.turn_rate_band, self.band_first_step + self.band_slope * (n - 1))
 
     def max_turn_rate(self, speed) -> np.ndarray:
         """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
@@ -163,7 +175,7 @@ class FixedWingForwardModel:
         v = np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
         ramp = n * p.max_turn_rate_change(v, self.h)
         if self.steady:
-            ramp = np.minimum(ramp, p.turn_rate_band)
+            ramp = np.minimum(ramp, p.band(n))
         omega0 = np.asarray(turn_rate, dtype=float)
         limit = p.max_turn_rate(v)
         lo = np.maximum(omega0 - ramp, np.minimum(-limit, omega0))

@@ -235,6 +235,41 @@ class TableSpec:
         return cls.from_dict(doc, str(path))
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
+
+
+def spec_to_toml(spec: TableSpec, header: str = "") -> str:
+    """TOML text of ``spec`` that :meth:`TableSpec.from_toml` reads back to an equal spec."""
+    doc = spec.to_dict()
+    lines = [f"# {line}" for line in header.splitlines()] if header else []
+    for key in sorted(k for k in doc if k not in ("inputs", "forward")):
+        lines.append(f"{key} = {_toml_value(doc[key])}")
+    lines.append("")
+    lines.append("[inputs]")
+    for item in doc["inputs"]:
+        lines.append(f'{item["name"]} = {{ low = {_toml_value(item["low"])}, high = {_toml_value(item["high"])}, '
+                     f'count = {int(item["count"])} }}')
+    lines.append("")
+    lines.append("[forward]")
+    for key, value in sorted(doc["forward"].items()):
+        lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def write_spec_toml(spec: TableSpec, path: str | Path, header: str = "") -> Path:
+    """Write ``spec`` as TOML to ``path`` (see :func:`spec_to_toml`)."""
+    path = Path(path)
+    path.write_text(spec_to_toml(spec, header), encoding="utf-8")
+    return path
+
+
 DUBINS_INPUTS = (("u_v", -0.5, 0.5, 20), ("u_psi", -0.5, 0.5, 20))
 
 PRESETS: dict[str, TableSpec] = {

@@ -1,0 +1,107 @@
+"""``premonitor calibrate``: fit a fixed-wing table spec to flight logs, with held-out coverage."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from premonitor.cli.common import positive_int
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "calibrate", help="fit the fixed-wing forward model and noise to flight logs; write a table spec",
+        description="Estimate the fixed-wing forward model's bounds (bank limit, roll rate, per-step velocity "
+                    "change, turn-rate band and ramp, manoeuvre probability) and the measurement noise from "
+                    "flights, with split-conformal quantiles at --coverage. Flights are dealt into --folds folds; "
+                    "each fold's coverage is measured with the fit on the other folds. The final fit uses all "
+                    "flights and is written as a TOML spec that 'premonitor precompute --spec' builds "
+                    "(docs/forward-model.md).")
+    parser.add_argument("--data", nargs="+", required=True, metavar="FLIGHTS",
+                        help="flight files in any supported format (a folder stands for its files; an ALFA "
+                             "sequence folder is one flight)")
+    parser.add_argument("--format", default="auto", help="input format for every file (default auto)")
+    parser.add_argument("--out", required=True, metavar="SPEC.toml", help="spec file to write")
+    parser.add_argument("--coverage", type=float, default=0.99,
+                        help="coverage of every fitted bound, in (0, 1) (default 0.99)")
+    parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
+    parser.add_argument("--noise-k", type=float, default=3.0,
+                        help="sets hold for measurement errors within this many sigma (default 3)")
+    parser.add_argument("--bank-limit", type=float, default=50.0, help="autopilot bank limit, deg (PX4 FW_R_LIM 50)")
+    parser.add_argument("--roll-rate", type=float, default=70.0, help="autopilot roll rate, deg/s (PX4 FW_R_RMAX 70)")
+    parser.add_argument("--h", type=float, default=0.4, help="table step, s (default 0.4)")
+    parser.add_argument("--horizon", type=float, default=6.0, help="longest horizon, s (default 6)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from premonitor.estimation.noise import estimate_noise
+    from premonitor.evaluation.pipeline import expand_paths
+    from premonitor.evaluation.protocol import load_tracks
+    from premonitor.io.errors import InputError
+    from premonitor.models.calibration import fit, flight_steps, folds_of, held_out_coverage
+    from premonitor.models.fixedwing import FixedWingParameters
+    from premonitor.table.spec import TableSpec, write_spec_toml
+
+    if not 0.0 < args.coverage < 1.0:
+        raise InputError("--coverage", f"{args.coverage!r} is not in (0, 1)")
+    if not (args.noise_k >= 0 and math.isfinite(args.noise_k)):
+        raise InputError("--noise-k", "must be finite and >= 0")
+    steps = round(args.horizon / args.h)
+    if steps < 1 or abs(steps * args.h - args.horizon) > 1e-9:
+        raise InputError("--horizon", f"{args.horizon} s is not a whole number of {args.h} s steps")
+    files = expand_paths(args.data)
+    tracks = load_tracks(files, args.h, args.format)
+    names = [str(f) for f in files]
+    flights = [flight_steps(t, args.h, name=n) for t, n in zip(tracks, names)]
+    try:
+        limits = FixedWingParameters(bank_limit=args.bank_limit, roll_rate=args.roll_rate, velocity_disturbance=0.0)
+    except ValueError as exc:
+        raise InputError("--bank-limit/--roll-rate", str(exc)) from None
+    base = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k)
+    grid = base.input_grid().points[:, 0]
+
+    def declared(idx):
+        vals = [float(np.nanmedian(tracks[i].sigma_velocity)) for i in idx if tracks[i].sigma_velocity is not None]
+        return max(vals) if vals else 0.0
+
+    def one_fit(idx):
+        noise = estimate_noise([tracks[i] for i in idx])
+        return fit([flights[i] for i in idx], grid, steps, args.coverage, limits, noise, args.noise_k, declared(idx))
+
+    folds = folds_of(len(flights), args.folds)
+    print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
+    if len(folds) > 1:
+        print("fold  flights  band b1/slope/B rad/s  q      held-out windows  band coverage (Wilson 95%)  "
+              "2s/4s/6s  bank  roll  speed")
+        for j, test in enumerate(folds):
+            train = [i for i in range(len(flights)) if i not in test]
+            f = one_fit(train)
+            cov = held_out_coverage([flights[i] for i in test], f.parameters, grid, steps)
+            lo, hi = cov["band_coverage_wilson"]
+            q = f.parameters
+            by = cov["band_coverage_by_step"]
+            at = "/".join(f"{by[min(m, len(by)) - 1]:.3f}" for m in (5, 10, 15))
+            print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_slope:.3f}/{q.turn_rate_band:.3f}  "
+                  f"{q.manoeuvre_probability:.3f}  {cov['windows']:>16}  "
+                  f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})  {at}  {cov['bank_coverage']:.4f} "
+                  f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
+    final = one_fit(list(range(len(flights))))
+    p = final.parameters
+    print(f"noise: sigma_position {final.sigma_position:.3f} m, sigma_velocity {final.sigma_velocity:.3f} m/s "
+          f"(white, estimated); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
+    print(f"data at coverage {args.coverage}: bank {final.bank_limit_data:.1f} deg, roll rate "
+          f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
+          f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
+    print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
+          f"min({p.turn_rate_band:.3f}, {p.band_first_step:.3f} + {p.band_slope:.3f} (n - 1)) rad/s, velocity_disturbance "
+          f"{p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
+          f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} outside the band)")
+    spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
+                     forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())))
+    write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, coverage {args.coverage}")
+    print(f"spec written to {args.out} ({spec.cells} cells x 2 modes); build it with "
+          f"'premonitor precompute --spec {args.out} --out TABLE.npz'", file=sys.stderr)
+    return 0

@@ -1,0 +1,141 @@
+"""Noise estimation and forward-model calibration on synthetic flights with known parameters."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from premonitor.estimation.grid import FilterConfig, InputGrid
+from premonitor.estimation.noise import InnovationGridFilter, estimate_noise, innovation_sigmas
+from premonitor.io.resample import resample
+from premonitor.io.track import Track
+from premonitor.models.calibration import (conformal_quantile, fit, flight_steps, folds_of, held_out_coverage,
+                                           wilson_bounds)
+from premonitor.models.ct import CoordinatedTurn
+from premonitor.models.fixedwing import GRAVITY, FixedWingParameters
+
+
+def synthetic_flight(seed: int, seconds: float = 600.0, speed: float = 18.0, bank_max: float = 35.0,
+                     roll_rate: float = 30.0, sigma_p: float = 0.0, sigma_v: float = 0.0, dt: float = 0.2):
+    """A coordinated-turn flight: straight legs and turns rolled in and out at ``roll_rate`` (deg/s).
+
+    Returns the track sampled every ``dt`` with white noise, and the number of roll-ins and roll-outs.
+    """
+    rng = np.random.default_rng(seed)
+    fine = 0.01
+    n = int(seconds / fine)
+    target = np.zeros(n)
+    i = 0
+    switches = 0
+    while i < n:
+        straight = int(rng.uniform(6, 14) / fine)
+        i += straight
+        turn = int(rng.uniform(4, 10) / fine)
+        target[i:i + turn] = rng.choice([-1, 1]) * rng.uniform(0.6, 1.0) * bank_max
+        if i < n:
+            switches += 2 if i + turn < n else 1
+        i += turn
+    bank = np.zeros(n)
+    step = roll_rate * fine
+    for k in range(1, n):
+        bank[k] = bank[k - 1] + np.clip(target[k] - bank[k - 1], -step, step)
+    omega = GRAVITY * np.tan(np.radians(bank)) / speed
+    psi = np.cumsum(omega) * fine
+    vx, vy = speed * np.cos(psi), speed * np.sin(psi)
+    x, y = np.cumsum(vx) * fine, np.cumsum(vy) * fine
+    every = int(round(dt / fine))
+    sel = slice(0, n, every)
+    t = np.arange(n)[sel] * fine
+    m = t.size
+    noisy = lambda a, s: a[sel] + rng.normal(0, s, m) if s > 0 else a[sel]  # noqa: E731
+    return Track(t, noisy(x, sigma_p), noisy(y, sigma_p), noisy(vx, sigma_v), noisy(vy, sigma_v),
+                 name=f"synthetic-{seed}"), switches
+
+
+@pytest.mark.parametrize("sigma_p, sigma_v, dt", [(0.3, 0.1, 0.2), (20.0, 2.0, 1.0)])
+def test_noise_estimate_recovers_known_sigmas(sigma_p, sigma_v, dt):
+    track, _ = synthetic_flight(1, seconds=900, sigma_p=sigma_p, sigma_v=sigma_v, dt=dt)
+    est = estimate_noise(track)
+    assert est.sigma_velocity == pytest.approx(sigma_v, rel=0.15)
+    assert est.sigma_position == pytest.approx(sigma_p, rel=0.15)
+    assert est.step == pytest.approx(dt)
+
+
+def test_noise_estimate_refuses_too_short_a_track():
+    track, _ = synthetic_flight(1, seconds=1.0, dt=0.2)
+    with pytest.raises(ValueError, match="too few"):
+        estimate_noise(track)
+
+
+def test_innovation_noise_keeps_a_noisy_surveillance_track_out_of_model_mismatch():
+    """A 1 s track with 20 m / 2 m/s noise: the default GPS sigmas give mismatch storms, the estimate does not."""
+    track, _ = synthetic_flight(2, seconds=400, sigma_p=20.0, sigma_v=2.0, dt=1.0)
+    est = estimate_noise(track)
+    model = CoordinatedTurn()
+    grid = InputGrid.linspace(-0.6, 0.6, 21)
+    states = model.state_from_track(track.x, track.y, track.vx, track.vy)
+    noise = (est.sigma_position, est.sigma_velocity) * 2
+    from premonitor.estimation.grid import GridBayesFilter
+    plain = GridBayesFilter(model, grid, FilterConfig(measurement_noise=(1.0, 0.5, 1.0, 0.5)))
+    innov = InnovationGridFilter(model, grid, FilterConfig(measurement_noise=noise))
+    counts = {"plain": 0, "innovation": 0}
+    for name, f in (("plain", plain), ("innovation", innov)):
+        for t, s in zip(track.t, states):
+            if f.update(float(t), s).event.value == "model_mismatch":
+                counts[name] += 1
+    assert counts["innovation"] <= 0.005 * len(track.t)
+    assert counts["plain"] > 0.2 * len(track.t)
+    sp, sv = innovation_sigmas(20.0, 2.0, 1.0)
+    assert sp == pytest.approx(math.sqrt(2 * 400 + 4)) and sv == pytest.approx(math.sqrt(8))
+
+
+def test_conformal_quantile_and_wilson():
+    scores = np.arange(1, 100, dtype=float)          # 99 scores
+    assert conformal_quantile(scores, 0.9) == 90.0   # ceil(100 * 0.9) = 90th smallest
+    assert conformal_quantile(scores, 0.999) == math.inf
+    lo, hi = wilson_bounds(5, 100)
+    assert lo < 0.05 < hi and hi == pytest.approx(0.1118, abs=1e-3)
+    assert folds_of(5, 2) == [[0, 2, 4], [1, 3]]
+
+
+def test_calibration_recovers_bank_roll_and_switch_rate():
+    bank_max, roll_rate = 35.0, 30.0
+    flights, switches, seconds = [], 0, 0.0
+    for seed in range(6):
+        track, s = synthetic_flight(10 + seed, seconds=500, bank_max=bank_max, roll_rate=roll_rate,
+                                    sigma_p=0.05, sigma_v=0.02, dt=0.2)
+        flights.append(flight_steps(resample(track, 0.4), 0.4))
+        switches += s
+        seconds += 500
+    grid = np.linspace(-0.6, 0.6, 21)
+    limits = FixedWingParameters(bank_limit=1.0, roll_rate=1.0, velocity_disturbance=0.0)
+    result = fit(flights, grid, 15, 0.999, limits)
+    assert result.bank_limit_data == pytest.approx(bank_max, abs=2.0)
+    assert result.roll_rate_data == pytest.approx(roll_rate, rel=0.2)
+    assert result.switch_rate == pytest.approx(switches / seconds, rel=0.2)
+    # the fitted physical limits are the data's (the given limits are smaller)
+    assert result.parameters.bank_limit == pytest.approx(result.bank_limit_data)
+    # band: turn-rate change within 6 s is at most the full reversal 2 g tan(35 deg) / 18
+    top = 2 * GRAVITY * math.tan(math.radians(bank_max)) / 18.0
+    assert result.parameters.turn_rate_band <= top * 1.1
+    # the first step's band is what the roll rate allows in one step, not the whole reversal
+    assert result.parameters.band_first_step < 0.5 * result.parameters.turn_rate_band
+
+
+def test_held_out_coverage_reaches_the_target_on_new_flights():
+    grid = np.linspace(-0.6, 0.6, 21)
+    make = lambda seed: flight_steps(resample(synthetic_flight(seed, seconds=500, sigma_p=0.05, sigma_v=0.02)[0],  # noqa: E731
+                                              0.4), 0.4)
+    train = [make(s) for s in range(20, 26)]
+    test = [make(s) for s in range(30, 34)]
+    limits = FixedWingParameters(velocity_disturbance=0.0)
+    result = fit(train, grid, 15, 0.9, limits)
+    cov = held_out_coverage(test, result.parameters, grid, 15)
+    assert cov["windows"] > 1000
+    assert cov["band_coverage_wilson"][1] >= 0.9                  # consistent with 90 %
+    assert cov["band_coverage_by_step"][4] >= cov["band_coverage"]
+    # a band fitted at 0.9 misses more than one fitted at 0.99 on the same held-out flights
+    tight = fit(train, grid, 15, 0.99, limits)
+    assert held_out_coverage(test, tight.parameters, grid, 15)["band_coverage"] > cov["band_coverage"]
