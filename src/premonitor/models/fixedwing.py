@@ -68,7 +68,7 @@ class FixedWingParameters:
     band_first_step, band_slope : float
         Steady mode: the band opens linearly, ``|Omega_n - Omega_0| <= min(B,
         band_first_step + band_slope (n - 1))`` (rad/s, rad/s per step; calibrated;
-        the default ``inf`` is a constant band ``B``).
+        the default 100 is a constant band ``B``).
     velocity_disturbance : float
         Per-step change (m/s) of each body-frame velocity component.
     velocity_error : float
@@ -86,7 +86,7 @@ class FixedWingParameters:
     bank_limit: float = 50.0
     roll_rate: float = 70.0
     turn_rate_band: float = 0.3
-    band_first_step: float = math.inf
+    band_first_step: float = 100.0
     band_slope: float = 0.0
     velocity_disturbance: float = 0.3
     velocity_error: float = 0.6
@@ -97,7 +97,7 @@ class FixedWingParameters:
         if not (self.band_first_step >= 0 and self.band_slope >= 0 and math.isfinite(self.band_slope)):
             raise ValueError("band_first_step and band_slope must be >= 0")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
-                     "position_box", "manoeuvre_probability"):   # band_first_step may be inf
+                     "position_box", "manoeuvre_probability", "band_first_step", "band_slope"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")

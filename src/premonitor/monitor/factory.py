@@ -19,7 +19,16 @@ from premonitor.prediction.sampling import SamplingPredictor
 
 @dataclass(frozen=True)
 class MonitorSettings:
-    """Everything needed to build a monitor (see module docstring for defaults)."""
+    """Everything needed to build a monitor (see module docstring for defaults).
+
+    ``filter_noise``: ``"measurement"`` (the filter's residual sigmas are the
+    measurement sigmas, the paper's setting), ``"innovation"``
+    (:class:`~premonitor.estimation.noise.InnovationGridFilter`: both measurements'
+    noise and the model-error floors ``model_error_position`` m /
+    ``model_error_velocity`` m/s, the ALFA figure of
+    :func:`~premonitor.estimation.noise.model_error_floors`), or ``"auto"``
+    (innovation when the predictor is noise-aware, ``noise_k > 0``).
+    """
 
     model: str = "ct"
     method: str = "sampling"
@@ -35,6 +44,9 @@ class MonitorSettings:
     sigma_velocity: float = 0.5
     max_gap: float = 2.0
     table: str | None = None
+    filter_noise: str = "auto"
+    model_error_position: float = 0.0
+    model_error_velocity: float = 0.15
 
 
 def default_grid(model: str, settings: MonitorSettings) -> InputGrid:
@@ -71,8 +83,18 @@ def build_monitor(obstacles: ObstacleSet, settings: MonitorSettings = MonitorSet
         noise = (settings.sigma_position, settings.sigma_velocity) * 2
     else:
         noise = (settings.sigma_position, settings.sigma_position, settings.sigma_velocity, 0.05)
-    filt = GridBayesFilter(forward.model, grid, FilterConfig(epsilon=settings.epsilon, measurement_noise=noise,
-                                                             max_gap=settings.max_gap))
+    config = FilterConfig(epsilon=settings.epsilon, measurement_noise=noise, max_gap=settings.max_gap)
+    inner = getattr(predictor, "inner", predictor)
+    innovation = settings.filter_noise == "innovation" or (
+        settings.filter_noise == "auto" and float(getattr(inner, "noise_k", 0.0) or 0.0) > 0)
+    if settings.filter_noise not in ("auto", "measurement", "innovation"):
+        raise ValueError(f"filter_noise must be auto, measurement or innovation, got {settings.filter_noise!r}")
+    if innovation and settings.model == "ct":
+        from premonitor.estimation.noise import InnovationGridFilter
+        filt = InnovationGridFilter(forward.model, grid, config, settings.model_error_position,
+                                    settings.model_error_velocity)
+    else:
+        filt = GridBayesFilter(forward.model, grid, config)
     config = MonitorConfig(horizons=settings.horizons, threshold=settings.threshold,
                            sigma_position=settings.sigma_position, sigma_velocity=settings.sigma_velocity)
     return Monitor(filt, predictor, obstacles, config)

@@ -286,6 +286,20 @@ PRESETS: dict[str, TableSpec] = {
     # change the turn rate faster than Ex. 5.1's 0.045 allows (p90 of |dOmega| per 0.4 s step is 0.108,
     # measurement noise included); fewer missed collisions, more false alarms (docs/evaluation.md).
     "alfa-ct": TableSpec(forward=(("turn_rate_drift", 0.09),)),
+    # Small fixed-wing at PX4's defaults (FW_R_LIM 50 deg bank, FW_R_RMAX 70 deg/s roll rate): every roll-in
+    # and roll-out the autopilot allows, no calibrated band (docs/forward-model.md); sets hold for measurement
+    # errors within 3 sigma (0.6 m/s baked in = 3 x 0.2 m/s GPS velocity; position errors grow obstacles).
+    "px4-fixed-wing": TableSpec(forward_kind="fixed-wing", noise_k=3.0,
+                                forward=(("bank_limit", 50.0), ("roll_rate", 70.0), ("turn_rate_band", 10.0),
+                                         ("velocity_disturbance", 0.3), ("velocity_error", 0.6))),
+    # The same limits with the steady band, velocity change and manoeuvre probability calibrated on the ALFA
+    # Carbon-Z flights (9 no-failure flights + the alfa-sequence flight, coverage 0.99, rounded up; command in
+    # docs/forward-model.md).  Fit on every ALFA flight: score ALFA with per-fold specs, not with this.
+    "alfa-fixed-wing": TableSpec(forward_kind="fixed-wing", noise_k=3.0,
+                                 forward=(("bank_limit", 51.0), ("roll_rate", 70.0), ("turn_rate_band", 0.99),
+                                          ("band_first_step", 0.256), ("band_slope", 0.174),
+                                          ("velocity_disturbance", 0.79), ("velocity_error", 0.6),
+                                          ("manoeuvre_probability", 0.016))),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
     "small-ct": TableSpec(speed_min=5.0, speed_max=25.0, speed_cell=0.5,
                           inputs=(("turn_rate", -0.6, 0.6, 11),)),
