@@ -56,16 +56,22 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
         u = rng.uniform(size=n)
         u = np.where(pattern == 1, 1.0, np.where(pattern == 2, 0.0, u))
         rate = lo + u * (hi - lo)
-        state = forward.model.step_components((x, vx, y, vy), (rate,), H)
+        # the moving velocity: carried velocity plus a deviation of at most a_n (on the circle half the time)
+        ang = rng.uniform(0, 2 * np.pi, n)
+        mag = p.speed_deviation(k + 1) * np.where(rng.uniform(size=n) < 0.5, 0.999, rng.uniform(size=n))
+        ex, ey = vx + mag * np.cos(ang), vy + mag * np.sin(ang)
+        moved = forward.model.step_components((x, ex, y, ey), (rate,), H)
+        turned = forward.model.step_components((x, vx, y, vy), (rate,), H)
         w = rng.uniform(-1, 1, size=(2, n)) * p.velocity_disturbance
-        x, vx, y, vy = state[0], state[1] + w[0], state[2], state[3] + w[1]
+        x, vx, y, vy = moved[0], turned[1] + w[0], moved[2], turned[3] + w[1]
         out[:, k, 0], out[:, k, 1] = x, y
     return out
 
 
 @pytest.mark.parametrize("steady", [True, False])
 def test_reach_sets_contain_limit_manoeuvres(steady):
-    p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5)
+    p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5, velocity_disturbance=0.1, speed_band=2.0,
+                            speed_band_first_step=0.5, speed_band_slope=0.3)
     fm = FixedWingForwardModel(p, h=H, steady=steady)
     rng = np.random.default_rng(3)
     omegas = np.array([-0.5, 0.0, 0.3])
@@ -108,7 +114,9 @@ def test_grow_obstacles_is_the_minkowski_sum_with_a_square():
 def small_fixed_wing_table():
     spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
                      forward_kind="fixed-wing", noise_k=3.0,
-                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1)))
+                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
+                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_slope", 0.2),
+                              ("velocity_disturbance", 0.05)))
     return precompute(spec, workers=1)
 
 
@@ -173,7 +181,7 @@ def test_mode_weighting(small_fixed_wing_table):
     weights = np.zeros(len(grid)); weights[2] = 1.0      # straight flight
     state = np.array([0.0, 15.0, 0.0, 0.0])
     ahead = ObstacleSet((box(89, 91, -1, 1),))           # on the straight path at 6 s: both pieces
-    aside = ObstacleSet((box(40, 42, 40, 42),))          # reachable only by a hard turn: the manoeuvre piece
+    aside = ObstacleSet((box(-40, -38, -1, 1),))         # behind: only a U-turn reaches it, the manoeuvre piece
     far = ObstacleSet((box(400, 402, 0, 2),))
     r = pred.predict(state, grid, weights, ahead, (15,)).at_horizon[0, 0]
     assert r == pytest.approx(1.0)

@@ -29,6 +29,8 @@ def register(subparsers) -> None:
                         help="sets hold for measurement errors within this many sigma (default 3)")
     parser.add_argument("--bank-limit", type=float, default=50.0, help="autopilot bank limit, deg (PX4 FW_R_LIM 50)")
     parser.add_argument("--roll-rate", type=float, default=70.0, help="autopilot roll rate, deg/s (PX4 FW_R_RMAX 70)")
+    parser.add_argument("--velocity-disturbance", type=float, default=0.0,
+                        help="accumulated per-step velocity disturbance, m/s, besides the fitted speed band (default 0)")
     parser.add_argument("--h", type=float, default=0.4, help="table step, s (default 0.4)")
     parser.add_argument("--horizon", type=float, default=6.0, help="longest horizon, s (default 6)")
     parser.set_defaults(func=run)
@@ -57,7 +59,8 @@ def run(args) -> int:
     names = [str(f) for f in files]
     flights = [flight_steps(t, args.h, name=n) for t, n in zip(tracks, names)]
     try:
-        limits = FixedWingParameters(bank_limit=args.bank_limit, roll_rate=args.roll_rate, velocity_disturbance=0.0)
+        limits = FixedWingParameters(bank_limit=args.bank_limit, roll_rate=args.roll_rate,
+                                     velocity_disturbance=args.velocity_disturbance)
     except ValueError as exc:
         raise InputError("--bank-limit/--roll-rate", str(exc)) from None
     base = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k)
@@ -96,8 +99,9 @@ def run(args) -> int:
           f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
           f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
     print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
-          f"min({p.turn_rate_band:.3f}, {p.band_first_step:.3f} + {p.band_slope:.3f} (n - 1)) rad/s, velocity_disturbance "
-          f"{p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
+          f"min({p.turn_rate_band:.3f}, {p.band_first_step:.3f} + {p.band_slope:.3f} (n - 1)) rad/s, speed_band "
+          f"min({p.speed_band:.3f}, {p.speed_band_first_step:.3f} + {p.speed_band_slope:.3f} (n - 1)) m/s, "
+          f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
           f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} outside the band)")
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())))

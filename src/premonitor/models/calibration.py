@@ -20,8 +20,11 @@ change) are the larger of the autopilot's limit given and the data's
 piecewise-linear profile laid over the per-step ``coverage`` quantiles of
 ``max_{m <= n} dev_m``, then scaled by the conformal quantile of the windows'
 scores ``max_n dev_n / b_n`` (so a whole window lies inside the band with the
-stated coverage).  The per-step velocity change is the conformal quantile of
-``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``.  The manoeuvre probability is the probability
+stated coverage).  The speed band ``a_n`` is fitted the same way to the speed
+changes ``|v_{i0+n} - v_{i0}|``; the accumulated per-step velocity disturbance
+is the one given (default 0).  For comparison the per-step rate that an
+accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
+is reported too.  The manoeuvre probability is the probability
 that a window leaves the band, ``1 - c`` by the conformal guarantee, or the
 Wilson upper bound of the fitting flights' exceedance rate if that is larger.
 """
@@ -139,7 +142,7 @@ class Fit:
     parameters: FixedWingParameters
     bank_limit_data: float          # deg, coverage quantile of |bank|
     roll_rate_data: float           # deg/s, coverage quantile
-    velocity_change_data: float     # m/s per step, coverage quantile of max_n |dv_n| / (n sqrt 2)
+    velocity_change_data: float     # m/s per step, coverage quantile of max_n |dv_n| / (n sqrt 2) (reported)
     windows: int
     band_exceedance: float          # fraction of fitting windows outside the band
     switch_rate: float              # roll-in / roll-out events per second (|bank| crossing 10 deg)
@@ -176,6 +179,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
     n = np.arange(1, horizon + 1)
     dv_q = conformal_quantile(np.max(dspeed / (n * math.sqrt(2.0))[None, :], axis=1), coverage)
+    speed_profile = band_profile(dspeed, coverage)
+    speed_scale = conformal_quantile(band_scores(dspeed, speed_profile), coverage)
     outside = int(np.sum(scores > scale))
     events = sum(_switches(f)[0] for f in flights)
     seconds = sum(_switches(f)[1] for f in flights)
@@ -189,7 +194,10 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         turn_rate_band=float(scale * top),
         band_first_step=float(scale * b1),
         band_slope=float(scale * slope),
-        velocity_disturbance=float(max(limits.velocity_disturbance, dv_q)),
+        velocity_disturbance=float(limits.velocity_disturbance),
+        speed_band=float(speed_scale * speed_profile[2]),
+        speed_band_first_step=float(speed_scale * speed_profile[0]),
+        speed_band_slope=float(speed_scale * speed_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
         manoeuvre_probability=float(min(q, 1.0)))
@@ -204,7 +212,8 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
     band = np.array([params.band(n) for n in range(1, horizon + 1)])
     inside = np.cumprod(dev <= band[None, :], axis=1).astype(bool)       # inside up to step n
     n = np.arange(1, horizon + 1)
-    speed_ok = np.all(dspeed <= (n * math.sqrt(2.0) * params.velocity_disturbance)[None, :], axis=1)
+    allowed = np.array([params.speed_deviation(m) + m * math.sqrt(2.0) * params.velocity_disturbance for m in n])
+    speed_ok = np.all(dspeed <= allowed[None, :], axis=1)
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     full = int(np.sum(inside[:, -1])) if dev.size else 0

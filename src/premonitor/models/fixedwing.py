@@ -16,8 +16,12 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
   coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
   physical limits;
-* **speed and slip** -- each body-frame velocity component changes by at most
-  ``velocity_disturbance`` per step (a speed change of up to ``sqrt 2`` times that);
+* **speed band** (calibrated) -- the velocity that moves the vehicle in step ``n``
+  differs from the initial speed carried along the turn by at most
+  ``a_n = min(A, a_1 + s_a (n - 1))`` (m/s, any direction: speed change and slip);
+  not accumulated step by step;
+* **velocity disturbance** -- optionally, each body-frame velocity component also
+  changes by at most ``velocity_disturbance`` per step, accumulated (Ex. 5.1's form);
 * **measurement error** -- the initial box holds every true velocity within
   ``velocity_error`` (Euclidean, m/s) of the measured one: speed cell widened by it
   and lateral velocity up to it (so the sets hold for a velocity measured with that
@@ -70,7 +74,11 @@ class FixedWingParameters:
         band_first_step + band_slope (n - 1))`` (rad/s, rad/s per step; calibrated;
         the default 100 is a constant band ``B``).
     velocity_disturbance : float
-        Per-step change (m/s) of each body-frame velocity component.
+        Per-step change (m/s) of each body-frame velocity component, accumulated.
+    speed_band, speed_band_first_step, speed_band_slope : float
+        Speed band ``a_n = min(speed_band, speed_band_first_step + speed_band_slope (n - 1))``
+        (m/s): step ``n`` moves the vehicle with its (turned) initial velocity plus a
+        deviation of at most ``a_n``; 0 = none.
     velocity_error : float
         Measurement error (m/s, Euclidean) of the velocity the sets must cover.
     position_box : float
@@ -89,6 +97,9 @@ class FixedWingParameters:
     band_first_step: float = 100.0
     band_slope: float = 0.0
     velocity_disturbance: float = 0.3
+    speed_band: float = 0.0
+    speed_band_first_step: float = 100.0
+    speed_band_slope: float = 0.0
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
@@ -97,7 +108,8 @@ class FixedWingParameters:
         if not (self.band_first_step >= 0 and self.band_slope >= 0 and math.isfinite(self.band_slope)):
             raise ValueError("band_first_step and band_slope must be >= 0")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
-                     "position_box", "manoeuvre_probability", "band_first_step", "band_slope"):
+                     "position_box", "manoeuvre_probability", "band_first_step", "band_slope", "speed_band",
+                     "speed_band_first_step", "speed_band_slope"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -105,6 +117,10 @@ class FixedWingParameters:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
         if not self.manoeuvre_probability <= 1.0:
             raise ValueError("manoeuvre_probability must be in [0, 1]")
+
+    def speed_deviation(self, n: int) -> float:
+        """Speed band ``a_n`` (m/s) of step ``n`` (1-based)."""
+        return min(self.speed_band, self.speed_band_first_step + self.speed_band_slope * (n - 1))
 
     def band(self, n: int) -> float:
         """Steady-mode band (rad/s) of step ``n`` (1-based)."""
@@ -147,14 +163,16 @@ class FixedWingForwardModel:
     h: float = 0.4
     steady: bool = True
     model: CoordinatedTurn = CoordinatedTurn()
-    n_disturbances: int = 3
+    n_disturbances: int = 5
 
     def disturbance_half_widths(self) -> np.ndarray:
+        """Largest half widths: ``w_vx, w_vy`` (m/s), relative speed and slip deviations, turn-rate deviation."""
         p = self.parameters
         band = 2.0 * float(p.max_turn_rate(SPEED_FLOOR))
         if self.steady:
             band = min(band, p.turn_rate_band)
-        return np.array([p.velocity_disturbance, p.velocity_disturbance, band])
+        rel = p.speed_band / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
+        return np.array([p.velocity_disturbance, p.velocity_disturbance, rel, rel, band])
 
     def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
         p = self.parameters
@@ -172,7 +190,8 @@ class FixedWingForwardModel:
         p = self.parameters
         n = step + 1
         # lowest speed reachable by the start of step n: each step changes the speed by <= sqrt(2) w
-        v = np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
+        v = (np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
+             - math.sqrt(2.0) * p.speed_deviation(n))
         ramp = n * p.max_turn_rate_change(v, self.h)
         if self.steady:
             ramp = np.minimum(ramp, p.band(n))
@@ -184,7 +203,7 @@ class FixedWingForwardModel:
 
     def step_disturbance_bounds(self, step: int, low: np.ndarray, high: np.ndarray,
                                 inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-cell centres and half widths ``(B, 3)`` of step ``step``'s disturbances.
+        """Per-cell centres and half widths ``(B, 5)`` of step ``step``'s disturbances.
 
         ``low``/``high`` are the cells' initial boxes ``(B, 4)``, ``inputs`` the grid
         points ``(B, 1)``.  Intervals are rounded outward.
@@ -194,18 +213,23 @@ class FixedWingForwardModel:
         omega0 = inputs[:, 0]
         lo, hi = self.turn_rate_interval(step, low[:, 1], omega0)
         mid, rad = _outward(lo - omega0, hi - omega0)
-        centre = np.zeros((B, 3))
-        half = np.empty((B, 3))
+        centre = np.zeros((B, 5))
+        half = np.empty((B, 5))
         half[:, :2] = p.velocity_disturbance
-        centre[:, 2] = mid
-        half[:, 2] = rad
+        # relative deviation: |v| >= the box's lowest speed, so a_n / that covers a deviation of a_n
+        rel = p.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
+        half[:, 2] = half[:, 3] = np.nextafter(rel * (1 + 1e-12), np.inf)
+        centre[:, 4] = mid
+        half[:, 4] = rad
         return centre, half
 
     def position_radius(self, step: int, low: np.ndarray, high: np.ndarray) -> np.ndarray:
         """Sound bound ``(B,)`` on ``|position|`` after step ``step`` (0-based) from the initial boxes.
 
-        A CT step moves the position by ``h M v`` with ``|M| = |sinc(Omega h / 2)| <= 1``
-        and keeps ``|v|``; the disturbances then add at most ``sqrt 2 w`` to ``|v|``.
+        A CT step moves the position by ``h M v_e`` with ``|M| = |sinc(Omega h / 2)| <= 1``,
+        ``v_e`` the carried velocity with the speed-band deviation (``|v_e| <= |v| (1 +
+        sqrt 2 rel)``); the carried ``|v|`` is kept by the turn and grows by at most
+        ``sqrt 2 w`` per step from the velocity disturbance.
         """
         p = self.parameters
         corner = np.hypot(np.maximum(np.abs(low[:, 0]), np.abs(high[:, 0])),
@@ -213,16 +237,25 @@ class FixedWingForwardModel:
         speed = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
         n = step + 1
-        growth = math.sqrt(2.0) * p.velocity_disturbance * (n * (n - 1) / 2.0)
-        radius = corner + self.h * (n * speed + growth)
+        m = np.arange(1, n + 1)
+        carried = speed[:, None] + math.sqrt(2.0) * p.velocity_disturbance * (m - 1)[None, :]      # (B, n)
+        rel = np.array([p.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
+        radius = corner + self.h * np.sum(carried * (1 + math.sqrt(2.0) * rel), axis=1)
         return radius * (1.0 + 1e-12) + 1e-12
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
         (omega,) = inputs
-        w_vx, w_vy, delta = disturbance
-        x, vx, y, vy = self.model.step_components(state, (omega + delta,), h, ops)
-        return (x, vx + w_vx, y, vy + w_vy), (omega,)
+        w_vx, w_vy, along, across, delta = disturbance
+        x, vx, y, vy = state
+        a = (omega + delta) * h
+        s, c = ops.sin(a), ops.cos(a)
+        hs, hv = ops.sinc(a) * h, ops.versinc(a) * h
+        # the velocity that moves the vehicle: the carried velocity plus the speed-band deviation
+        ex = vx + along * vx - across * vy
+        ey = vy + along * vy + across * vx
+        return ((x + hs * ex - hv * ey, c * vx - s * vy + w_vx, y + hv * ex + hs * ey, s * vx + c * vy + w_vy),
+                (omega,))
 
     def position(self, state: Sequence) -> tuple:
         return state[0], state[2]
