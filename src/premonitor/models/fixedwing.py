@@ -16,10 +16,10 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
   coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
   physical limits;
-* **speed band** (calibrated) -- the velocity that moves the vehicle in step ``n``
-  differs from the initial speed carried along the turn by at most
-  ``a_n = min(A, a_1 + s_a (n - 1))`` (m/s, any direction: speed change and slip);
-  not accumulated step by step;
+* **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
+  differs from the initial ground speed by at most ``a_n = min(A, a_1 + s_a (n - 1))``
+  (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
+  which is where slip and wind show); not accumulated step by step;
 * **velocity disturbance** -- optionally, each body-frame velocity component also
   changes by at most ``velocity_disturbance`` per step, accumulated (Ex. 5.1's form);
 * **measurement error** -- the initial box holds every true velocity within
@@ -218,7 +218,8 @@ class FixedWingForwardModel:
         half[:, :2] = p.velocity_disturbance
         # relative deviation: |v| >= the box's lowest speed, so a_n / that covers a deviation of a_n
         rel = p.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
-        half[:, 2] = half[:, 3] = np.nextafter(rel * (1 + 1e-12), np.inf)
+        half[:, 2] = np.nextafter(rel * (1 + 1e-12), np.inf)
+        half[:, 3] = 0.0          # the band is along the track: turn-rate bounds hold the ground-track heading
         centre[:, 4] = mid
         half[:, 4] = rad
         return centre, half
@@ -227,8 +228,7 @@ class FixedWingForwardModel:
         """Sound bound ``(B,)`` on ``|position|`` after step ``step`` (0-based) from the initial boxes.
 
         A CT step moves the position by ``h M v_e`` with ``|M| = |sinc(Omega h / 2)| <= 1``,
-        ``v_e`` the carried velocity with the speed-band deviation (``|v_e| <= |v| (1 +
-        sqrt 2 rel)``); the carried ``|v|`` is kept by the turn and grows by at most
+        ``v_e`` the carried velocity scaled by the speed band (``|v_e| <= |v| (1 + rel)``); the carried ``|v|`` is kept by the turn and grows by at most
         ``sqrt 2 w`` per step from the velocity disturbance.
         """
         p = self.parameters
@@ -240,7 +240,7 @@ class FixedWingForwardModel:
         m = np.arange(1, n + 1)
         carried = speed[:, None] + math.sqrt(2.0) * p.velocity_disturbance * (m - 1)[None, :]      # (B, n)
         rel = np.array([p.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
-        radius = corner + self.h * np.sum(carried * (1 + math.sqrt(2.0) * rel), axis=1)
+        radius = corner + self.h * np.sum(carried * (1 + rel), axis=1)
         return radius * (1.0 + 1e-12) + 1e-12
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
@@ -251,7 +251,8 @@ class FixedWingForwardModel:
         a = (omega + delta) * h
         s, c = ops.sin(a), ops.cos(a)
         hs, hv = ops.sinc(a) * h, ops.versinc(a) * h
-        # the velocity that moves the vehicle: the carried velocity plus the speed-band deviation
+        # the velocity that moves the vehicle: the carried velocity scaled by the speed band (``across`` is a
+        # lateral deviation kept for other forward models; its bound here is 0)
         ex = vx + along * vx - across * vy
         ey = vy + along * vy + across * vx
         return ((x + hs * ex - hv * ey, c * vx - s * vy + w_vx, y + hv * ex + hs * ey, s * vx + c * vy + w_vy),
