@@ -20,3 +20,10 @@ for c in "$@"; do
       --out "$dir" > "$dir/evaluate.txt" 2>&1
   done
 done
+# the paper's table on the same folds, for comparison
+for fold in A B; do
+  if [ $fold = A ]; then test=$A; else test=$B; fi
+  dir="$out/paper-ct/fold-$fold"; mkdir -p "$dir"
+  premonitor evaluate --data $test --preset paper-ct --placement unselected --baselines --no-figures \
+    --label "ALFA fold $fold, paper-ct" --out "$dir" > "$dir/evaluate.txt" 2>&1
+done

@@ -72,7 +72,7 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
 @pytest.mark.parametrize("steady", [True, False])
 def test_reach_sets_contain_limit_manoeuvres(steady):
     p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5, velocity_disturbance=0.1, speed_band=2.0,
-                            speed_band_first_step=0.5, speed_band_slope=0.3)
+                            speed_band_first_step=0.5, speed_band_rate=0.8)
     fm = FixedWingForwardModel(p, h=H, steady=steady)
     rng = np.random.default_rng(3)
     omegas = np.array([-0.5, 0.0, 0.3])
@@ -116,7 +116,7 @@ def small_fixed_wing_table():
     spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
                      forward_kind="fixed-wing", noise_k=3.0,
                      forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
-                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_slope", 0.2),
+                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
                               ("velocity_disturbance", 0.05)))
     return precompute(spec, workers=1)
 

@@ -77,7 +77,7 @@ def run(args) -> int:
     folds = folds_of(len(flights), args.folds)
     print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
     if len(folds) > 1:
-        print("fold  flights  band b1/slope/B rad/s  q      held-out windows  band coverage (Wilson 95%)  "
+        print("fold  flights  band b1/rate/B rad/s  q      held-out windows  band coverage (Wilson 95%)  "
               "2s/4s/6s  bank  roll  speed")
         for j, test in enumerate(folds):
             train = [i for i in range(len(flights)) if i not in test]
@@ -87,7 +87,7 @@ def run(args) -> int:
             q = f.parameters
             by = cov["band_coverage_by_step"]
             at = "/".join(f"{by[min(m, len(by)) - 1]:.3f}" for m in (5, 10, 15))
-            print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_slope:.3f}/{q.turn_rate_band:.3f}  "
+            print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_rate:.3f}/{q.turn_rate_band:.3f}  "
                   f"{q.manoeuvre_probability:.3f}  {cov['windows']:>16}  "
                   f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})  {at}  {cov['bank_coverage']:.4f} "
                   f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
@@ -99,8 +99,9 @@ def run(args) -> int:
           f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
           f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
     print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
-          f"min({p.turn_rate_band:.3f}, {p.band_first_step:.3f} + {p.band_slope:.3f} (n - 1)) rad/s, speed_band "
-          f"min({p.speed_band:.3f}, {p.speed_band_first_step:.3f} + {p.speed_band_slope:.3f} (n - 1)) m/s, "
+          f"{p.turn_rate_band:.3f} - ({p.turn_rate_band:.3f} - {p.band_first_step:.3f}) {p.band_rate:.3f}^(n - 1) "
+          f"rad/s, speed_band {p.speed_band:.3f} - ({p.speed_band:.3f} - {p.speed_band_first_step:.3f}) "
+          f"{p.speed_band_rate:.3f}^(n - 1) m/s, "
           f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
           f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} outside the band)")
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,

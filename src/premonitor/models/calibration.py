@@ -16,11 +16,11 @@ flight are not exchangeable, so coverage is reported on held-out flights
 (``folds``: flights dealt round-robin into K folds; each fold is predicted from
 the others).  The physical limits (bank limit, roll rate, per-step velocity
 change) are the larger of the autopilot's limit given and the data's
-``coverage`` quantile.  The band ``b_n = min(B, b_1 + s (n - 1))`` is a
-piecewise-linear profile laid over the per-step ``coverage`` quantiles of
+``coverage`` quantile.  The band is a profile laid over the per-step ``coverage`` quantiles of
 ``max_{m <= n} dev_m``, then scaled by the conformal quantile of the windows'
 scores ``max_n dev_n / b_n`` (so a whole window lies inside the band with the
-stated coverage).  The speed band ``a_n`` is fitted the same way to the speed
+stated coverage).  The profile ``b_n = B - (B - b_1) r^(n - 1)`` fits the concave quantile
+curves the data show (fast early, saturating).  The speed band ``a_n`` is fitted the same way to the speed
 changes ``|v_{i0+n} - v_{i0}|``; the accumulated per-step velocity disturbance
 is the one given (default 0).  For comparison the per-step rate that an
 accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
@@ -115,23 +115,33 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> tup
 
 
 def band_profile(dev: np.ndarray, coverage: float) -> tuple[float, float, float]:
-    """Piecewise-linear profile ``min(B, b1 + s (n - 1))`` above the per-step ``coverage`` quantiles
-    of ``max_{m <= n} dev_m``: ``(b1, s, B)``."""
+    """Profile ``b_n = B - (B - b1) r^(n - 1)`` above the per-step ``coverage`` quantiles ``q_n`` of
+    ``max_{m <= n} dev_m``: ``b1 = q_1``, ``B = q_N`` and the largest ``r`` with ``b_n >= q_n`` for all
+    ``n`` (the tightest such profile): ``(b1, r, B)``."""
     running = np.maximum.accumulate(dev, axis=1)
     q = np.array([conformal_quantile(running[:, n], coverage) for n in range(dev.shape[1])])
     if not np.all(np.isfinite(q)):
         raise ValueError(f"too few windows ({dev.shape[0]}) for coverage {coverage}")
-    b1 = float(q[0])
+    b1, top = float(q[0]), float(q[-1])
+    if top <= b1 or dev.shape[1] == 1:
+        return top, 0.0, top
+    gap = (top - q[1:]) / (top - b1)                     # must be >= r^(n - 1)
     n = np.arange(1, dev.shape[1])
-    slope = float(np.max((q[1:] - b1) / n)) if n.size else 0.0
-    return b1, max(slope, 0.0), float(q[-1])
+    # steps already at the top are left to the conformal scale (a geometric profile only approaches B)
+    ok = gap > 1e-9
+    rate = float(np.min(gap[ok] ** (1.0 / n[ok]))) if np.any(ok) else 0.0
+    return b1, min(max(rate, 0.0), 0.999999), top
+
+
+def _profile_values(profile: tuple[float, float, float], horizon: int) -> np.ndarray:
+    b1, rate, top = profile
+    n = np.arange(horizon)
+    return top - (top - min(b1, top)) * rate ** n
 
 
 def band_scores(dev: np.ndarray, profile: tuple[float, float, float]) -> np.ndarray:
     """Scale ``lambda`` each window needs: ``max_n dev_n / b_n`` (the band is ``lambda`` times the profile)."""
-    b1, slope, top = profile
-    n = np.arange(dev.shape[1])
-    b = np.maximum(np.minimum(top, b1 + slope * n), 1e-9)
+    b = np.maximum(_profile_values(profile, dev.shape[1]), 1e-9)
     return np.max(dev / b[None, :], axis=1)
 
 
@@ -187,17 +197,17 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     sv = noise.sigma_velocity if noise is not None else 0.0
     sp = noise.sigma_position if noise is not None else 0.0
     q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
-    b1, slope, top = profile
+    b1, rate, top = profile
     params = FixedWingParameters(
         bank_limit=min(max(limits.bank_limit, bank_q), 85.0),
         roll_rate=max(limits.roll_rate, roll_q),
         turn_rate_band=float(scale * top),
         band_first_step=float(scale * b1),
-        band_slope=float(scale * slope),
+        band_rate=float(rate),
         velocity_disturbance=float(limits.velocity_disturbance),
         speed_band=float(speed_scale * speed_profile[2]),
         speed_band_first_step=float(speed_scale * speed_profile[0]),
-        speed_band_slope=float(speed_scale * speed_profile[1]),
+        speed_band_rate=float(speed_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
         manoeuvre_probability=float(min(q, 1.0)))

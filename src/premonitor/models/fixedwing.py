@@ -11,13 +11,13 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   rate of one step differs from the previous step's by at most
   ``R(v) = g (tan(phi_max) - tan(phi_max - p_max h)) / v`` (``tan`` is convex on
   ``[0, pi/2)``, so the largest change of ``tan`` over a bank step lies at the limit);
-* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= b_n = min(B, b_1 + s (n - 1))``
-  for every step ``n`` of the horizon (the band opens linearly from ``b_1``): the pilot or autopilot holds its turn within ``B``;
+* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= b_n = B - (B - b_1) r^(n - 1)``
+  for every step ``n`` of the horizon (the band opens from ``b_1`` towards ``B``): the pilot or autopilot holds its turn within ``B``;
   ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
   coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
   physical limits;
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
-  differs from the initial ground speed by at most ``a_n = min(A, a_1 + s_a (n - 1))``
+  differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
   which is where slip and wind show); not accumulated step by step;
 * **velocity disturbance** -- optionally, each body-frame velocity component also
@@ -69,16 +69,16 @@ class FixedWingParameters:
     turn_rate_band : float
         Steady mode: largest deviation (rad/s) of any step's turn rate from the
         turn rate at the measurement, over the whole horizon (calibrated).
-    band_first_step, band_slope : float
-        Steady mode: the band opens linearly, ``|Omega_n - Omega_0| <= min(B,
-        band_first_step + band_slope (n - 1))`` (rad/s, rad/s per step; calibrated;
-        the default 100 is a constant band ``B``).
+    band_first_step, band_rate : float
+        Steady mode: the band opens from ``b_1`` towards ``B`` geometrically,
+        ``|Omega_n - Omega_0| <= b_n = B - (B - min(b_1, B)) band_rate^(n - 1)`` (rad/s;
+        rate in [0, 1); calibrated; the default ``b_1`` 100 is a constant band ``B``).
     velocity_disturbance : float
         Per-step change (m/s) of each body-frame velocity component, accumulated.
-    speed_band, speed_band_first_step, speed_band_slope : float
-        Speed band ``a_n = min(speed_band, speed_band_first_step + speed_band_slope (n - 1))``
-        (m/s): step ``n`` moves the vehicle with its (turned) initial velocity plus a
-        deviation of at most ``a_n``; 0 = none.
+    speed_band, speed_band_first_step, speed_band_rate : float
+        Speed band ``a_n = A - (A - min(a_1, A)) rate^(n - 1)`` (m/s), the same form: step ``n``
+        moves the vehicle along its (turned) initial velocity with the ground speed changed
+        by at most ``a_n``; 0 = none.
     velocity_error : float
         Measurement error (m/s, Euclidean) of the velocity the sets must cover.
     position_box : float
@@ -95,21 +95,21 @@ class FixedWingParameters:
     roll_rate: float = 70.0
     turn_rate_band: float = 0.3
     band_first_step: float = 100.0
-    band_slope: float = 0.0
+    band_rate: float = 0.0
     velocity_disturbance: float = 0.3
     speed_band: float = 0.0
     speed_band_first_step: float = 100.0
-    speed_band_slope: float = 0.0
+    speed_band_rate: float = 0.0
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.band_first_step >= 0 and self.band_slope >= 0 and math.isfinite(self.band_slope)):
-            raise ValueError("band_first_step and band_slope must be >= 0")
+        if not (0.0 <= self.band_rate < 1.0 and 0.0 <= self.speed_band_rate < 1.0):
+            raise ValueError("band_rate and speed_band_rate must be in [0, 1)")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
-                     "position_box", "manoeuvre_probability", "band_first_step", "band_slope", "speed_band",
-                     "speed_band_first_step", "speed_band_slope"):
+                     "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
+                     "speed_band_first_step"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -120,11 +120,13 @@ class FixedWingParameters:
 
     def speed_deviation(self, n: int) -> float:
         """Speed band ``a_n`` (m/s) of step ``n`` (1-based)."""
-        return min(self.speed_band, self.speed_band_first_step + self.speed_band_slope * (n - 1))
+        top = self.speed_band
+        return top - (top - min(self.speed_band_first_step, top)) * self.speed_band_rate ** (n - 1)
 
     def band(self, n: int) -> float:
         """Steady-mode band (rad/s) of step ``n`` (1-based)."""
-        return min(self.turn_rate_band, self.band_first_step + self.band_slope * (n - 1))
+        top = self.turn_rate_band
+        return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
 
     def max_turn_rate(self, speed) -> np.ndarray:
         """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""

@@ -297,8 +297,9 @@ PRESETS: dict[str, TableSpec] = {
     # docs/forward-model.md).  Fit on every ALFA flight: score ALFA with per-fold specs, not with this.
     "alfa-fixed-wing": TableSpec(forward_kind="fixed-wing", noise_k=3.0,
                                  forward=(("bank_limit", 51.0), ("roll_rate", 70.0), ("turn_rate_band", 0.99),
-                                          ("band_first_step", 0.256), ("band_slope", 0.174),
-                                          ("velocity_disturbance", 0.79), ("velocity_error", 0.6),
+                                          ("band_first_step", 0.255), ("band_rate", 0.708), ("speed_band", 8.21),
+                                          ("speed_band_first_step", 1.25), ("speed_band_rate", 0.807),
+                                          ("velocity_disturbance", 0.0), ("velocity_error", 0.6),
                                           ("manoeuvre_probability", 0.016))),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
     "small-ct": TableSpec(speed_min=5.0, speed_max=25.0, speed_cell=0.5,
