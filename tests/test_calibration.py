@@ -139,3 +139,25 @@ def test_held_out_coverage_reaches_the_target_on_new_flights():
     # a band fitted at 0.9 misses more than one fitted at 0.99 on the same held-out flights
     tight = fit(train, grid, 15, 0.99, limits)
     assert held_out_coverage(test, tight.parameters, grid, 15)["band_coverage"] > cov["band_coverage"]
+
+
+def test_calibrate_cli_writes_a_spec_that_precompute_reads(tmp_path, capsys):
+    from premonitor.cli.main import main
+    from premonitor.io.track import write_track
+    from premonitor.table.spec import TableSpec
+    paths = []
+    for seed in range(3):
+        track, _ = synthetic_flight(40 + seed, seconds=300, sigma_p=0.05, sigma_v=0.02, dt=0.2)
+        write_track(track, tmp_path / f"flight{seed}.csv")
+        paths.append(str(tmp_path / f"flight{seed}.csv"))
+    out = tmp_path / "spec.toml"
+    assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "0.95", "--folds", "3"]) == 0
+    text = capsys.readouterr().out
+    assert "held-out" in text and "manoeuvre_probability" in text and "sigma_velocity" in text
+    spec = TableSpec.from_toml(out)
+    assert spec.forward_kind == "fixed-wing" and spec.noise_k == 3.0 and spec.manoeuvre_probability > 0
+    p = spec.forward_parameters()
+    assert 0 < p.band_first_step <= p.turn_rate_band and 0 <= p.band_rate < 1
+    assert TableSpec.from_dict(__import__("json").loads(spec.to_json())) == spec
+    # a bad coverage is a one-line error with exit status 2
+    assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "1.5"]) == 2
