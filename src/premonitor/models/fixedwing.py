@@ -245,6 +245,70 @@ class FixedWingForwardModel:
         radius = corner + self.h * np.sum(carried * (1 + rel), axis=1)
         return radius * (1.0 + 1e-12) + 1e-12
 
+    def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                         directions: np.ndarray) -> np.ndarray:
+        """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
+
+        The position is the initial offset plus one increment per step,
+        ``h sinc(a_n / 2) (1 + along_n) |c_0|`` in the direction ``phi_n = beta + psi_{n-1} + a_n / 2``
+        (``beta`` the initial velocity's angle in the box, ``psi`` the summed turns, ``a_n`` the
+        step's turn), plus the accumulated velocity disturbance (magnitude at most
+        ``h (1 + rel) sqrt 2 w (n - 1)``).  Each increment's direction lies in the interval that
+        the per-step turn-rate intervals give, its length in ``[r_lo, r_hi]``; the support of the
+        sum is at most the sum of the supports (steps taken independently: looser than the true
+        set, never smaller).  Also capped by :meth:`position_radius`.  ``inf`` where a cell's
+        heading is undefined (lowest speed <= 0) or a step turns by pi or more.
+        """
+        p = self.parameters
+        h = self.h
+        d = np.asarray(directions, dtype=float)                     # (D, 2)
+        theta = np.arctan2(d[:, 1], d[:, 0])
+        B = low.shape[0]
+        v_lo = low[:, 1]
+        c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        c_min = np.maximum(v_lo, 0.0)
+        ok = v_lo > 0
+        safe = np.where(ok, v_lo, 1.0)
+        beta_lo = np.arctan2(low[:, 3], safe)
+        beta_hi = np.arctan2(high[:, 3], safe)
+        omega0 = inputs[:, 0]
+        total = np.zeros((B, d.shape[0]))
+        scale = np.zeros(B)
+        psi_lo = np.zeros(B)
+        psi_hi = np.zeros(B)
+        for k in range(step + 1):
+            n = k + 1
+            lo, hi = self.turn_rate_interval(k, v_lo, omega0)
+            a_lo, a_hi = lo * h, hi * h
+            biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
+            ok &= biggest < np.pi
+            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
+            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            width = phi_hi - phi_lo
+            t = np.mod(theta[None, :] - phi_lo, 2 * np.pi)
+            inside = (width >= 2 * np.pi) | (t <= width)
+            cmax = np.where(inside, 1.0, np.maximum(np.cos(phi_lo - theta[None, :]), np.cos(phi_hi - theta[None, :])))
+            half = 0.5 * biggest
+            sinc_min = np.where(half > 0, np.sin(np.minimum(half, np.pi)) / np.where(half > 0, half, 1.0), 1.0)
+            rel = p.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            r_hi = h * (1 + rel) * c_max
+            r_lo = np.maximum(h * np.maximum(sinc_min, 0.0) * np.maximum(1 - rel, 0.0) * c_min, 0.0)
+            dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
+            dev = np.broadcast_to(dev, (B,))
+            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
+            scale += r_hi + dev
+            psi_lo += a_lo
+            psi_hi += a_hi
+        # initial offset box
+        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        total = total + 1e-9 * (scale[:, None] + 1.0)          # rounding of the cos/sin and the sums
+        radius = self.position_radius(step, low, high)
+        total = np.minimum(total, radius[:, None] * (1 + 1e-12))
+        return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
         (omega,) = inputs

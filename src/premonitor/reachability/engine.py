@@ -257,7 +257,8 @@ def _polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int) -> n
 
 
 def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int, box_lo: np.ndarray,
-                  box_hi: np.ndarray, D: int = 24, radius: np.ndarray | None = None) -> np.ndarray:
+                  box_hi: np.ndarray, D: int = 24, radius: np.ndarray | None = None,
+                  cap: np.ndarray | None = None) -> np.ndarray:
     """The smaller (in area) of two sound polygons of the range of ``(x, y)``.
 
     1. :func:`_polygon` (zonotope of the linear part plus a box);
@@ -266,7 +267,8 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
        bounded on the exact linear combination ``d_i . (x, y)`` of the two Taylor
        models, intersected with the sound box ``[box_lo, box_hi]``; used only where
        its edge check passed.  With ``radius`` (B,), a sound bound on ``|(x, y)|``,
-       every ``h_i`` is also capped by ``radius`` (the disc's support function).
+       every ``h_i`` is also capped by ``radius`` (the disc's support function); with
+       ``cap`` (B, D), sound bounds on ``d_i . (x, y)``, by those.
     """
     zono = _polygon(x, y, max_generators)
     V = zono.shape[1]
@@ -276,6 +278,8 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
     h = tm_support(x, y, D)
     if radius is not None:   # unit directions: |d| <= 1 + a few ulp
         h = np.minimum(h, (radius * (1 + 1e-12))[:, None])
+    if cap is not None and cap.shape[1] == h.shape[1]:
+        h = np.minimum(h, cap)
     sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
     take = ok & (polygon_area(sup) <= polygon_area(zono))
     return np.where(take[:, None, None], sup, zono)
@@ -351,6 +355,15 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
     # optional hook: a sound bound on the distance of the position from the origin after each step
     bound = getattr(forward_model, "position_radius", None)
     radius = None if bound is None else [np.asarray(bound(k, low, high), dtype=float) for k in range(steps)]
+    # optional hook: sound bounds on d . position for the support directions (axes first in each quarter)
+    supporter = getattr(forward_model, "position_support", None)
+    D_cap = cfg.support_directions if cfg.support_directions else 4
+    caps = None
+    if supporter is not None:
+        from premonitor.reachability.support import directions as _directions
+        dirs = _directions(max(D_cap, 8)) if D_cap >= 8 else np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+        q = dirs.shape[0] // 4
+        caps = [np.asarray(supporter(k, low, high, u0, dirs), dtype=float) for k in range(steps)]
     hull_lo = np.empty((B, steps, n_state))
     hull_hi = np.empty((B, steps, n_state))
     in_lo = np.empty((B, steps, n_in))
@@ -404,12 +417,23 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
             if radius is not None:
                 box_lo = np.maximum(box_lo, -radius[k][:, None])
                 box_hi = np.minimum(box_hi, radius[k][:, None])
+            if caps is not None:     # the axis directions are exact: x <= cap_0, y <= cap_q, -x <= cap_2q, -y <= cap_3q
+                c = caps[k]
+                box_hi = np.minimum(box_hi, np.stack([c[:, 0], c[:, q]], axis=1))
+                box_lo = np.maximum(box_lo, -np.stack([c[:, 2 * q], c[:, 3 * q]], axis=1))
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
-                                           cfg.support_directions, None if radius is None else radius[k])
+                                           cfg.support_directions, None if radius is None else radius[k],
+                                           None if caps is None else caps[k])
         if radius is not None:
             for c in (ix, iy):
                 lo_acc[:, c] = np.maximum(lo_acc[:, c], -radius[k])
                 hi_acc[:, c] = np.minimum(hi_acc[:, c], radius[k])
+        if caps is not None:
+            cap = caps[k]
+            hi_acc[:, ix] = np.minimum(hi_acc[:, ix], cap[:, 0])
+            hi_acc[:, iy] = np.minimum(hi_acc[:, iy], cap[:, q])
+            lo_acc[:, ix] = np.maximum(lo_acc[:, ix], -cap[:, 2 * q])
+            lo_acc[:, iy] = np.maximum(lo_acc[:, iy], -cap[:, 3 * q])
         hull_lo[:, k], hull_hi[:, k] = lo_acc[:, :n_state], hi_acc[:, :n_state]
         in_lo[:, k], in_hi[:, k] = lo_acc[:, n_state:], hi_acc[:, n_state:]
         # ---- condensation
