@@ -79,7 +79,7 @@ def main() -> None:
         states.append(np.array([track.x[i], track.vx[i], track.y[i], track.vy[i]]))
         sigmas.append((float(track.sigma_position[i]), float(track.sigma_velocity[i])))
         centres = np.array([track.x[i], track.y[i]]) + rng.uniform(-150, 150, size=(10, 2))
-        obstacle_sets.append(ObstacleSet(tuple(square(c, 5.0, f"o{j}") for j, c in enumerate(centres))))
+        obstacle_sets.append(ObstacleSet(tuple(square(cx, cy, 5.0, f"o{j}") for j, (cx, cy) in enumerate(centres))))
     grid = table.grid_points
     weights = np.full(len(grid), 1.0 / len(grid))
     fw = TablePredictor(table)

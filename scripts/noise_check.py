@@ -49,8 +49,10 @@ def run(table, truth: Track, track: Track, sigma_p: float, sigma_v: float, noise
     for i in range(len(grid.t)):
         t = float(grid.t[i])
         future = [t + n * h for n in steps]
-        if future[-1] > truth.t[-1] or not np.isfinite(grid.x[i]):
+        if future[-1] > truth.t[-1]:
             break
+        if not np.isfinite(grid.x[i]):
+            continue
         tx = np.interp(future, truth.t, truth.x)
         ty = np.interp(future, truth.t, truth.y)
         base.obstacles = ObstacleSet(tuple(box(x - 0.5, x + 0.5, y - 0.5, y + 0.5, f"h{j}")
@@ -66,7 +68,8 @@ def run(table, truth: Track, track: Track, sigma_p: float, sigma_v: float, noise
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--table", required=True)
-    parser.add_argument("--flight", default="../shared/data/alfa-sequence")
+    parser.add_argument("--flight", default="../shared/data/alfa-merged/no_failure/"
+                                            "carbonZ_2018-09-11-14-16-55_no_failure.csv")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     table = load_table(args.table)

@@ -51,6 +51,7 @@ def grow_obstacles(world, x0, y0, grow, rotation_sine):
     out = np.empty((n_o, n_out, 2))
     pts = np.empty((4 * n_w, 2))
     hull = np.empty((8 * n_w + 2, 2))
+    used = 3
     for o in range(n_o):
         rho = 0.0
         big = 0.0
@@ -102,44 +103,52 @@ def grow_obstacles(world, x0, y0, grow, rotation_sine):
             cy += hull[v, 1]
         cx /= count
         cy /= count
+        used = max(used, count)
         for v in range(n_out):
             src = v if v < count else count - 1
             out[o, v, 0] = cx + (hull[src, 0] - cx) * (1.0 + 1e-12)
             out[o, v, 1] = cy + (hull[src, 1] - cy) * (1.0 + 1e-12)
-    return out
+    return out[:, :used]                   # repeated trailing vertices beyond every hull's count dropped
 
 
 @njit(cache=True, nogil=True)
-def step_unions(bbox, scale, nscale, steps, per_step):
-    """Per cell and step, the union box of all sets and the largest tolerance scales: ``(S, N, 4)``, ``(S, N)`` x 2."""
+def step_unions(bbox, scale, nscale, steps, per_step, p_count):
+    """Per cell, step and piece: the union box of the grid points' sets and the largest tolerance scales.
+
+    Rows are ``(step, k, piece)``; returns ``(S, N, P, 4)``, ``(S, N, P)`` x 2.
+    """
     n_s = bbox.shape[0]
-    ubox = np.empty((n_s, steps, 4))
-    us = np.zeros((n_s, steps))
-    un = np.zeros((n_s, steps))
+    ubox = np.empty((n_s, steps, p_count, 4))
+    us = np.zeros((n_s, steps, p_count))
+    un = np.zeros((n_s, steps, p_count))
     for c in range(n_s):
         for step in range(steps):
-            ubox[c, step, 0] = ubox[c, step, 1] = np.inf
-            ubox[c, step, 2] = ubox[c, step, 3] = -np.inf
+            for piece in range(p_count):
+                ubox[c, step, piece, 0] = ubox[c, step, piece, 1] = np.inf
+                ubox[c, step, piece, 2] = ubox[c, step, piece, 3] = -np.inf
             for r in range(step * per_step, (step + 1) * per_step):
-                ubox[c, step, 0] = min(ubox[c, step, 0], bbox[c, r, 0])
-                ubox[c, step, 1] = min(ubox[c, step, 1], bbox[c, r, 1])
-                ubox[c, step, 2] = max(ubox[c, step, 2], bbox[c, r, 2])
-                ubox[c, step, 3] = max(ubox[c, step, 3], bbox[c, r, 3])
-                us[c, step] = max(us[c, step], scale[c, r])
-                un[c, step] = max(un[c, step], nscale[c, r])
+                piece = r % p_count
+                ubox[c, step, piece, 0] = min(ubox[c, step, piece, 0], bbox[c, r, 0])
+                ubox[c, step, piece, 1] = min(ubox[c, step, piece, 1], bbox[c, r, 1])
+                ubox[c, step, piece, 2] = max(ubox[c, step, piece, 2], bbox[c, r, 2])
+                ubox[c, step, piece, 3] = max(ubox[c, step, piece, 3], bbox[c, r, 3])
+                us[c, step, piece] = max(us[c, step, piece], scale[c, r])
+                un[c, step, piece] = max(un[c, step, piece], nscale[c, r])
     return ubox, us, un
 
 
 @njit(cache=True, nogil=True)
 def cell_range_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, unscale, c0, c1, k_count,
-                      p_count, world, x0, y0, c, s, piece_weights, additive, horizon_steps, at, within):
+                      p_count, world, x0, y0, c, s, piece_weights, additive, nested, horizon_steps, at, within):
     """Collision bounds over the sets of speed cells ``c0..c1`` (inclusive), joined.
 
     Arrays are the predictor's per-cell kernel arrays ``(S, R, ...)`` with rows
     ``(step, k, piece)``.  A (grid point, piece) meets an obstacle at a step if the
     set of *any* cell in the range does.  ``additive``: the bound adds
     ``piece_weights[k, p]`` for every meeting piece (mode weighting); otherwise
-    pieces are one set (their union) weighted by ``piece_weights[k, 0]``.
+    pieces are one set (their union) weighted by ``piece_weights[k, 0]``.  ``nested`` (with
+    ``additive``): each piece contains the one before (fixed-wing tables), so a piece is skipped
+    when a larger one is apart from the obstacle.
     """
     ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
     n_h = horizon_steps.shape[0]
@@ -147,39 +156,57 @@ def cell_range_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale
     last = horizon_steps.max()
     at[:, :] = 0.0
     within[:, :] = 0.0
-    near = np.zeros((last, n_o), dtype=np.bool_)
+    groups = p_count if additive else 1
+    # near[step, o, g]: obstacle o not apart from the union box of group g's sets (over the cells) at the step
+    near = np.zeros((last, n_o, groups), dtype=np.bool_)
     box = np.empty((1, 4))
     for step in range(last):
-        box[0, 0] = box[0, 1] = np.inf
-        box[0, 2] = box[0, 3] = -np.inf
-        us = 0.0
-        un = 0.0
-        for cell in range(c0, c1 + 1):
-            box[0, 0] = min(box[0, 0], ubox[cell, step, 0])
-            box[0, 1] = min(box[0, 1], ubox[cell, step, 1])
-            box[0, 2] = max(box[0, 2], ubox[cell, step, 2])
-            box[0, 3] = max(box[0, 3], ubox[cell, step, 3])
-            us = max(us, uscale[cell, step])
-            un = max(un, unscale[cell, step])
-        for o in range(n_o):
-            tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
-            near[step, o] = not boxes_apart(box, 0, ob_bbox, o, tol)
-    groups = p_count if additive else 1
+        for g in range(groups):
+            p_lo = g if additive else 0
+            p_hi = g + 1 if additive else p_count
+            box[0, 0] = box[0, 1] = np.inf
+            box[0, 2] = box[0, 3] = -np.inf
+            us = 0.0
+            un = 0.0
+            for cell in range(c0, c1 + 1):
+                for piece in range(p_lo, p_hi):
+                    box[0, 0] = min(box[0, 0], ubox[cell, step, piece, 0])
+                    box[0, 1] = min(box[0, 1], ubox[cell, step, piece, 1])
+                    box[0, 2] = max(box[0, 2], ubox[cell, step, piece, 2])
+                    box[0, 3] = max(box[0, 3], ubox[cell, step, piece, 3])
+                    us = max(us, uscale[cell, step, piece])
+                    un = max(un, unscale[cell, step, piece])
+            for o in range(n_o):
+                tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
+                near[step, o, g] = not boxes_apart(box, 0, ob_bbox, o, tol)
     first = np.empty(groups, dtype=np.int64)
     for k in range(k_count):
         for o in range(n_o):
             first[:] = -1
             for step in range(last):
-                if not near[step, o]:
+                any_near = False
+                for g in range(groups):
+                    any_near = any_near or near[step, o, g]
+                if not any_near:
                     continue
                 is_horizon = False
                 for hi in range(n_h):
                     if horizon_steps[hi] == step + 1:
                         is_horizon = True
-                for g in range(groups):
+                outer_apart = False
+                for g_index in range(groups):
+                    # nested pieces (piece 1 holds piece 0): test the outer one first; if it is apart, so is
+                    # the inner one (a subset), which is then skipped
+                    g = groups - 1 - g_index if nested else g_index
                     if first[g] >= 0 and not is_horizon:
                         continue
+                    if nested and g < groups - 1 and outer_apart:
+                        continue
                     meets = False
+                    if not near[step, o, g]:
+                        if nested and g == groups - 1:
+                            outer_apart = True
+                        continue
                     p_lo = g if additive else 0
                     p_hi = g + 1 if additive else p_count
                     for cell in range(c0, c1 + 1):
@@ -193,6 +220,8 @@ def cell_range_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale
                                 break
                         if meets:
                             break
+                    if nested and g == groups - 1 and not meets:
+                        outer_apart = True
                     if meets:
                         if first[g] < 0:
                             first[g] = step

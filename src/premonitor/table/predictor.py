@@ -130,7 +130,9 @@ class TablePredictor:
         params = spec.forward_parameters()
         self.position_box = float(getattr(params, "position_box", 0.0))
         self.velocity_error = float(getattr(params, "velocity_error", 0.0))
-        self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p)
+        # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
+        self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
+        self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
@@ -221,7 +223,7 @@ class TablePredictor:
         low = np.repeat(low.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
         high = np.repeat(high.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
         one = tuple(a[None] for a in _set_arrays(verts, low, high))
-        return one, step_unions(one[3], one[4], one[5], n, k * p)
+        return one, step_unions(one[3], one[4], one[5], n, k * p, p)
 
     def _predict_noisy(self, state, grid_points, weights, obstacles, horizon_steps, measurement_sigma):
         unknown = lambda why: Prediction.unknown(horizon_steps, len(obstacles), why)  # noqa: E731
@@ -280,8 +282,8 @@ class TablePredictor:
         at = np.empty((len(horizon_steps), len(obstacles)))
         within = np.empty_like(at)
         cell_range_bounds(*arrays, *unions, int(c0), int(c1), k, p, world, x0, y0, math.cos(float(heading)),
-                          math.sin(float(heading)), piece_weights, q > 0, np.array(horizon_steps, dtype=np.int64),
-                          at, within)
+                          math.sin(float(heading)), piece_weights, q > 0, q > 0 and self._nested,
+                          np.array(horizon_steps, dtype=np.int64), at, within)
         return Prediction(tuple(horizon_steps), at, within, status, detail)
 
 
