@@ -421,9 +421,13 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
                 c = caps[k]
                 box_hi = np.minimum(box_hi, np.stack([c[:, 0], c[:, q]], axis=1))
                 box_lo = np.maximum(box_lo, -np.stack([c[:, 2 * q], c[:, 3 * q]], axis=1))
+            extra = {}                   # only for forward models with the hooks (keeps the old call as it was)
+            if radius is not None:
+                extra["radius"] = radius[k]
+            if caps is not None:
+                extra["cap"] = caps[k]
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
-                                           cfg.support_directions, None if radius is None else radius[k],
-                                           None if caps is None else caps[k])
+                                           cfg.support_directions, **extra)
         if radius is not None:
             for c in (ix, iy):
                 lo_acc[:, c] = np.maximum(lo_acc[:, c], -radius[k])
