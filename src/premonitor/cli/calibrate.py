@@ -56,6 +56,9 @@ def run(args) -> int:
         raise InputError("--horizon", f"{args.horizon} s is not a whole number of {args.h} s steps")
     files = expand_paths(args.data)
     tracks = load_tracks(files, args.h, args.format)
+    from premonitor.io import read_flight
+    # noise from the tracks as recorded: resampling interpolates, which hides white noise
+    raw = [read_flight(str(f), format=args.format) for f in files]
     names = [str(f) for f in files]
     flights = [flight_steps(t, args.h, name=n) for t, n in zip(tracks, names)]
     try:
@@ -71,7 +74,7 @@ def run(args) -> int:
         return max(vals) if vals else 0.0
 
     def one_fit(idx):
-        noise = estimate_noise([tracks[i] for i in idx])
+        noise = estimate_noise([raw[i] for i in idx])
         return fit([flights[i] for i in idx], grid, steps, args.coverage, limits, noise, args.noise_k, declared(idx))
 
     folds = folds_of(len(flights), args.folds)
@@ -94,7 +97,7 @@ def run(args) -> int:
     final = one_fit(list(range(len(flights))))
     p = final.parameters
     print(f"noise: sigma_position {final.sigma_position:.3f} m, sigma_velocity {final.sigma_velocity:.3f} m/s "
-          f"(white, estimated); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
+          f"(white, estimated on the recorded tracks); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
     print(f"data at coverage {args.coverage}: bank {final.bank_limit_data:.1f} deg, roll rate "
           f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
           f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
