@@ -209,3 +209,57 @@ def test_paper_table_unchanged_by_default():
     from premonitor.table.spec import preset
     assert preset("paper-ct").noise_k == 0.0 and "noise_k" not in preset("paper-ct").to_json()
     assert "forward_kind" not in preset("paper-ct").to_json()
+
+
+def test_position_support_bounds_simulated_positions():
+    from premonitor.reachability.support import directions
+    p = FixedWingParameters(turn_rate_band=0.4, band_first_step=0.1, band_rate=0.7, speed_band=2.0,
+                            speed_band_first_step=0.3, speed_band_rate=0.8, velocity_disturbance=0.05,
+                            velocity_error=0.4)
+    rng = np.random.default_rng(5)
+    d = directions(24)
+    for steady in (True, False):
+        fm = FixedWingForwardModel(p, h=H, steady=steady)
+        low, high = fm.initial_box(14.0, 14.5)
+        for omega0 in (-0.3, 0.0, 0.5):
+            caps = [fm.position_support(k, low[None], high[None], np.array([[omega0]]), d)[0] for k in range(15)]
+            radius = [fm.position_radius(k, low[None], high[None])[0] for k in range(15)]
+            for v0, lat in ((14.0 - 0.4 + 0.01, 0.0), (14.5 + 0.4, 0.0), (14.2, 0.39), (14.2, -0.39)):
+                traj = _simulate(fm, v0, lat, omega0, 15, rng, 200)
+                for k in range(15):
+                    assert np.all(traj[:, k] @ d.T <= caps[k][None, :] + 1e-9), (steady, omega0, k)
+            assert caps[9].max() < radius[9]                # tighter than the disc somewhere
+
+
+def test_spec_validation_for_fixed_wing():
+    from premonitor.io.errors import InputError
+    with pytest.raises(ValueError, match="needs model 'ct'"):
+        TableSpec(model="dubins", forward_kind="fixed-wing", inputs=(("u_v", -0.5, 0.5, 2), ("u_psi", -0.5, 0.5, 2)))
+    with pytest.raises(ValueError, match="noise_k"):
+        TableSpec(noise_k=-1.0)
+    with pytest.raises(ValueError, match="split = 1"):
+        TableSpec(forward_kind="fixed-wing", split=2, forward=(("manoeuvre_probability", 0.1),))
+    with pytest.raises(InputError, match="band_rate"):
+        TableSpec.from_dict({"forward_kind": "fixed-wing", "forward": {"band_rate": 1.5}})
+    with pytest.raises(ValueError, match="bank_limit"):
+        FixedWingParameters(bank_limit=95.0)
+
+
+def test_factory_uses_innovation_noise_for_noise_aware_tables(small_fixed_wing_table):
+    from premonitor.estimation.noise import InnovationGridFilter
+    from premonitor.monitor.factory import MonitorSettings, build_monitor
+    obstacles = ObstacleSet((box(0, 1, 0, 1),))
+    noisy = build_monitor(obstacles, MonitorSettings(), predictor=TablePredictor(small_fixed_wing_table))
+    assert isinstance(noisy.filter, InnovationGridFilter)
+    plain = build_monitor(obstacles, MonitorSettings(), predictor=TablePredictor(small_fixed_wing_table, noise_k=0.0))
+    assert not isinstance(plain.filter, InnovationGridFilter)
+    # the monitor hands each measurement's sigmas to the predictor: a larger position sigma raises the bound
+    probs = []
+    for sigma in (0.05, 6.0):
+        mon = build_monitor(ObstacleSet((box(53, 55, 14, 16),)), MonitorSettings(horizons=(2.0,)),
+                            predictor=TablePredictor(small_fixed_wing_table))
+        for t in range(6):
+            tick = mon.update(0.4 * t, 15.0 * 0.4 * t - 6.0, 0.0, 15.0, 0.0, sigma_position=sigma,
+                              sigma_velocity=0.05)
+        probs.append(float(tick.probability[0, 0]))
+    assert probs[0] < 0.5 < probs[1]
