@@ -14,7 +14,14 @@ for c in "$@"; do
     if [ $fold = A ]; then test=$A; train=$B; else test=$B; train=$A; fi
     dir="$out/coverage-$c/fold-$fold"; mkdir -p "$dir"
     premonitor calibrate --data $train --coverage "$c" --folds 5 --out "$dir/spec.toml" > "$dir/calibrate.txt"
-    premonitor precompute --spec "$dir/spec.toml" --out "$tables/fw-$c-$fold.npz" --workers 2 > "$dir/precompute.txt" 2>&1
+    # a table already built from an equal spec is reused (its precompute.txt is kept)
+    if [ -f "$tables/fw-$c-$fold.npz" ] && [ -f "$dir/precompute.txt" ] && \
+       python -c "import sys; from premonitor.table import load_table; from premonitor.table.spec import TableSpec; \
+sys.exit(0 if load_table(sys.argv[1]).spec == TableSpec.from_toml(sys.argv[2]) else 1)" "$tables/fw-$c-$fold.npz" "$dir/spec.toml"; then
+      :
+    else
+      premonitor precompute --spec "$dir/spec.toml" --out "$tables/fw-$c-$fold.npz" --workers 2 > "$dir/precompute.txt" 2>&1
+    fi
     premonitor evaluate --data $test --table "$tables/fw-$c-$fold.npz" --placement unselected --baselines \
       --no-figures --label "ALFA fold $fold, fixed-wing spec calibrated on the other fold at coverage $c" \
       --out "$dir" > "$dir/evaluate.txt" 2>&1

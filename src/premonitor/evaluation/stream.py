@@ -284,7 +284,9 @@ def run_stream(tracks: list[Track], predictors_for, methods, config: ProtocolCon
                     state = model.state_from_track(float(track.x[i]), float(track.y[i]), float(track.vx[i]),
                                                    float(track.vy[i]))
                 t = time.perf_counter()
-                at, within, st, why = _predict(pred, state, points, tp.posterior[i], obstacles, steps)
+                sigma = (None if track.sigma_position is None else float(track.sigma_position[i]),
+                         None if track.sigma_velocity is None else float(track.sigma_velocity[i]))
+                at, within, st, why = _predict(pred, state, points, tp.posterior[i], obstacles, steps, sigma)
                 seconds[method] += time.perf_counter() - t
                 if is_tick:
                     status[method][st] = status[method].get(st, 0) + 1
@@ -346,13 +348,19 @@ def _polygon(vertices):
     return ConvexPolygon(vertices)
 
 
-def _predict(pred, state, points, weights, obstacles, steps):
-    """``(at, within, status, reason)``; a failure or UNKNOWN is NaN (an alarm), never safe."""
+def _predict(pred, state, points, weights, obstacles, steps, sigma=None):
+    """``(at, within, status, reason)``; a failure or UNKNOWN is NaN (an alarm), never safe.
+
+    ``sigma``: the row's (sigma_position, sigma_velocity), handed to noise-aware predictors.
+    """
     shape = (len(steps), len(obstacles))
     if not np.isfinite(weights).all():
         return np.full(shape, np.nan), np.full(shape, np.nan), "UNKNOWN", "no posterior"
     try:
-        p = pred.predict(state, points, weights, obstacles, tuple(steps))
+        if sigma is not None and getattr(pred, "accepts_measurement_sigma", False):
+            p = pred.predict(state, points, weights, obstacles, tuple(steps), measurement_sigma=sigma)
+        else:
+            p = pred.predict(state, points, weights, obstacles, tuple(steps))
     except Exception as exc:  # a predictor failure must never read as SAFE
         return np.full(shape, np.nan), np.full(shape, np.nan), "UNKNOWN", f"predictor failed: {exc}"
     if p.status is PredictionStatus.UNKNOWN:
