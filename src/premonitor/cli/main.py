@@ -22,7 +22,7 @@ from premonitor.io.errors import InputError
 EXIT_BROKEN_PIPE = 141
 
 SUBCOMMANDS = ("demo", "replay", "example", "reach", "precompute", "convert", "evaluate", "live",
-               "report")
+               "report", "calibrate")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -257,7 +257,8 @@ def _polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int) -> n
 
 
 def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int, box_lo: np.ndarray,
-                  box_hi: np.ndarray, D: int = 24) -> np.ndarray:
+                  box_hi: np.ndarray, D: int = 24, radius: np.ndarray | None = None,
+                  cap: np.ndarray | None = None) -> np.ndarray:
     """The smaller (in area) of two sound polygons of the range of ``(x, y)``.
 
     1. :func:`_polygon` (zonotope of the linear part plus a box);
@@ -265,7 +266,9 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
        half-planes ``d_i . p <= h_i`` of ``D`` evenly spaced directions with ``h_i``
        bounded on the exact linear combination ``d_i . (x, y)`` of the two Taylor
        models, intersected with the sound box ``[box_lo, box_hi]``; used only where
-       its edge check passed.
+       its edge check passed.  With ``radius`` (B,), a sound bound on ``|(x, y)|``,
+       every ``h_i`` is also capped by ``radius`` (the disc's support function); with
+       ``cap`` (B, D), sound bounds on ``d_i . (x, y)``, by those.
     """
     zono = _polygon(x, y, max_generators)
     V = zono.shape[1]
@@ -273,6 +276,10 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
     if D < 8:
         return zono
     h = tm_support(x, y, D)
+    if radius is not None:   # unit directions: |d| <= 1 + a few ulp
+        h = np.minimum(h, (radius * (1 + 1e-12))[:, None])
+    if cap is not None and cap.shape[1] == h.shape[1]:
+        h = np.minimum(h, cap)
     sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
     take = ok & (polygon_area(sup) <= polygon_area(zono))
     return np.where(take[:, None, None], sup, zono)
@@ -304,6 +311,26 @@ def _condense(tms: list[TaylorModelArray], max_lin: int) -> list[TaylorModelArra
             for c, tm in enumerate(tms)]
 
 
+def _step_disturbances(forward_model, step: int, low, high, u0, hw):
+    """Centres and half widths ``(B, n_dist)`` of the disturbances of step ``step`` (0-based).
+
+    A forward model may bound its disturbances per cell and per step with
+    ``step_disturbance_bounds(step, low, high, inputs) -> (centre, half)`` (e.g. a
+    bank-limited turn rate that depends on the cell's speed and grid point); the
+    others use ``0 +- disturbance_half_widths()`` for every cell and step.
+    """
+    B = low.shape[0]
+    bounds = getattr(forward_model, "step_disturbance_bounds", None)
+    if bounds is None:
+        return np.zeros((B, hw.shape[0])), np.broadcast_to(hw, (B, hw.shape[0]))
+    centre, half = bounds(step, low, high, u0)
+    centre = np.broadcast_to(np.asarray(centre, dtype=float), (B, hw.shape[0]))
+    half = np.broadcast_to(np.asarray(half, dtype=float), (B, hw.shape[0]))
+    if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(half)) and np.all(half >= 0)):
+        raise ValueError("step_disturbance_bounds must give finite centres and half widths >= 0")
+    return centre, half
+
+
 # --------------------------------------------------------------------------- Taylor-model engine
 
 
@@ -325,6 +352,18 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
     inputs = [TaylorModelArray.constant(u0[:, i], B, n_full, d) for i in range(n_in)]
     verts = np.empty((B, steps, S, V, 2))
     iv = _interval_hulls(forward_model, low, high, u0, steps, h)[:2] if cfg.intersect_interval else None
+    # optional hook: a sound bound on the distance of the position from the origin after each step
+    bound = getattr(forward_model, "position_radius", None)
+    radius = None if bound is None else [np.asarray(bound(k, low, high), dtype=float) for k in range(steps)]
+    # optional hook: sound bounds on d . position for the support directions (axes first in each quarter)
+    supporter = getattr(forward_model, "position_support", None)
+    D_cap = cfg.support_directions if cfg.support_directions else 4
+    caps = None
+    if supporter is not None:
+        from premonitor.reachability.support import directions as _directions
+        dirs = _directions(max(D_cap, 8)) if D_cap >= 8 else np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+        q = dirs.shape[0] // 4
+        caps = [np.asarray(supporter(k, low, high, u0, dirs), dtype=float) for k in range(steps)]
     hull_lo = np.empty((B, steps, n_state))
     hull_hi = np.empty((B, steps, n_state))
     in_lo = np.empty((B, steps, n_in))
@@ -338,10 +377,11 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         state = [tm.lifted(st, L) for tm in state]
         inputs = [tm.lifted(st, L) for tm in inputs]
         dist = [None] * n_dist
+        centre, half = _step_disturbances(forward_model, k, low, high, u0, hw)
         for a, i in enumerate(full_d):
-            dist[i] = TaylorModelArray.full_symbol(0.0, hw[i], first_full + a, B, n_full, d, L)
+            dist[i] = TaylorModelArray.full_symbol(centre[:, i], half[:, i], first_full + a, B, n_full, d, L)
         for a, i in enumerate(lin_d):
-            dist[i] = TaylorModelArray.linear_symbol(0.0, hw[i], L0 + a, B, n_full, d, L)
+            dist[i] = TaylorModelArray.linear_symbol(centre[:, i], half[:, i], L0 + a, B, n_full, d, L)
         new_state, new_inputs = forward_model.forward_step(tuple(state), tuple(inputs), tuple(dist), h, ops=TM_OPS)
         ref = state[0]
         state = [_as_tm(v, ref) for v in new_state]
@@ -374,8 +414,30 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
             if iv is not None:  # both boxes contain the piece's positions
                 box_lo = np.maximum(box_lo, iv[0][:, k][:, [ix, iy]])
                 box_hi = np.minimum(box_hi, iv[1][:, k][:, [ix, iy]])
+            if radius is not None:
+                box_lo = np.maximum(box_lo, -radius[k][:, None])
+                box_hi = np.minimum(box_hi, radius[k][:, None])
+            if caps is not None:     # the axis directions are exact: x <= cap_0, y <= cap_q, -x <= cap_2q, -y <= cap_3q
+                c = caps[k]
+                box_hi = np.minimum(box_hi, np.stack([c[:, 0], c[:, q]], axis=1))
+                box_lo = np.maximum(box_lo, -np.stack([c[:, 2 * q], c[:, 3 * q]], axis=1))
+            extra = {}                   # only for forward models with the hooks (keeps the old call as it was)
+            if radius is not None:
+                extra["radius"] = radius[k]
+            if caps is not None:
+                extra["cap"] = caps[k]
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
-                                           cfg.support_directions)
+                                           cfg.support_directions, **extra)
+        if radius is not None:
+            for c in (ix, iy):
+                lo_acc[:, c] = np.maximum(lo_acc[:, c], -radius[k])
+                hi_acc[:, c] = np.minimum(hi_acc[:, c], radius[k])
+        if caps is not None:
+            cap = caps[k]
+            hi_acc[:, ix] = np.minimum(hi_acc[:, ix], cap[:, 0])
+            hi_acc[:, iy] = np.minimum(hi_acc[:, iy], cap[:, q])
+            lo_acc[:, ix] = np.maximum(lo_acc[:, ix], -cap[:, 2 * q])
+            lo_acc[:, iy] = np.maximum(lo_acc[:, iy], -cap[:, 3 * q])
         hull_lo[:, k], hull_hi[:, k] = lo_acc[:, :n_state], hi_acc[:, :n_state]
         in_lo[:, k], in_hi[:, k] = lo_acc[:, n_state:], hi_acc[:, n_state:]
         # ---- condensation
@@ -467,10 +529,15 @@ def _interval_hulls(forward_model, low, high, u0, steps, h):
     hw = np.asarray(forward_model.disturbance_half_widths(), dtype=float)
     state = tuple(IntervalArray(low[:, i].copy(), high[:, i].copy()) for i in range(n_state))
     inputs = tuple(IntervalArray(u0[:, i].copy(), u0[:, i].copy()) for i in range(n_in))
-    dist = tuple(IntervalArray(np.full(B, -w), np.full(B, w)) for w in hw)
     out = [np.empty((B, steps, n_state)), np.empty((B, steps, n_state)),
            np.empty((B, steps, n_in)), np.empty((B, steps, n_in))]
     for k in range(steps):
+        if getattr(forward_model, "step_disturbance_bounds", None) is None:
+            dist = tuple(IntervalArray(np.full(B, -w), np.full(B, w)) for w in hw)
+        else:   # outward: [c - r, c + r] with c, r as stored is what the Taylor models use
+            centre, half = _step_disturbances(forward_model, k, low, high, u0, hw)
+            dist = tuple(IntervalArray(np.nextafter(centre[:, i] - half[:, i], -np.inf),
+                                       np.nextafter(centre[:, i] + half[:, i], np.inf)) for i in range(hw.shape[0]))
         state, inputs = forward_model.forward_step(state, inputs, dist, float(h), ops=INTERVAL_OPS)
         state = tuple(IntervalArray._wrap(v) for v in state)
         inputs = tuple(IntervalArray._wrap(v) for v in inputs)

@@ -1,0 +1,332 @@
+"""A manoeuvre-aware fixed-wing forward model over the coordinated-turn dynamics.
+
+The vehicle model is the CT model (:mod:`premonitor.models.ct`, state ``x, vx, y, vy``,
+input the turn rate ``Omega``); the filter's grid point ``Omega_0`` is the turn rate
+of the step that ended at the measurement.  What changes is the forward model,
+i.e. which futures the reach sets must contain (docs/forward-model.md):
+
+* **bank limit** -- a coordinated turn at bank ``phi`` has ``Omega = g tan(phi) / v``,
+  so ``|Omega| <= g tan(phi_max) / v``;
+* **roll rate** -- the bank changes by at most ``p_max h`` per step, so the turn
+  rate of one step differs from the previous step's by at most
+  ``R(v) = g (tan(phi_max) - tan(phi_max - p_max h)) / v`` (``tan`` is convex on
+  ``[0, pi/2)``, so the largest change of ``tan`` over a bank step lies at the limit);
+* **turn-rate band** (the *steady* mode) -- ``|Omega_n - Omega_0| <= b_n = B - (B - b_1) r^(n - 1)``
+  for every step ``n`` of the horizon (the band opens from ``b_1`` towards ``B``): the pilot or autopilot holds its turn within ``B``;
+  ``B`` is calibrated from flight data (``premonitor calibrate``) to a stated
+  coverage.  The *manoeuvre* mode drops the band: any roll-in or roll-out at the
+  physical limits;
+* **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
+  differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
+  (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
+  which is where slip and wind show); not accumulated step by step;
+* **velocity disturbance** -- optionally, each body-frame velocity component also
+  changes by at most ``velocity_disturbance`` per step, accumulated (Ex. 5.1's form);
+* **measurement error** -- the initial box holds every true velocity within
+  ``velocity_error`` (Euclidean, m/s) of the measured one: speed cell widened by it
+  and lateral velocity up to it (so the sets hold for a velocity measured with that
+  error, heading error included, with no rotation bound needed).
+
+Step ``n`` (1-based) applies the CT step with the turn rate ``Omega_0 + delta_n``, with
+``delta_n`` in ``[-min(b_n, n R), min(b_n, n R)]`` intersected with the bank limit
+(``Omega_0 + delta_n`` in ``[-Omega_max, Omega_max]``, widened to include ``Omega_0``
+itself for a grid point beyond the limit), where ``R`` and ``Omega_max`` are taken at
+the lowest speed the cell can have reached by step ``n`` (the widest bounds).  Each
+``delta_n`` is a fresh symbol: the set covers every turn-rate sequence inside these
+per-step intervals, in particular every sequence that obeys the roll-rate and bank
+limits and the band (it does not use the roll-rate limit *between* steps beyond the
+ramp ``n R``, which only loosens).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from premonitor.models.base import NUMPY_OPS, Ops
+from premonitor.models.ct import CoordinatedTurn
+
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2)."""
+
+SPEED_FLOOR = 0.5
+"""Speeds below this (m/s) are taken as this when bounding turn rates (bounds then are huge anyway)."""
+
+
+@dataclass(frozen=True)
+class FixedWingParameters:
+    """Physical and calibrated bounds of the fixed-wing forward model.
+
+    Attributes
+    ----------
+    bank_limit : float
+        Largest bank angle (deg); PX4 ``FW_R_LIM`` 50, ArduPlane ``LIM_ROLL_CD`` 45.
+    roll_rate : float
+        Largest roll rate (deg/s); PX4 ``FW_R_RMAX`` 70.
+    turn_rate_band : float
+        Steady mode: largest deviation (rad/s) of any step's turn rate from the
+        turn rate at the measurement, over the whole horizon (calibrated).
+    band_first_step, band_rate : float
+        Steady mode: the band opens from ``b_1`` towards ``B`` geometrically,
+        ``|Omega_n - Omega_0| <= b_n = B - (B - min(b_1, B)) band_rate^(n - 1)`` (rad/s;
+        rate in [0, 1); calibrated; the default ``b_1`` 100 is a constant band ``B``).
+    velocity_disturbance : float
+        Per-step change (m/s) of each body-frame velocity component, accumulated.
+    speed_band, speed_band_first_step, speed_band_rate : float
+        Speed band ``a_n = A - (A - min(a_1, A)) rate^(n - 1)`` (m/s), the same form: step ``n``
+        moves the vehicle along its (turned) initial velocity with the ground speed changed
+        by at most ``a_n``; 0 = none.
+    velocity_error : float
+        Measurement error (m/s, Euclidean) of the velocity the sets must cover.
+    position_box : float
+        Half width (m) of the initial position box; larger position errors are
+        handled at run time by growing the obstacles (exact, translation invariance).
+    manoeuvre_probability : float
+        Probability, per prediction, that the turn rate leaves the band within the
+        table's horizon (calibrated upper bound).  0: steady sets only (one piece per
+        set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
+        joined with the steady set, weighted by this probability at run time.
+    """
+
+    bank_limit: float = 50.0
+    roll_rate: float = 70.0
+    turn_rate_band: float = 0.3
+    band_first_step: float = 100.0
+    band_rate: float = 0.0
+    velocity_disturbance: float = 0.3
+    speed_band: float = 0.0
+    speed_band_first_step: float = 100.0
+    speed_band_rate: float = 0.0
+    velocity_error: float = 0.6
+    position_box: float = 0.1
+    manoeuvre_probability: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.band_rate < 1.0 and 0.0 <= self.speed_band_rate < 1.0):
+            raise ValueError("band_rate and speed_band_rate must be in [0, 1)")
+        for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
+                     "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
+                     "speed_band_first_step"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not 0.0 < self.bank_limit < 89.0:
+            raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
+        if not self.manoeuvre_probability <= 1.0:
+            raise ValueError("manoeuvre_probability must be in [0, 1]")
+
+    def speed_deviation(self, n: int) -> float:
+        """Speed band ``a_n`` (m/s) of step ``n`` (1-based)."""
+        top = self.speed_band
+        return top - (top - min(self.speed_band_first_step, top)) * self.speed_band_rate ** (n - 1)
+
+    def band(self, n: int) -> float:
+        """Steady-mode band (rad/s) of step ``n`` (1-based)."""
+        top = self.turn_rate_band
+        return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
+
+    def max_turn_rate(self, speed) -> np.ndarray:
+        """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
+        v = np.maximum(np.asarray(speed, dtype=float), SPEED_FLOOR)
+        return GRAVITY * math.tan(math.radians(self.bank_limit)) / v
+
+    def max_turn_rate_change(self, speed, h: float) -> np.ndarray:
+        """Largest change of the turn rate in one step of ``h`` s (rad/s) at ``speed``."""
+        v = np.maximum(np.asarray(speed, dtype=float), SPEED_FLOOR)
+        phi = math.radians(self.bank_limit)
+        dphi = math.radians(self.roll_rate) * h
+        return GRAVITY * (math.tan(phi) - math.tan(max(phi - dphi, -phi))) / v
+
+
+def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and half width whose interval contains ``[lo, hi]`` in floating point."""
+    lo = np.nextafter(lo, -np.inf)
+    hi = np.nextafter(hi, np.inf)
+    mid = 0.5 * (lo + hi)
+    rad = np.nextafter(np.maximum(hi - mid, mid - lo), np.inf)
+    return mid, rad
+
+
+@dataclass(frozen=True)
+class FixedWingForwardModel:
+    """CT dynamics with bank-limited, roll-rate-limited turn rates (module docstring).
+
+    ``steady=False`` gives the manoeuvre mode (no band).  Disturbances: body-frame
+    velocity changes ``w1, w2`` and the turn-rate deviation ``delta`` of the step;
+    their per-cell, per-step bounds come from :meth:`step_disturbance_bounds`
+    (the reachability engine's hook); :meth:`disturbance_half_widths` gives the
+    largest ones (for samplers and records).
+    """
+
+    parameters: FixedWingParameters = FixedWingParameters()
+    h: float = 0.4
+    steady: bool = True
+    model: CoordinatedTurn = CoordinatedTurn()
+    n_disturbances: int = 5
+
+    def disturbance_half_widths(self) -> np.ndarray:
+        """Largest half widths: ``w_vx, w_vy`` (m/s), relative speed and slip deviations, turn-rate deviation."""
+        p = self.parameters
+        band = 2.0 * float(p.max_turn_rate(SPEED_FLOOR))
+        if self.steady:
+            band = min(band, p.turn_rate_band)
+        rel = p.speed_band / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
+        return np.array([p.velocity_disturbance, p.velocity_disturbance, rel, rel, band])
+
+    def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
+        p = self.parameters
+        lateral = max(p.velocity_error, 0.0)
+        low = np.array([-p.position_box, max(speed_low - p.velocity_error, 0.0), -p.position_box, -lateral])
+        high = np.array([p.position_box, speed_high + p.velocity_error, p.position_box, lateral])
+        return low, high
+
+    def turn_rate_interval(self, step: int, speed_low, turn_rate) -> tuple[np.ndarray, np.ndarray]:
+        """Turn rates ``[lo, hi]`` (rad/s) step ``step`` (0-based) may use, per cell.
+
+        ``speed_low`` is the lowest initial speed of each cell (the initial box's),
+        ``turn_rate`` the grid point ``Omega_0``.
+        """
+        p = self.parameters
+        n = step + 1
+        # lowest speed reachable by the start of step n: each step changes the speed by <= sqrt(2) w
+        v = (np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
+             - math.sqrt(2.0) * p.speed_deviation(n))
+        ramp = n * p.max_turn_rate_change(v, self.h)
+        if self.steady:
+            ramp = np.minimum(ramp, p.band(n))
+        omega0 = np.asarray(turn_rate, dtype=float)
+        limit = p.max_turn_rate(v)
+        lo = np.maximum(omega0 - ramp, np.minimum(-limit, omega0))
+        hi = np.minimum(omega0 + ramp, np.maximum(limit, omega0))
+        return lo, hi
+
+    def step_disturbance_bounds(self, step: int, low: np.ndarray, high: np.ndarray,
+                                inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-cell centres and half widths ``(B, 5)`` of step ``step``'s disturbances.
+
+        ``low``/``high`` are the cells' initial boxes ``(B, 4)``, ``inputs`` the grid
+        points ``(B, 1)``.  Intervals are rounded outward.
+        """
+        p = self.parameters
+        B = low.shape[0]
+        omega0 = inputs[:, 0]
+        lo, hi = self.turn_rate_interval(step, low[:, 1], omega0)
+        mid, rad = _outward(lo - omega0, hi - omega0)
+        centre = np.zeros((B, 5))
+        half = np.empty((B, 5))
+        half[:, :2] = p.velocity_disturbance
+        # relative deviation: |v| >= the box's lowest speed, so a_n / that covers a deviation of a_n
+        rel = p.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
+        half[:, 2] = np.nextafter(rel * (1 + 1e-12), np.inf)
+        half[:, 3] = 0.0          # the band is along the track: turn-rate bounds hold the ground-track heading
+        centre[:, 4] = mid
+        half[:, 4] = rad
+        return centre, half
+
+    def position_radius(self, step: int, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """Sound bound ``(B,)`` on ``|position|`` after step ``step`` (0-based) from the initial boxes.
+
+        A CT step moves the position by ``h M v_e`` with ``|M| = |sinc(Omega h / 2)| <= 1``,
+        ``v_e`` the carried velocity scaled by the speed band (``|v_e| <= |v| (1 + rel)``); the carried ``|v|`` is kept by the turn and grows by at most
+        ``sqrt 2 w`` per step from the velocity disturbance.
+        """
+        p = self.parameters
+        corner = np.hypot(np.maximum(np.abs(low[:, 0]), np.abs(high[:, 0])),
+                          np.maximum(np.abs(low[:, 2]), np.abs(high[:, 2])))
+        speed = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        n = step + 1
+        m = np.arange(1, n + 1)
+        carried = speed[:, None] + math.sqrt(2.0) * p.velocity_disturbance * (m - 1)[None, :]      # (B, n)
+        rel = np.array([p.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
+        radius = corner + self.h * np.sum(carried * (1 + rel), axis=1)
+        return radius * (1.0 + 1e-12) + 1e-12
+
+    def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                         directions: np.ndarray) -> np.ndarray:
+        """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
+
+        The position is the initial offset plus one increment per step,
+        ``h sinc(a_n / 2) (1 + along_n) |c_0|`` in the direction ``phi_n = beta + psi_{n-1} + a_n / 2``
+        (``beta`` the initial velocity's angle in the box, ``psi`` the summed turns, ``a_n`` the
+        step's turn), plus the accumulated velocity disturbance (magnitude at most
+        ``h (1 + rel) sqrt 2 w (n - 1)``).  Each increment's direction lies in the interval that
+        the per-step turn-rate intervals give, its length in ``[r_lo, r_hi]``; the support of the
+        sum is at most the sum of the supports (steps taken independently: looser than the true
+        set, never smaller).  Also capped by :meth:`position_radius`.  ``inf`` where a cell's
+        heading is undefined (lowest speed <= 0) or a step turns by pi or more.
+        """
+        p = self.parameters
+        h = self.h
+        d = np.asarray(directions, dtype=float)                     # (D, 2)
+        theta = np.arctan2(d[:, 1], d[:, 0])
+        B = low.shape[0]
+        v_lo = low[:, 1]
+        c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        c_min = np.maximum(v_lo, 0.0)
+        ok = v_lo > 0
+        safe = np.where(ok, v_lo, 1.0)
+        beta_lo = np.arctan2(low[:, 3], safe)
+        beta_hi = np.arctan2(high[:, 3], safe)
+        omega0 = inputs[:, 0]
+        total = np.zeros((B, d.shape[0]))
+        scale = np.zeros(B)
+        psi_lo = np.zeros(B)
+        psi_hi = np.zeros(B)
+        for k in range(step + 1):
+            n = k + 1
+            lo, hi = self.turn_rate_interval(k, v_lo, omega0)
+            a_lo, a_hi = lo * h, hi * h
+            biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
+            ok &= biggest < np.pi
+            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
+            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            width = phi_hi - phi_lo
+            t = np.mod(theta[None, :] - phi_lo, 2 * np.pi)
+            inside = (width >= 2 * np.pi) | (t <= width)
+            cmax = np.where(inside, 1.0, np.maximum(np.cos(phi_lo - theta[None, :]), np.cos(phi_hi - theta[None, :])))
+            half = 0.5 * biggest
+            sinc_min = np.where(half > 0, np.sin(np.minimum(half, np.pi)) / np.where(half > 0, half, 1.0), 1.0)
+            rel = p.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            r_hi = h * (1 + rel) * c_max
+            r_lo = np.maximum(h * np.maximum(sinc_min, 0.0) * np.maximum(1 - rel, 0.0) * c_min, 0.0)
+            dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
+            dev = np.broadcast_to(dev, (B,))
+            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
+            scale += r_hi + dev
+            psi_lo += a_lo
+            psi_hi += a_hi
+        # initial offset box
+        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        total = total + 1e-9 * (scale[:, None] + 1.0)          # rounding of the cos/sin and the sums
+        radius = self.position_radius(step, low, high)
+        total = np.minimum(total, radius[:, None] * (1 + 1e-12))
+        return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+
+    def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
+                     ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
+        (omega,) = inputs
+        w_vx, w_vy, along, across, delta = disturbance
+        x, vx, y, vy = state
+        a = (omega + delta) * h
+        s, c = ops.sin(a), ops.cos(a)
+        hs, hv = ops.sinc(a) * h, ops.versinc(a) * h
+        # the velocity that moves the vehicle: the carried velocity scaled by the speed band (``across`` is a
+        # lateral deviation kept for other forward models; its bound here is 0)
+        ex = vx + along * vx - across * vy
+        ey = vy + along * vy + across * vx
+        return ((x + hs * ex - hv * ey, c * vx - s * vy + w_vx, y + hv * ex + hs * ey, s * vx + c * vy + w_vy),
+                (omega,))
+
+    def position(self, state: Sequence) -> tuple:
+        return state[0], state[2]
+
+    def body_state(self, speed, lateral_velocity=0.0, x=0.0, y=0.0) -> tuple:
+        """Body-frame state tuple from speed along +x and a lateral velocity."""
+        return (x, speed, y, lateral_velocity)
