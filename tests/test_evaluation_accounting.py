@@ -75,3 +75,29 @@ def test_evaluate_warns_on_model_mismatch(tmp_path, small_table):
     s = evaluate([tmp_path / "n.csv"], tmp_path / "b", ProtocolConfig(segments=4), table=str(small_table),
                  log=lambda m: None, figures=False, settings=loose)
     assert s["warnings"] == []
+
+
+def test_every_reach_prediction_gets_the_rows_sigmas(tmp_path, small_table, monkeypatch):
+    """Noise-aware sets need each measurement's sigmas: the monitor's predictions and the Table II
+    timing calls alike (a timing call without them would time, and trust, a different computation)."""
+    from premonitor.evaluation.pipeline import evaluate
+    from premonitor.evaluation.protocol import ProtocolConfig
+    from premonitor.table.predictor import TablePredictor
+    seen = []
+    original = TablePredictor.predict
+
+    def recording(self, *args, measurement_sigma=None, **kwargs):
+        seen.append(measurement_sigma)
+        return original(self, *args, measurement_sigma=measurement_sigma, **kwargs)
+
+    monkeypatch.setattr(TablePredictor, "predict", recording)
+    t = np.arange(0.0, 40.0, 0.4)
+    n = len(t)
+    track = Track(t, 15.0 * t, np.zeros(n), np.full(n, 15.0), np.zeros(n), np.full(n, 0.7), np.full(n, 0.3),
+                  name="sig")
+    write_track(track, tmp_path / "sig.csv")
+    s = evaluate([tmp_path / "sig.csv"], tmp_path / "o", ProtocolConfig(segments=4), table=str(small_table),
+                 log=lambda m: None, figures=False)
+    assert s["segments_used"]["straight"] > 0
+    assert len(seen) > s["segments_used"]["straight"]                 # monitor calls and timing calls
+    assert all(sigma == (0.7, 0.3) for sigma in seen), set(map(str, seen))

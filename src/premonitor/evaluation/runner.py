@@ -33,7 +33,7 @@ from premonitor.io.track import Track
 from premonitor.monitor.base import Status
 from premonitor.monitor.factory import MonitorSettings, build_monitor
 from premonitor.monitor.monitor import Monitor
-from premonitor.prediction.base import PredictionStatus
+from premonitor.prediction.base import PredictionStatus, predict_for_measurement
 from premonitor.prediction.sampling import SamplingPredictor
 
 METHODS = ("reach", "sampling")
@@ -198,11 +198,14 @@ def run_protocol(tracks: list[Track], prepared: list[SegmentInputs], table_predi
         # per-horizon timing, one obstacle (distance index 0), paper Table II style
         if posterior is not None:
             state = base.filter.model.state_from_track(*row[1:5])
+            sigma = (base.config.sigma_position if sp is None else sp,      # as the monitor hands them on
+                     base.config.sigma_velocity if sv is None else sv)
             for j, n in enumerate(steps):
                 one = ObstacleSet((item.obstacles.obstacles.obstacles[item.obstacles.index(j, 0)],))
                 for method, pred in (("reach", table_predictor), ("sampling", timing_sampler)):
                     t = time.perf_counter()
-                    answer = pred.predict(state, grid.points, posterior, one, (n,))
+                    answer = predict_for_measurement(pred, state, grid.points, posterior, one, (n,),
+                                                     measurement_sigma=sigma)
                     key = f"{config.horizons[j]:g}"
                     if method == "reach" and answer.status is PredictionStatus.ONLINE_FALLBACK:
                         fallback_per_h[key].append(time.perf_counter() - t)

@@ -42,7 +42,7 @@ from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.geometry.tests import points_in_convex_polygons
 from premonitor.io.track import Track
 from premonitor.monitor.factory import MonitorSettings, build_monitor
-from premonitor.prediction.base import PredictionStatus
+from premonitor.prediction.base import PredictionStatus, predict_for_measurement
 
 OTHER = "other"
 
@@ -357,10 +357,7 @@ def _predict(pred, state, points, weights, obstacles, steps, sigma=None):
     if not np.isfinite(weights).all():
         return np.full(shape, np.nan), np.full(shape, np.nan), "UNKNOWN", "no posterior"
     try:
-        if sigma is not None and getattr(pred, "accepts_measurement_sigma", False):
-            p = pred.predict(state, points, weights, obstacles, tuple(steps), measurement_sigma=sigma)
-        else:
-            p = pred.predict(state, points, weights, obstacles, tuple(steps))
+        p = predict_for_measurement(pred, state, points, weights, obstacles, tuple(steps), measurement_sigma=sigma)
     except Exception as exc:  # a predictor failure must never read as SAFE
         return np.full(shape, np.nan), np.full(shape, np.nan), "UNKNOWN", f"predictor failed: {exc}"
     if p.status is PredictionStatus.UNKNOWN:

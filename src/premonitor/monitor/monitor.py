@@ -19,7 +19,7 @@ from premonitor.estimation.grid import GridBayesFilter
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.base import Status, TickResult
-from premonitor.prediction.base import PredictionStatus, Predictor
+from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 
 _EVENT_STATUS = {
     FilterEvent.UPDATED: Status.OK,
@@ -172,11 +172,8 @@ class Monitor:
         mode = tuple(float(v) for v in points[int(np.argmax(weights))])
         mean = tuple(float(v) for v in weights @ points)
         try:
-            if getattr(self.predictor, "accepts_measurement_sigma", False):   # noise-aware sets
-                prediction = self.predictor.predict(state, points, weights, self.obstacles, self._all_steps,
-                                                    measurement_sigma=(sp, sv))
-            else:
-                prediction = self.predictor.predict(state, points, weights, self.obstacles, self._all_steps)
+            prediction = predict_for_measurement(self.predictor, state, points, weights, self.obstacles,
+                                                 self._all_steps, measurement_sigma=(sp, sv))
         except Exception as exc:  # a predictor failure must never read as SAFE
             return TickResult(status=Status.UNKNOWN, reason=f"predictor failed: {exc}", probability=None,
                               probability_within=None, alarm=None, alarm_within=None, input_mode=mode,

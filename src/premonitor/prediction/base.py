@@ -73,3 +73,14 @@ class Predictor(Protocol):
 def weights_of_hits(weights: np.ndarray, hits: np.ndarray) -> np.ndarray:
     """Sum ``weights`` (K,) over grid points where ``hits`` (..., K, O) is True -> (..., O)."""
     return np.einsum("k,...ko->...o", weights, hits.astype(float))
+
+
+def predict_for_measurement(predictor: Predictor, state: np.ndarray, grid_points: np.ndarray, weights: np.ndarray,
+                            obstacles: ObstacleSet, horizon_steps: tuple[int, ...],
+                            measurement_sigma: tuple[float, float] | None = None) -> Prediction:
+    """``predictor.predict(...)``, handing ``measurement_sigma`` (sigma_position, sigma_velocity) on to a
+    noise-aware predictor (one whose ``accepts_measurement_sigma`` is true) and to no other."""
+    if measurement_sigma is not None and getattr(predictor, "accepts_measurement_sigma", False):
+        return predictor.predict(state, grid_points, weights, obstacles, horizon_steps,
+                                 measurement_sigma=measurement_sigma)
+    return predictor.predict(state, grid_points, weights, obstacles, horizon_steps)
