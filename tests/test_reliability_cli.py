@@ -166,6 +166,9 @@ def test_bad_last_row_keeps_the_records_before_it(files):
     proc = _replay(files, "--jsonl", str(out), track="cut.csv")
     assert proc.returncode == 2 and "cut.csv:32: expected 5 fields, found 3" in proc.stderr
     assert [json.loads(line)["index"] for line in out.read_text().splitlines()] == list(range(30))
+    summary = json.loads(proc.stdout)                  # the rows before the bad one are summarised too
+    assert summary["ticks"] == 30 and summary["stopped_by"] == "input error"
+    assert proc.stderr.count("\n") == 1               # and the error stays one line
 
 
 def test_chunked_reader_equals_whole_reader(tmp_path):

@@ -17,6 +17,7 @@ import sys
 
 from premonitor.cli.common import (StopSignals, add_monitor_arguments, add_obstacle_arguments, load_obstacles,
                                   open_output, settings_from_args)
+from premonitor.io.errors import InputError
 
 
 def register(subparsers) -> None:
@@ -56,6 +57,7 @@ def run(args) -> int:
         summary = ReplaySummary()
         kept = [] if args.figure else None    # the figure needs every tick; nothing else does
         track_chunks = [] if args.figure else None
+        stopped_by_error = None
         try:
             for chunk in itertools.chain([first], chunks):
                 if track_chunks is not None:
@@ -76,14 +78,20 @@ def run(args) -> int:
                     break
                 if out is not None:
                     out.flush()
-        finally:  # also on a bad row later in the file: what was computed is written first
+        except InputError as exc:   # a bad row later in the file: what was computed is kept and summarised
+            stopped_by_error = exc
+        finally:
             if out is not None:
                 out.close()
     report = summary.as_dict()
     if signals.event.is_set():
         report["stopped_by"] = "signal"
+    if stopped_by_error is not None:
+        report["stopped_by"] = "input error"
     to = sys.stderr if args.jsonl == "-" or sys.stdout is None else sys.stdout
     print(json.dumps(report), file=to, flush=True)
+    if stopped_by_error is not None:
+        raise stopped_by_error           # one-line error and exit 2, after the summary of the rows before it
     if args.figure:
         _figure(args.figure, track_chunks, kept, obstacles)
     return 0
