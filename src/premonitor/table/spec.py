@@ -38,10 +38,11 @@ import numpy as np
 from premonitor.estimation.grid import InputGrid
 from premonitor.io.errors import InputError
 from premonitor.models import CTForwardParameters, DubinsForwardParameters, get_forward_model, get_model
+from premonitor.models.ctheading import CTHeadingForwardModel
 from premonitor.models.fixedwing import FixedWingForwardModel, FixedWingParameters
 
 _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParameters}
-FORWARD_KINDS = ("default", "fixed-wing")
+FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,8 @@ class TableSpec:
             raise ValueError(f"forward_kind must be one of {FORWARD_KINDS}, got {self.forward_kind!r}")
         if self.forward_kind == "fixed-wing" and self.model != "ct":
             raise ValueError("forward_kind 'fixed-wing' needs model 'ct'")
+        if self.forward_kind == "ct-heading" and self.model != "ct":
+            raise ValueError("forward_kind 'ct-heading' needs model 'ct'")
         if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
             raise ValueError("noise_k must be finite and >= 0")
         if self.manoeuvre_probability > 0 and self.split != 1:
@@ -144,6 +147,8 @@ class TableSpec:
         """The forward model the table was computed for (the steady mode for a fixed-wing table)."""
         if self.forward_kind == "fixed-wing":
             return FixedWingForwardModel(self.forward_parameters(), h=self.h, steady=True)
+        if self.forward_kind == "ct-heading":   # Ex. 5.1 plus heading-sector support bounds (issue 11)
+            return CTHeadingForwardModel(self.forward_parameters(), h=self.h)
         return get_forward_model(self.model, self.forward_parameters())
 
     @property
@@ -286,6 +291,9 @@ PRESETS: dict[str, TableSpec] = {
     # change the turn rate faster than Ex. 5.1's 0.045 allows (p90 of |dOmega| per 0.4 s step is 0.108,
     # measurement noise included); fewer missed collisions, more false alarms (docs/evaluation.md).
     "alfa-ct": TableSpec(forward=(("turn_rate_drift", 0.09),)),
+    # paper-ct's forward model and grid, sets capped by heading-sector support bounds (issue 11,
+    # docs/reachability.md "Heading-sector support"): the same reachable set, tighter enclosures at 4-6 s.
+    "paper-ct-tight": TableSpec(forward_kind="ct-heading"),
     # Small fixed-wing at PX4's defaults (FW_R_LIM 50 deg bank, FW_R_RMAX 70 deg/s roll rate): every roll-in
     # and roll-out the autopilot allows, no calibrated band (docs/forward-model.md); sets hold for measurement
     # errors within 3 sigma (0.6 m/s baked in = 3 x 0.2 m/s GPS velocity; position errors grow obstacles).

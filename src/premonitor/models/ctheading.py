@@ -1,0 +1,149 @@
+"""Ex. 5.1's CT forward model with heading-sector support bounds (issue 11).
+
+The dynamics, disturbances and initial box are exactly :class:`CTForwardModel`'s; this
+class only adds the reachability engine's ``position_support`` and ``position_radius``
+hooks (``docs/reachability.md``), which cap the support-function polygons and the
+position hulls.  Taylor models of degree <= 3 in the 14 drift symbols cannot follow
+sin/cos over the +-1.1 rad heading spread of step 15; these bounds follow it.
+
+Derivation (body frame of the measurement, ``R(phi)`` the rotation, ``a_n`` the turn of
+step ``n``, ``psi_n = a_1 + ... + a_n``, ``w_j`` the velocity disturbance added after step
+``j``, in the box ``[-W, W]^2``).  A CT step moves the position by
+``h M(a) v`` with ``M(a) = sinc(a / 2) R(a / 2)`` and turns the velocity by ``R(a)``, so::
+
+    v_{n-1} = R(psi_{n-1}) v_0 + sum_{j<n} R(psi_{n-1} - psi_j) w_j
+    p_N     = p_0 + sum_n h sinc(a_n / 2) [ R(psi_{n-1} + a_n / 2) v_0
+                                          + sum_{j<n} R(psi_{n-1} - psi_j + a_n / 2) w_j ]
+
+For a unit direction ``d = (cos t, sin t)``, ``d . p_N`` is at most the sum of the
+suprema of its terms (taken independently: looser than the true set, never smaller):
+
+- ``d . p_0``: the support of the initial position box;
+- ``d . h sinc R(phi) v_0`` with ``|v_0|`` in ``[v_lo, |v|_max]`` and
+  ``phi = beta + psi_{n-1} + a_n / 2`` in the interval that the per-step turn-rate
+  intervals ``Omega_0 +- (n - 1) drift`` and the initial velocity angle ``beta`` give:
+  ``h |v|_max sup cos(phi - t)`` where that sup is >= 0, else ``h sinc_min v_lo sup cos``;
+- ``d . h sinc R(phi) w_j`` with ``w_j`` in the box: ``h W sup (|cos(phi - t)| + |sin(phi - t)|)``
+  over the interval of ``phi = a_{j+1} + ... + a_{n-1} + a_n / 2``
+  (``|c| + |s| = sqrt 2 max_m cos(alpha - pi / 4 - m pi / 2)``).
+
+Every sum is rounded outward by a relative pad of ``1e-9`` of the summed magnitudes.
+Where a step's turn could reach pi, or the cell's lowest speed is <= 0 (heading undefined),
+the bound is ``inf`` (no cap; the Taylor models and the interval box still bound the set).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from premonitor.models.ct import CTForwardModel
+
+_PAD = 1e-9
+
+
+def sup_cos(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``sup cos(phi - theta)`` over ``phi`` in ``[phi_lo, phi_hi]`` (broadcast), exact up to rounding."""
+    width = phi_hi - phi_lo
+    t = np.mod(theta - phi_lo, 2 * np.pi)
+    inside = (width >= 2 * np.pi) | (t <= width)
+    ends = np.maximum(np.cos(phi_lo - theta), np.cos(phi_hi - theta))
+    return np.where(inside, 1.0, ends)
+
+
+def sup_abs_cos_sin(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``sup |cos(phi - theta)| + |sin(phi - theta)|`` over ``phi`` in ``[phi_lo, phi_hi]``."""
+    best = None
+    for m in range(4):
+        # |c| + |s| of alpha = theta - phi is sqrt 2 max_m cos(alpha - pi/4 - m pi/2) = cos(phi - (theta - pi/4 - m pi/2))
+        v = sup_cos(phi_lo, phi_hi, theta - np.pi / 4 - m * np.pi / 2)
+        best = v if best is None else np.maximum(best, v)
+    return math.sqrt(2.0) * best
+
+
+@dataclass(frozen=True)
+class CTHeadingForwardModel(CTForwardModel):
+    """:class:`CTForwardModel` plus sound heading-sector support bounds (module docstring).
+
+    ``h`` is the step the bounds are computed for (the table's); the engine's ``h`` must equal it.
+    """
+
+    h: float = 0.4
+
+    def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
+        drift = self.parameters.turn_rate_drift * step
+        lo = np.nextafter((omega0 - drift) * self.h, -np.inf)
+        hi = np.nextafter((omega0 + drift) * self.h, np.inf)
+        lo = np.minimum(lo, np.nextafter((omega0 - drift), -np.inf) * self.h)
+        hi = np.maximum(hi, np.nextafter((omega0 + drift), np.inf) * self.h)
+        return np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)
+
+    def position_radius(self, step: int, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """Sound bound ``(B,)`` on ``|position|`` after step ``step``: each step moves at most ``h |v|``,
+        and ``|v|`` grows by at most ``sqrt 2 W`` per step (a turn keeps it)."""
+        W = self.parameters.velocity_disturbance
+        corner = np.hypot(np.maximum(np.abs(low[:, 0]), np.abs(high[:, 0])),
+                          np.maximum(np.abs(low[:, 2]), np.abs(high[:, 2])))
+        speed = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        n = step + 1
+        radius = corner + self.h * (n * speed + math.sqrt(2.0) * W * n * (n - 1) / 2)
+        return radius * (1.0 + 1e-12) + 1e-12
+
+    def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                         directions: np.ndarray) -> np.ndarray:
+        """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``."""
+        h = self.h
+        W = self.parameters.velocity_disturbance
+        d = np.asarray(directions, dtype=float)
+        theta = np.arctan2(d[:, 1], d[:, 0])[None, :]                # (1, D)
+        B = low.shape[0]
+        v_lo = low[:, 1]
+        ok = v_lo > 0
+        safe = np.where(ok, v_lo, 1.0)
+        beta_lo = np.nextafter(np.arctan2(low[:, 3], safe), -np.inf) - 1e-15
+        beta_hi = np.nextafter(np.arctan2(high[:, 3], safe), np.inf) + 1e-15
+        c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        c_min = np.maximum(v_lo, 0.0)
+        omega0 = np.asarray(inputs, dtype=float)[:, 0]
+        turns = [self.turn_interval(k, omega0) for k in range(step + 1)]     # (lo, hi) (B,) per step
+        total = np.zeros((B, d.shape[0]))
+        scale = np.zeros(B)
+        psi_lo = np.zeros(B)
+        psi_hi = np.zeros(B)
+        for k in range(step + 1):
+            a_lo, a_hi = turns[k]
+            biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
+            ok &= biggest < np.pi
+            # carried initial velocity
+            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
+            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            cmax = sup_cos(phi_lo, phi_hi, theta)
+            half = 0.5 * np.minimum(biggest, np.pi)
+            sinc_min = np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
+            r_hi = h * c_max
+            r_lo = h * np.maximum(sinc_min * (1 - 1e-12), 0.0) * c_min
+            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
+            scale += r_hi
+            # carried velocity disturbances w_j, j < k (0-based: added after steps 0..k-1)
+            rot_lo = 0.5 * a_lo
+            rot_hi = 0.5 * a_hi
+            for j in range(k - 1, -1, -1):       # phi = a_{j+1} + ... + a_{k-1} + a_k / 2 (0-based steps)
+                g = sup_abs_cos_sin(rot_lo[:, None], rot_hi[:, None], theta)
+                total += h * W * g
+                scale += h * W * math.sqrt(2.0)
+                if j > 0:
+                    rot_lo = rot_lo + turns[j][0]
+                    rot_hi = rot_hi + turns[j][1]
+            psi_lo = psi_lo + a_lo
+            psi_hi = psi_hi + a_hi
+        # initial position box
+        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        total = total + _PAD * (scale[:, None] + 1.0)
+        return np.where(ok[:, None], total, np.inf)

@@ -1,0 +1,119 @@
+"""Heading-sector support bounds (models.ctheading, issue 11): containment against extreme and
+random trajectories, shrunk sets fail, tighter than the plain engine, spec key."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from premonitor.models import CTForwardModel
+from premonitor.models.ctheading import CTHeadingForwardModel, sup_abs_cos_sin, sup_cos
+from premonitor.reachability import compute_reach_sets, points_in_polygons, polygon_area
+from premonitor.reachability.extremes import ct_extreme_points, drift_sequences
+from premonitor.reachability.support import directions
+from premonitor.table.spec import TableSpec, preset
+from test_reach_sim import simulate
+
+H, STEPS = 0.4, 15
+# grid ends, near-zero turn rates and a cell edge of the 0.06 rad/s grid
+CELLS = [(2.0, 0.0), (2.0, -0.6), (29.9, 0.6), (29.9, -0.03), (15.0, 0.001), (8.3, 0.33), (20.0, 0.1), (3.0, -0.6)]
+
+
+def _sets(fm):
+    speed = np.array([c[0] for c in CELLS])
+    turn = np.array([[c[1]] for c in CELLS])
+    return compute_reach_sets(fm, speed, speed + 0.1, turn, STEPS, H, degree=2)
+
+
+def _extremes(fm, rng):
+    dirs = directions(32)
+    dr = drift_sequences(STEPS, rng, n_two_switch=150, n_random=60)
+    return [ct_extreme_points(fm, v, v + 0.1, om, STEPS, H, dirs, dr) for v, om in CELLS]
+
+
+@pytest.fixture(scope="module")
+def tight():
+    fm = CTHeadingForwardModel()
+    rng = np.random.default_rng(11)
+    return fm, _sets(fm), _extremes(fm, rng)
+
+
+def _inside(sets, k, pts, scale=1.0):
+    """Points in polygon (scaled about its vertex mean by ``scale``) and in the position hull."""
+    out = []
+    for b, p in enumerate(pts):
+        poly = sets.vertices[b, k]
+        c = poly.reshape(-1, 2).mean(axis=0)
+        poly = c + scale * (poly - c)
+        lo = sets.hull_low[b, k, [0, 2]]
+        hi = sets.hull_high[b, k, [0, 2]]
+        hc, hh = 0.5 * (lo + hi), 0.5 * (hi - lo) * scale
+        inbox = np.all((p >= hc - hh) & (p <= hc + hh), axis=1)
+        out.append(points_in_polygons(poly, p) & inbox)
+    return out
+
+
+def test_sets_contain_extreme_and_random_trajectories(tight):
+    fm, sets, ext = tight
+    rng = np.random.default_rng(3)
+    pos, _ = simulate(fm, sets.initial_low, sets.initial_high, sets.initial_inputs, STEPS, H, 3000, rng)
+    for k in range(STEPS):
+        pts = [np.concatenate([ext[b][k], pos[k, b]]) for b in range(len(CELLS))]
+        inside = _inside(sets, k, pts)
+        bad = sum(int(np.count_nonzero(~i)) for i in inside)
+        assert bad == 0, f"step {k + 1}: {bad} reachable positions outside"
+
+
+@pytest.mark.parametrize("k", [4, 9, 14])
+def test_shrunk_sets_fail(tight, k):
+    fm, sets, ext = tight
+    inside = _inside(sets, k, [e[k] for e in ext], scale=0.97)
+    assert sum(int(np.count_nonzero(~i)) for i in inside) > 0
+
+
+def test_support_bounds_hold_and_are_tight():
+    fm = CTHeadingForwardModel()
+    rng = np.random.default_rng(5)
+    dirs = directions(24)
+    dr = drift_sequences(STEPS, rng, n_two_switch=100, n_random=40)
+    for v, om in CELLS[:4]:
+        low, high = fm.initial_box(v, v + 0.1)
+        pts = ct_extreme_points(fm, v, v + 0.1, om, STEPS, H, dirs, dr)
+        for k in (4, 9, 14):
+            cap = fm.position_support(k, low[None], high[None], np.array([[om]]), dirs)[0]
+            reached = (pts[k] @ dirs.T).max(axis=0)
+            assert np.all(reached <= cap), (v, om, k)
+            # not vacuous: within 40 % of the extent in every direction (slow cells: the disturbances dominate)
+            extent = reached + (pts[k] @ -dirs.T).max(axis=0)
+            assert np.all(cap - reached <= 0.4 * extent), (v, om, k)
+
+
+def test_sup_helpers_against_dense_sampling():
+    rng = np.random.default_rng(1)
+    lo = rng.uniform(-4, 4, 200)
+    hi = lo + rng.uniform(0, 3, 200)
+    th = rng.uniform(-np.pi, np.pi, 200)
+    phi = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, 2001)[None, :]
+    a = th[:, None] - phi
+    assert np.all(np.cos(phi - th[:, None]).max(axis=1) <= sup_cos(lo, hi, th) + 1e-12)
+    assert np.all((np.abs(np.cos(a)) + np.abs(np.sin(a))).max(axis=1) <= sup_abs_cos_sin(lo, hi, th) + 1e-12)
+    assert np.all(sup_cos(lo, hi, th) - np.cos(phi - th[:, None]).max(axis=1) < 1e-5)
+
+
+def test_tighter_than_plain_engine_at_6_s(tight):
+    fm, sets, _ = tight
+    plain = _sets(CTForwardModel())
+    a_tight = polygon_area(sets.vertices[:, 14, 0])
+    a_plain = polygon_area(plain.vertices[:, 14, 0])
+    assert np.all(a_tight <= a_plain * (1 + 1e-9))
+    assert np.median(a_tight / a_plain) < 0.5
+
+
+def test_spec_key_and_paper_ct_json_unchanged():
+    tight = preset("paper-ct-tight")
+    assert isinstance(tight.forward_model(), CTHeadingForwardModel)
+    assert TableSpec.from_dict(tight.to_dict()) == tight
+    assert "forward_kind" not in preset("paper-ct").to_dict()
+    assert type(preset("paper-ct").forward_model()) is CTForwardModel
+    with pytest.raises(Exception):
+        TableSpec(model="dubins", forward_kind="ct-heading")
