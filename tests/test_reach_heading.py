@@ -83,9 +83,9 @@ def test_support_bounds_hold_and_are_tight():
             cap = fm.position_support(k, low[None], high[None], np.array([[om]]), dirs)[0]
             reached = (pts[k] @ dirs.T).max(axis=0)
             assert np.all(reached <= cap), (v, om, k)
-            # not vacuous: within 40 % of the extent in every direction (slow cells: the disturbances dominate)
+            # not vacuous: within 60 % of the extent in every direction (slow cells: the disturbances dominate; |Omega0| = 0.6: the sectors wrap)
             extent = reached + (pts[k] @ -dirs.T).max(axis=0)
-            assert np.all(cap - reached <= 0.4 * extent), (v, om, k)
+            assert np.all(cap - reached <= 0.6 * extent), (v, om, k)
 
 
 def test_sup_helpers_against_dense_sampling():
