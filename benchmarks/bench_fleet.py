@@ -31,6 +31,7 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import hashlib  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -48,14 +49,14 @@ SPEC = TableSpec(speed_min=10.0, speed_max=25.0, speed_cell=0.1, inputs=(("turn_
 LAYOUTS = {"sparse": 5000.0, "dense": 200.0}
 
 
-def bench_table(workers: int = 2):
+def bench_table(workers: int = 2, spec: TableSpec = SPEC):
     """The benchmark table, built once and cached in the temp dir."""
-    digest = hashlib.sha256(SPEC.to_json().encode()).hexdigest()[:16]
+    digest = hashlib.sha256(spec.to_json().encode()).hexdigest()[:16]
     path = Path(tempfile.gettempdir()) / f"premonitor-bench-fleet-{digest}.npz"
     if not path.exists():
         t = time.perf_counter()
-        save_table(precompute(SPEC, workers=workers), path)
-        print(f"built the table ({SPEC.cells} sets) in {time.perf_counter() - t:.1f} s -> {path}")
+        save_table(precompute(spec, workers=workers), path)
+        print(f"built the table ({spec.cells} sets) in {time.perf_counter() - t:.1f} s -> {path}")
     return load_table(path)
 
 
@@ -134,8 +135,9 @@ def main() -> None:
     ap.add_argument("--single-subset", type=int, default=200)
     ap.add_argument("--workers", type=int, default=2, help="processes for building the table (once)")
     ap.add_argument("--layouts", nargs="+", default=list(LAYOUTS))
+    ap.add_argument("--forward-kind", default="default", help="'ct-heading': the issue-11 sets (same grid)")
     args = ap.parse_args()
-    table = bench_table(args.workers)
+    table = bench_table(args.workers, dataclasses.replace(SPEC, forward_kind=args.forward_kind))
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})   # one core from here on
     print(f"table: {SPEC.cells} sets, K = {len(table.grid_points)}, {SPEC.steps} steps, "

@@ -1,6 +1,16 @@
 """Tightness of the reach sets against Flow* and the true reachable set (prints tables).
 
-Usage: ``python benchmarks/bench_reach_tightness.py [--samples 100000]``
+Usage: ``python benchmarks/bench_reach_tightness.py [--samples 100000] [--grid-only] [--speed-stride 40]``
+
+Table 0 (issue 11): over the ``paper-ct`` grid (every turn rate, speed cells every
+``--speed-stride`` cells plus both ends; stride 1 = every cell), width of each set in x
+and y over the truly reached width, and set area over the area of the truly reached hull,
+worst and median per step, for today's engine (``paper-ct``) and the heading-sector support
+bounds (``paper-ct-tight``).  The set is what the kernels test: polygon(s) intersected with
+the position box.  The reference is the convex hull of truly reachable positions: costate-
+optimised extremes in 32 directions over ~900 turn-drift sequences
+(:mod:`premonitor.reachability.extremes`) plus ``--grid-samples`` random adversarial
+trajectories per cell; every one of them must lie in the sets (violations are printed).
 
 Table 1: the cell vx in [20, 20.1], x, y, vy in [-0.1, 0.1], Omega0 = 0.1 (and
 Omega0 = 0 at step 15): interval-hull widths of x and y divided by the widths
@@ -17,12 +27,16 @@ support-function polygon was added).
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 import shapely
 
 from premonitor.models import NUMPY_OPS, CTForwardModel
-from premonitor.reachability import ReachConfig, compute_reach_sets, interval_reach
+from premonitor.reachability import ReachConfig, compute_reach_sets, interval_reach, points_in_polygons
+from premonitor.reachability.extremes import ct_extreme_points, drift_sequences
+from premonitor.reachability.support import directions
+from premonitor.table.spec import preset
 
 REACHED = {0.1: {5: ((37.82, 41.48), (0.32, 7.75)), 10: ((60.45, 86.10), (-11.03, 40.19)),
                  15: ((43.41, 133.42), (-49.00, 88.71))},
@@ -30,13 +44,15 @@ REACHED = {0.1: {5: ((37.82, 41.48), (0.32, 7.75)), 10: ((60.45, 86.10), (-11.03
 FLOWSTAR = {0.1: {5: ((37.79, 41.88), (0.14, 7.85)), 10: ((57.45, 98.71), (-16.23, 47.88)),
                   15: ((-17.08, 243.50), (-119.96, 190.00))},
             0.0: {15: ((43.24, 197.36), (-122.44, 122.44))}}
+TARGET_W11 = {5: 1.05, 10: 1.10, 15: 1.15}    # issue 11
+TARGET_A11 = {5: 1.1, 10: 1.3, 15: 1.5}
 TARGET_HULL = {5: 1.05, 10: 1.15, 15: 1.3}
 TARGET_AREA = {5: 1.2, 10: 1.4, 15: 1.8}
 CONFIGS = [("interval", None, None)] + [(f"TM d{d} split {s}", d, s) for s in (1, 4) for d in (1, 2, 3)]
 
 
-def simulate_end_positions(fm, speed, omega, steps, n, rng):
-    lo, hi = fm.initial_box(speed, speed + 0.1)
+def simulate_end_positions(fm, speed, omega, steps, n, rng, speed_high=None):
+    lo, hi = fm.initial_box(speed, speed + 0.1 if speed_high is None else speed_high)
     hw = fm.disturbance_half_widths()
     u = rng.uniform(0, 1, size=(4, n))
     u[:, : n // 2] = np.round(u[:, : n // 2])
@@ -60,10 +76,101 @@ def union_area(polys):
     return shapely.union_all([shapely.Polygon(p) for p in polys]).area
 
 
+def set_geometry(vertices, hull_low, hull_high):
+    """(x width, y width, area) of the union of the polygons intersected with the position box."""
+    box = shapely.box(hull_low[0], hull_low[2], hull_high[0], hull_high[2])
+    g = shapely.intersection(shapely.union_all([shapely.Polygon(p) for p in vertices]), box)
+    x0, y0, x1, y1 = g.bounds
+    return x1 - x0, y1 - y0, g.area
+
+
+def grid_table(args) -> None:
+    spec_plain, spec_tight = preset("paper-ct"), preset("paper-ct-tight")
+    edges = spec_plain.speed_edges()
+    idx = sorted(set(range(0, len(edges) - 1, args.speed_stride)) | {len(edges) - 2})
+    grid = spec_plain.input_grid().points[:, 0]
+    cells = [(float(edges[i]), float(edges[i + 1]), float(w)) for i in idx for w in grid]
+    lo_s = np.array([c[0] for c in cells])
+    hi_s = np.array([c[1] for c in cells])
+    u0 = np.array([[c[2]] for c in cells])
+    t0 = time.perf_counter()
+    sets = {}
+    for name, spec in (("paper-ct (today)", spec_plain), ("paper-ct-tight", spec_tight)):
+        t = time.perf_counter()
+        sets[name] = compute_reach_sets(spec.forward_model(), lo_s, hi_s, u0, spec.steps, spec.h, degree=spec.degree,
+                                        config=ReachConfig(workers=args.workers))
+        print(f"{name}: {len(cells)} cells in {time.perf_counter() - t:.1f} s")
+    fm = CTForwardModel()
+    rng = np.random.default_rng(11)
+    dirs = directions(32)
+    drifts = drift_sequences(15, rng)
+    steps = (5, 10, 15)
+    ratios = {name: {k: [] for k in steps} for name in sets}
+    violations = {name: 0 for name in sets}
+    worst_cell = {name: {k: (0.0, 0.0, 0.0) for k in steps} for name in sets}
+    n_points = 0
+    for b, (vl, vh, w) in enumerate(cells):
+        ext = ct_extreme_points(fm, vl, vh, w, 15, 0.4, dirs, drifts)
+        sim = simulate_end_positions(fm, vl, w, 15, args.grid_samples, rng, speed_high=vh)
+        for k in range(1, 16):
+            pts = np.concatenate([ext[k - 1], sim[k]])
+            n_points += len(pts)
+            for name, r in sets.items():
+                inside = points_in_polygons(r.vertices[b, k - 1], pts)
+                lo, hi = r.hull_low[b, k - 1, [0, 2]], r.hull_high[b, k - 1, [0, 2]]
+                inside &= np.all((pts >= lo) & (pts <= hi), axis=1)
+                violations[name] += int(np.count_nonzero(~inside))
+            if k in steps:
+                ref_w = pts.max(axis=0) - pts.min(axis=0)
+                ref_a = shapely.MultiPoint(pts).convex_hull.area
+                for name, r in sets.items():
+                    wx, wy, a = set_geometry(r.vertices[b, k - 1], r.hull_low[b, k - 1], r.hull_high[b, k - 1])
+                    ratios[name][k].append((wx / ref_w[0], wy / ref_w[1], a / ref_a))
+                    worst_cell[name][k] = max(worst_cell[name][k], (a / ref_a, vl, w))
+    print(f"reference: {n_points} truly reachable positions over {len(cells)} cells x 15 steps "
+          f"({time.perf_counter() - t0:.0f} s in all)")
+    print(f"Table 0: set / truly reached, worst (median) over {len(cells)} cells of the paper-ct grid "
+          f"(speed cells {', '.join(f'{edges[i]:g}' for i in idx)} m/s; all {len(grid)} turn rates)")
+    print(f"  {'sets':<18} {'step':>4} {'width x':>15} {'width y':>15} {'area':>16}  targets w / area   violations")
+    for name in sets:
+        for k in steps:
+            a = np.array(ratios[name][k])
+            worst, med = a.max(axis=0), np.median(a, axis=0)
+            cols = [f"{worst[i]:6.2f} ({med[i]:5.2f})" for i in range(3)]
+            tag = f"{violations[name]}" if k == steps[0] else ""
+            wc = worst_cell[name][k]
+            print(f"  {name:<18} {k:>4} {cols[0]:>15} {cols[1]:>15} {cols[2]:>16}  "
+                  f"<= {TARGET_W11[k]:.2f} / {TARGET_A11[k]:.1f}   {tag:>10}   worst area at v {wc[1]:g}, Omega0 {wc[2]:+.2f}")
+    # the cell of Flow*'s published figure (Table 1's), against the new reference
+    vl, vh, w = 20.0, 20.1, 0.1
+    ext = ct_extreme_points(fm, vl, vh, w, 15, 0.4, dirs, drifts)
+    one = {name: compute_reach_sets(spec.forward_model(), [vl], [vh], [[w]], 15, 0.4, degree=spec.degree)
+           for name, spec in (("paper-ct (today)", spec_plain), ("paper-ct-tight", spec_tight))}
+    print(f"  cell v [{vl:g}, {vh:g}], Omega0 {w:g}: width x / y over reached (Flow*: its published hull)")
+    for k in (5, 10, 15):
+        pts = ext[k - 1]
+        ref = pts.max(axis=0) - pts.min(axis=0)
+        row = []
+        for name, r in one.items():
+            wx, wy, _ = set_geometry(r.vertices[0, k - 1], r.hull_low[0, k - 1], r.hull_high[0, k - 1])
+            row.append(f"{name} {wx / ref[0]:.2f} {wy / ref[1]:.2f}")
+        (fxl, fxh), (fyl, fyh) = FLOWSTAR[0.1][k]
+        row.append(f"Flow* {(fxh - fxl) / ref[0]:.2f} {(fyh - fyl) / ref[1]:.2f}")
+        print(f"    step {k:>2}: " + "   ".join(row))
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=100_000)
+    ap.add_argument("--grid-only", action="store_true", help="print only Table 0")
+    ap.add_argument("--speed-stride", type=int, default=40, help="Table 0: every n-th speed cell (1 = all 280)")
+    ap.add_argument("--grid-samples", type=int, default=2000, help="Table 0: random trajectories per cell")
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
+    grid_table(args)
+    if args.grid_only:
+        return
     fm = CTForwardModel()
     rng = np.random.default_rng(0)
     print("Table 1: interval-hull width / reached width (x, y); Flow* in the last row; target in header")

@@ -31,6 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--degree", type=int, default=2)
     p.add_argument("--split", type=int, default=1)
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--heading-support", action="store_true",
+                   help="CT: cap the sets by heading-sector support bounds (forward_kind ct-heading, issue 11)")
     p.set_defaults(func=run)
 
 
@@ -56,6 +58,11 @@ def run(args) -> int:
     if args.steps < 1 or args.steps > 100:
         raise InputError("--steps", "must be in 1..100")
     fm = get_forward_model(args.model)
+    if args.heading_support:
+        if args.model != "ct":
+            raise InputError("--heading-support", "needs --model ct")
+        from premonitor.models.ctheading import CTHeadingForwardModel
+        fm = CTHeadingForwardModel(fm.parameters, h=args.h)
     n_in = len(fm.model.input_names)
     inputs = args.inputs if args.inputs is not None else [args.turn_rate] * (1 if n_in == 1 else 0)
     if args.inputs is None and n_in != 1:
@@ -66,7 +73,7 @@ def run(args) -> int:
         _finite("--inputs/--turn-rate", v)
     sets = compute_reach_sets(fm, [args.speed], [args.speed + args.speed_width], [inputs], args.steps, args.h,
                               degree=args.degree, split=args.split)
-    params = {"model": args.model, "h": args.h, "degree": args.degree, "split": args.split,
+    params = {"model": args.model, "forward_kind": "ct-heading" if args.heading_support else "default", "h": args.h, "degree": args.degree, "split": args.split,
               "initial_low": sets.initial_low[0].tolist(), "initial_high": sets.initial_high[0].tolist(),
               "initial_inputs": list(map(float, inputs)), "state_names": list(fm.model.state_names),
               "input_names": list(fm.model.input_names),
