@@ -129,18 +129,40 @@ class CTHeadingForwardModel(CTForwardModel):
             r_lo = h * np.maximum(sinc_min * (1 - 1e-12), 0.0) * c_min
             total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
             scale += r_hi
-            # carried velocity disturbances w_j, j < k (0-based: added after steps 0..k-1)
-            rot_lo = 0.5 * a_lo
-            rot_hi = 0.5 * a_hi
-            for j in range(k - 1, -1, -1):       # phi = a_{j+1} + ... + a_{k-1} + a_k / 2 (0-based steps)
-                g = sup_abs_cos_sin(rot_lo[:, None], rot_hi[:, None], theta)
-                total += h * W * g
-                scale += h * W * math.sqrt(2.0)
-                if j > 0:
-                    rot_lo = rot_lo + turns[j][0]
-                    rot_hi = rot_hi + turns[j][1]
             psi_lo = psi_lo + a_lo
             psi_hi = psi_hi + a_hi
+        # carried velocity disturbances: w_j (added after step j) moves step k > j's increment by
+        # h sinc(a_k / 2) R(phi_jk) w_j, phi_jk = a_{j+1} + ... + a_{k-1} + a_k / 2
+        sinc_min = []
+        for a_lo, a_hi in turns:
+            half = 0.5 * np.minimum(np.maximum(np.abs(a_lo), np.abs(a_hi)), np.pi)
+            sinc_min.append(np.maximum(np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
+                                       * (1 - 1e-12), 0.0)[:, None])
+        for j in range(step):
+            per_step = 0.0                      # sum_k sup (|cos| + |sin|): a sign of w_j per step
+            sx_hi = sx_lo = sy_hi = sy_lo = 0.0  # or one sign for all steps: bounds of the summed vector
+            rot_lo = np.zeros(B)
+            rot_hi = np.zeros(B)
+            for k in range(j + 1, step + 1):
+                lo = (rot_lo + 0.5 * turns[k][0])[:, None]
+                hi = (rot_hi + 0.5 * turns[k][1])[:, None]
+                per_step = per_step + sup_abs_cos_sin(lo, hi, theta)
+                s = sinc_min[k]
+                # components of R(phi)^T d: cos(phi - t) and sin(t - phi) = cos(phi - (t - pi / 2))
+                for comp, shift in ((0, 0.0), (1, np.pi / 2)):
+                    c_hi = sup_cos(lo, hi, theta - shift)
+                    c_lo = -sup_cos(lo, hi, theta - shift + np.pi)
+                    p_hi = np.where(c_hi >= 0, c_hi, s * c_hi)       # sinc in [s, 1] times cos in [c_lo, c_hi]
+                    p_lo = np.where(c_lo <= 0, c_lo, s * c_lo)
+                    if comp == 0:
+                        sx_hi, sx_lo = sx_hi + p_hi, sx_lo + p_lo
+                    else:
+                        sy_hi, sy_lo = sy_hi + p_hi, sy_lo + p_lo
+                rot_lo = rot_lo + turns[k][0]
+                rot_hi = rot_hi + turns[k][1]
+            joint = np.maximum(np.abs(sx_hi), np.abs(sx_lo)) + np.maximum(np.abs(sy_hi), np.abs(sy_lo))
+            total += h * W * np.minimum(per_step, joint)
+            scale += h * W * math.sqrt(2.0) * (step - j) * 2
         # initial position box
         total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
         total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
