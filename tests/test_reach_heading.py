@@ -117,3 +117,26 @@ def test_spec_key_and_paper_ct_json_unchanged():
     assert type(preset("paper-ct").forward_model()) is CTForwardModel
     with pytest.raises(Exception):
         TableSpec(model="dubins", forward_kind="ct-heading")
+
+
+def test_tight_table_round_trip_and_lookup(tmp_path):
+    from premonitor.table import TablePredictor, load_table, precompute, save_table
+    from premonitor.table.spec import TableSpec as Spec
+    spec = Spec(forward_kind="ct-heading", speed_min=14.0, speed_max=15.0, speed_cell=0.5,
+                inputs=(("turn_rate", -0.3, 0.3, 3),))
+    path = tmp_path / "tight.npz"
+    save_table(precompute(spec, workers=1, progress=False), path)
+    table = load_table(path)
+    assert table.spec == spec and table.spec.to_dict()["forward_kind"] == "ct-heading"
+    # the stored sets are the engine's with the hooks, and tighter than the plain spec's at 6 s
+    plain = compute_reach_sets(CTForwardModel(), [14.0], [14.5], [[0.0]], 15, 0.4)
+    k = int(np.argmin(np.abs(table.grid_points[:, 0])))
+    assert polygon_area(table.vertices[0, k, 14, 0]) < 0.6 * polygon_area(plain.vertices[0, 14, 0])
+    # the kernel: a straight flight at 14.2 m/s is at x = 85.2 m at 6 s (world frame: origin (100, 50), heading
+    # pi / 2), so a small obstacle there meets grid point k's 6 s set; one at body (40, 60) m does not (the plain
+    # set reaches it)
+    from premonitor.geometry.obstacles import ObstacleSet, square
+    obstacles = ObstacleSet((square(100.0, 50.0 + 85.2, 1.0, "ahead"), square(100.0 - 60.0, 50.0 + 40.0, 1.0, "side")))
+    hits, _ = TablePredictor(table).hits(np.array([100.0, 50.0]), np.pi / 2, 14.2, obstacles, 15)
+    assert hits[14, k, 0] and not hits[14, k, 1]
+    assert points_in_polygons(plain.vertices[0, 14], np.array([[40.0, 60.0]])).all()
