@@ -24,26 +24,35 @@ def parse_horizons(text: str) -> tuple[float, ...]:
     return values
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite float > 0."""
+def _float_in(text: str, accept, what: str) -> float:
+    """``float(text)`` if ``accept(value)``, else argparse.ArgumentTypeError saying it ``must be {what}``."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be positive and finite")
+    if not accept(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {what}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    return _float_in(text, lambda v: math.isfinite(v) and v > 0, "positive and finite")
+
+
+def nonneg_float(text: str) -> float:
+    """argparse type: a finite float >= 0."""
+    return _float_in(text, lambda v: math.isfinite(v) and v >= 0, "finite and >= 0")
 
 
 def unit_float(text: str) -> float:
     """argparse type: a float in [0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be in [0, 1]")
-    return value
+    return _float_in(text, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+
+
+def unit_open_float(text: str) -> float:
+    """argparse type: a float in (0, 1)."""
+    return _float_in(text, lambda v: 0.0 < v < 1.0, "in (0, 1)")
 
 
 def positive_int(text: str) -> int:

@@ -5,29 +5,7 @@ from __future__ import annotations
 import shlex
 import sys
 
-from premonitor.cli.common import parse_horizons, positive_float, positive_int
-
-
-def nonneg_float(text: str) -> float:
-    import argparse
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (v >= 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text!r} must be finite and >= 0")
-    return v
-
-
-def unit_open_float(text: str) -> float:
-    import argparse
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be in (0, 1)")
-    return v
+from premonitor.cli.common import nonneg_float, parse_horizons, positive_float, positive_int, unit_open_float
 
 
 def register(subparsers) -> None:
