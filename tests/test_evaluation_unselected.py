@@ -89,6 +89,8 @@ def test_unselected_scoring_right_and_wrong_by_construction(tmp_path, small_tabl
     assert {r["fold"] for r in summary["operating_point"]["unselected"]} == {"all", 0, 1}
     assert sorted(d["fold"] for d in summary["data"]) == [0, 1]
     margins = summary["conformal_margins"]
+    # the monitor asks every predictor for every step 1..N: fitted margins must exist at each (no UNKNOWN)
+    assert all(set(st) == {"OK"} for st in summary["t0_status"].values()), summary["t0_status"]
     assert set(margins) == {"0", "1"} and all(math.isfinite(v) for m in margins.values()
                                                   for v in m["at_horizon_m"].values())
     u = summary["unselected"]

@@ -245,6 +245,7 @@ class _Context:
         for fold in sorted(set(self.fold_of.values())):
             at, within = self.conformal_margin(fold, self.alpha)
             out[str(fold)] = {"alpha": self.alpha, "calibration_rows": self._calibration_for(fold).rows(),
-                              "at_horizon_m": {f"{n * self.config.h:g}": v for n, v in at.items()},
-                              "within_horizon_m": {f"{n * self.config.h:g}": v for n, v in within.items()}}
+                              "at_horizon_m": {f"{n * self.config.h:g}": at[n] for n in self.config.horizon_steps},
+                              "within_horizon_m": {f"{n * self.config.h:g}": within[n]
+                                                   for n in self.config.horizon_steps}}
         return out

@@ -379,12 +379,17 @@ def _truth(track: Track, i0: int, steps, verts: np.ndarray) -> tuple[np.ndarray,
 
 def calibration_residuals(tracks: list[Track], passes: list[TrackPass], model, grid: InputGrid,
                           config: ProtocolConfig):
-    """Constant-turn residuals (m) at every tick of every flight, for split-conformal fits."""
+    """Constant-turn residuals (m) at every tick of every flight, for split-conformal fits.
+
+    Fitted at every step ``1..N`` of the longest horizon, not only at the horizons: the monitor asks
+    predictors for every step (alert levels, time to violation), and a margin missing for a step would
+    make the predictor fail there.
+    """
     from premonitor.evaluation.methods import Calibration
     from premonitor.prediction.baselines import ConstantTurnPredictor
     ct = ConstantTurnPredictor(model, config.h)
-    steps = config.horizon_steps
-    nmax = max(steps)
+    nmax = max(config.horizon_steps)
+    steps = range(1, nmax + 1)
     cal = Calibration()
     for ti, (track, tp) in enumerate(zip(tracks, passes)):
         at = {n: [] for n in steps}
