@@ -28,9 +28,11 @@ import numpy as np
 from premonitor.cli.demo import demo_track_path
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.io.track import read_track
-from premonitor.table import TablePredictor, load_table, precompute, preset, save_table
+from premonitor.table import TablePredictor, load_table, preset
 from premonitor.table.cache import cached_preset_table
 from premonitor.table.spec import TableSpec
+
+from _timing import timed_precompute
 
 
 def _time(predictor, states, sigmas, grid, weights, obstacle_sets, repeat):
@@ -58,12 +60,7 @@ def main() -> None:
     else:
         spec = TableSpec.from_toml(args.spec) if args.spec else preset(args.preset)
         with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "table.npz"
-            started = time.perf_counter()
-            table = precompute(spec, workers=args.workers, progress=False)
-            computed = time.perf_counter() - started
-            save_table(table, path)
-            size = path.stat().st_size
+            table, computed, _, size = timed_precompute(spec, args.workers, Path(tmp) / "table.npz")
         modes = 2 if spec.manoeuvre_probability > 0 else 1
         print(f"table {args.spec or args.preset}: {spec.cells} cells x {modes} mode(s), {spec.steps} steps, "
               f"{args.workers} workers")

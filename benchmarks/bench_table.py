@@ -25,7 +25,9 @@ from premonitor.cli.demo import demo_track_path
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.io.track import read_track
 from premonitor.prediction.sampling import SamplingPredictor
-from premonitor.table import TablePredictor, load_table, precompute, preset, save_table
+from premonitor.table import TablePredictor, load_table, preset
+
+from _timing import timed_precompute
 
 
 def main() -> None:
@@ -38,12 +40,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "table.npz"
-        started = time.perf_counter()
-        table = precompute(spec, workers=args.workers, progress=False)
-        computed = time.perf_counter() - started
-        save_table(table, path)
-        total = time.perf_counter() - started
-        size = path.stat().st_size
+        table, computed, total, size = timed_precompute(spec, args.workers, path)
         loads = []
         for _ in range(5):
             t0 = time.perf_counter()
