@@ -40,27 +40,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from premonitor.models.ct import CTForwardModel
+from premonitor.reachability.heading import drift_position_support, sup_abs_cos_sin, sup_cos
+
+__all__ = ["CTHeadingForwardModel", "sup_cos", "sup_abs_cos_sin"]
 
 _PAD = 1e-9
-
-
-def sup_cos(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """``sup cos(phi - theta)`` over ``phi`` in ``[phi_lo, phi_hi]`` (broadcast), exact up to rounding."""
-    width = phi_hi - phi_lo
-    t = np.mod(theta - phi_lo, 2 * np.pi)
-    inside = (width >= 2 * np.pi) | (t <= width)
-    ends = np.maximum(np.cos(phi_lo - theta), np.cos(phi_hi - theta))
-    return np.where(inside, 1.0, ends)
-
-
-def sup_abs_cos_sin(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """``sup |cos(phi - theta)| + |sin(phi - theta)|`` over ``phi`` in ``[phi_lo, phi_hi]``."""
-    best = None
-    for m in range(4):
-        # |c| + |s| of alpha = theta - phi is sqrt 2 max_m cos(alpha - pi/4 - m pi/2) = cos(phi - (theta - pi/4 - m pi/2))
-        v = sup_cos(phi_lo, phi_hi, theta - np.pi / 4 - m * np.pi / 2)
-        best = v if best is None else np.maximum(best, v)
-    return math.sqrt(2.0) * best
 
 
 @dataclass(frozen=True)
@@ -71,6 +55,9 @@ class CTHeadingForwardModel(CTForwardModel):
     """
 
     h: float = 0.4
+    drift_program: bool = True
+    alpha_cells: int = 8192
+    rows_per_drift: int = 16
 
     def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
@@ -95,7 +82,21 @@ class CTHeadingForwardModel(CTForwardModel):
 
     def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                          directions: np.ndarray) -> np.ndarray:
-        """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``."""
+        """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``:
+        the smaller of the heading-sector bound (:meth:`sector_support`) and, with ``drift_program``, the
+        turn-drift dynamic program (:func:`premonitor.reachability.heading.drift_position_support`)."""
+        sector = self.sector_support(step, low, high, inputs, directions)
+        if not self.drift_program or self.parameters.turn_rate_drift <= 0:
+            return sector
+        p = self.parameters
+        program = drift_position_support(step, low, high, np.asarray(inputs, dtype=float)[:, 0], directions, self.h,
+                                         p.turn_rate_drift, p.velocity_disturbance, self.alpha_cells,
+                                         self.rows_per_drift)
+        return np.minimum(sector, program)
+
+    def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                       directions: np.ndarray) -> np.ndarray:
+        """Heading-sector bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based; module docstring)."""
         h = self.h
         W = self.parameters.velocity_disturbance
         d = np.asarray(directions, dtype=float)

@@ -1,0 +1,276 @@
+"""Sound support functions of turn-drift heading paths by dynamic programming (issue 11).
+
+A vehicle that moves at unit speed with turn rate ``Omega`` (rad/s), constant over each step
+of ``h`` seconds and changed by at most ``drift`` between steps, moves in step ``i`` by
+``h sinc(a_i / 2) (cos, sin)(psi_{i-1} + a_i / 2)`` with ``a_i = h Omega_{i-1}`` and heading
+``psi_i = psi_{i-1} + a_i`` (the exact constant-turn chord).  For ``r`` steps from turn rate
+``Omega`` the value::
+
+    Phi_r(alpha, Omega) = sup over drift sequences of  sum_{i=1..r} h sinc(a_i / 2) cos(alpha + psi_{i-1} + a_i / 2)
+
+is the support function, in the direction at angle ``-alpha``, of the unit-speed positions
+reachable in ``r`` steps.  It obeys the dynamic program::
+
+    Phi_r(alpha, Omega) = h sinc(h Omega / 2) cos(alpha + h Omega / 2) + sup_{|u| <= 1} Phi_{r-1}(alpha + h Omega, Omega + drift u)
+
+:class:`TurnDriftSupport` solves it on cells, not points, so every value is an upper bound:
+the heading circle is cut into ``alpha_cells`` cells of width ``dA = 2 pi / alpha_cells`` and the turn
+rate into rows of width ``dO >= drift / rows_per_drift`` (``rows_per_drift dO >= drift``,
+checked in exact rational arithmetic), so that one drift step moves a row onto exactly
+``rows_per_drift`` rows either side.  For a cell ``A x O``:
+
+- the reward is bounded over the whole cell (the sinc over the row's turn rates, the cosine
+  over ``A + h O / 2``, sup taken exactly, padded by ``1e-13``);
+- the successors ``{alpha + h Omega} x {Omega + drift u}`` lie in the alpha cells
+  ``i + floor(h o / dA) .. i + 1 + floor(h (o + dO) / dA)`` (margins of ``1e-7`` cells) times
+  rows ``k - K .. k + K``; the value is the reward plus the largest successor value;
+- rows beyond the table are ``+inf`` (no bound), so a table too small is never unsound;
+- every layer adds ``1e-13 + 1e-15 |Phi|`` for the rounding of the sum.
+
+By induction ``Phi_r^cell >= sup over the cell of Phi_r``.  The error is discretisation
+only: a heading blur of about ``2 dA + h dO`` per step, i.e. at the defaults
+(``alpha_cells`` 8192, 16 rows per drift) ``Phi_15`` is at most about 0.12 m per 1 m/s of
+speed above the exact value (measured: ``benchmarks/bench_reach_tightness.py``).
+
+Only the columns (all rows, every layer) at the query angles are kept.  The whole DP costs
+about a second per 8192 x 1000 cells and 15 layers; results are cached per process.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+from functools import lru_cache
+
+import numpy as np
+from scipy.ndimage import maximum_filter1d
+
+_TWO_PI = 2.0 * math.pi
+
+
+def sup_cos(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray | float = 0.0) -> np.ndarray:
+    """``sup cos(phi - theta)`` over ``phi`` in ``[phi_lo, phi_hi]`` (broadcast), exact up to rounding."""
+    width = phi_hi - phi_lo
+    t = np.mod(theta - phi_lo, _TWO_PI)
+    inside = (width >= _TWO_PI) | (t <= width)
+    ends = np.maximum(np.cos(phi_lo - theta), np.cos(phi_hi - theta))
+    return np.where(inside, 1.0, ends)
+
+
+def sup_abs_cos_sin(phi_lo: np.ndarray, phi_hi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``sup |cos(phi - theta)| + |sin(phi - theta)|`` over ``phi`` in ``[phi_lo, phi_hi]``."""
+    best = None
+    for m in range(4):
+        # |c| + |s| of alpha = theta - phi is sqrt 2 max_m cos(alpha - pi/4 - m pi/2) = cos(phi - (theta - pi/4 - m pi/2))
+        v = sup_cos(phi_lo, phi_hi, theta - np.pi / 4 - m * np.pi / 2)
+        best = v if best is None else np.maximum(best, v)
+    return math.sqrt(2.0) * best
+
+
+def _row_window_max(x: np.ndarray, K: int) -> np.ndarray:
+    """``out[k] = max(x[k - K .. k + K])`` along axis 0, ``+inf`` where the window leaves the array."""
+    n = x.shape[0]
+    pad = np.full((n + 2 * K,) + x.shape[1:], np.inf)
+    pad[K:K + n] = x
+    span, acc = 1, pad                   # acc[k] = max(pad[k .. k + span - 1])
+    while 2 * span <= 2 * K + 1:
+        acc = np.maximum(acc[: len(acc) - span], acc[span:])
+        span *= 2
+    rest = 2 * K + 1 - span              # cover the remaining rows with a second, shifted window
+    if rest > 0:
+        return np.maximum(acc[:n], acc[rest:rest + n])
+    return acc[:n].copy()
+
+
+def _sinc(x: np.ndarray) -> np.ndarray:
+    safe = np.where(x == 0, 1.0, x)
+    return np.where(x == 0, 1.0, np.sin(safe) / safe)
+
+
+class TurnDriftSupport:
+    """Upper bounds of ``Phi_r(alpha, Omega)`` (module docstring) at chosen angles, every turn-rate row.
+
+    Parameters
+    ----------
+    h : float
+        Step (s).
+    drift : float
+        Largest change of the turn rate between steps (rad/s), > 0.
+    omega_max : float
+        The table covers turn rates in ``[-omega_max, omega_max]``; beyond it the bound is ``inf``.
+    layers : int
+        Largest number of steps ``r``.
+    angles : array_like
+        Angles ``alpha`` (rad, any real) at which the columns are kept.
+    alpha_cells, rows_per_drift : int
+        Resolution (heading cells around the circle; turn-rate rows per drift).
+
+    Attributes
+    ----------
+    columns : ndarray ``(layers + 1, n_angles, n_rows)``
+        ``columns[r, j, k] >= sup Phi_r(alpha, Omega)`` over ``alpha`` within ``1e-9`` of
+        ``angles[j]`` and ``Omega`` in row ``k`` (``columns[0] = 0``).
+    """
+
+    def __init__(self, h: float, drift: float, omega_max: float, layers: int, angles,
+                 alpha_cells: int = 8192, rows_per_drift: int = 16) -> None:
+        if not (h > 0 and drift > 0 and omega_max >= 0 and layers >= 1):
+            raise ValueError("need h > 0, drift > 0, omega_max >= 0, layers >= 1")
+        if h * (omega_max + drift) >= math.pi:
+            raise ValueError("a step's turn must stay below pi")
+        self.h, self.drift, self.layers = float(h), float(drift), int(layers)
+        K = int(rows_per_drift)
+        dO = float(np.nextafter(drift / K, np.inf))
+        while Fraction(dO) * K < Fraction(float(drift)):         # exact: K rows span at least one drift
+            dO = float(np.nextafter(dO, np.inf))
+        self.K, self.dO = K, dO
+        half_rows = int(math.ceil(omega_max / dO)) + 1
+        self.k0 = half_rows                                         # row k: [(k - k0) dO, (k - k0 + 1) dO]
+        n_rows = 2 * half_rows
+        M = int(alpha_cells)
+        dA = _TWO_PI / M
+        self.M, self.dA = M, dA
+        self.angles = np.mod(np.asarray(angles, dtype=float).ravel(), _TWO_PI)
+        o_lo = (np.arange(n_rows) - half_rows) * dO
+        o_hi = o_lo + dO
+        o_lo = np.nextafter(o_lo, -np.inf)
+        o_hi = np.nextafter(o_hi, np.inf)
+        self.omega_low, self.omega_high = o_lo, o_hi
+        # reward: h sinc(h Omega / 2) cos(alpha + h Omega / 2), bounded over each cell
+        half_lo = np.where((o_lo <= 0) & (o_hi >= 0), 0.0, np.minimum(np.abs(o_lo), np.abs(o_hi))) * (0.5 * h)
+        half_hi = np.maximum(np.abs(o_lo), np.abs(o_hi)) * (0.5 * h)
+        sinc_max = np.minimum(_sinc(half_lo) + 1e-15, 1.0)[:, None]
+        sinc_min = np.maximum(_sinc(half_hi) - 1e-15, 0.0)[:, None]
+        a_lo = np.arange(M) * dA
+        c_lo = a_lo[None, :] + (0.5 * h * o_lo)[:, None] - 1e-12
+        c_hi = a_lo[None, :] + dA + (0.5 * h * o_hi)[:, None] + 1e-12
+        cmax = np.minimum(sup_cos(c_lo, c_hi) + 1e-15, 1.0)
+        del c_lo, c_hi
+        reward = h * np.where(cmax >= 0, sinc_max * cmax, sinc_min * cmax) + 1e-13
+        del cmax
+        # successor alpha cells of row k: i + s_lo[k] .. i + s_lo[k] + L - 1
+        s_lo = np.floor(h * o_lo / dA - 1e-7).astype(np.int64)
+        s_hi = 1 + np.floor(h * o_hi / dA + 1e-7).astype(np.int64)
+        L = int((s_hi - s_lo).max()) + 1
+        start = np.mod(s_lo, M)
+        # query cells: every cell within 1e-9 of an angle
+        q_lo = np.floor((self.angles - 1e-9) / dA).astype(np.int64) % M
+        q_hi = np.floor((self.angles + 1e-9) / dA).astype(np.int64) % M
+        cols = np.zeros((self.layers + 1, len(self.angles), n_rows))
+        prev = None
+        ext = np.empty((n_rows, 2 * M + L))
+        for r in range(1, self.layers + 1):
+            if prev is None:
+                cur = reward
+            else:
+                best = _row_window_max(prev, K)                 # max over rows k - K .. k + K
+                ext[:, :M] = best
+                ext[:, M:2 * M] = best
+                ext[:, 2 * M:] = best[:, :L]
+                win = ext[:, : 2 * M].copy()                    # win[:, c] = max of best[:, c .. c + L - 1] (mod M)
+                for t in range(1, L):
+                    np.maximum(win, ext[:, t:t + 2 * M], out=win)
+                cur = np.empty_like(reward)
+                for k in range(n_rows):                         # row k's successors start at column i + s_lo[k]
+                    np.add(reward[k], win[k, start[k]:start[k] + M], out=cur[k])
+                cur += 1e-13 + 1e-15 * np.abs(cur)
+            cols[r] = np.maximum(cur[:, q_lo], cur[:, q_hi]).T
+            prev = cur
+        self.columns = cols
+
+    def rows(self, omega_low: np.ndarray, omega_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows ``(k_lo, k_hi)`` covering ``[omega_low, omega_high]`` (``-1`` / ``n_rows`` where beyond the table)."""
+        n = self.columns.shape[2]
+        k_lo = np.floor(np.asarray(omega_low, dtype=float) / self.dO - 1e-7).astype(np.int64) + self.k0
+        k_hi = np.floor(np.asarray(omega_high, dtype=float) / self.dO + 1e-7).astype(np.int64) + self.k0
+        return np.clip(k_lo, -1, n), np.clip(k_hi, -1, n)
+
+    def window_max(self, r: int, half_width: int) -> np.ndarray:
+        """``(n_angles, n_rows)``: the largest ``columns[r]`` over rows ``k - half_width .. k + half_width``."""
+        c = self.columns[r]
+        if half_width <= 0:
+            return c
+        return maximum_filter1d(c, size=2 * half_width + 1, axis=1, mode="constant", cval=np.inf)
+
+
+@lru_cache(maxsize=8)
+def _cached(h: float, drift: float, omega_max: float, layers: int, angles: bytes,
+            alpha_cells: int, rows_per_drift: int) -> TurnDriftSupport:
+    return TurnDriftSupport(h, drift, omega_max, layers, np.frombuffer(angles), alpha_cells, rows_per_drift)
+
+
+def turn_drift_support(h: float, drift: float, omega_max: float, layers: int, angles,
+                       alpha_cells: int = 8192, rows_per_drift: int = 16) -> TurnDriftSupport:
+    """A :class:`TurnDriftSupport`, cached per process (``omega_max`` rounded up to 0.25 rad/s, ``layers`` to 16)."""
+    omega_max = math.ceil(max(omega_max, 0.0) / 0.25 + 1e-12) * 0.25
+    layers = max(16, int(math.ceil(layers / 8)) * 8)
+    a = np.ascontiguousarray(np.asarray(angles, dtype=float).ravel())
+    return _cached(float(h), float(drift), float(omega_max), layers, a.tobytes(), int(alpha_cells), int(rows_per_drift))
+
+
+def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0: np.ndarray,
+                           directions: np.ndarray, h: float, drift: float, velocity_disturbance: float,
+                           alpha_cells: int = 8192, rows_per_drift: int = 16) -> np.ndarray:
+    """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based) of Ex. 5.1's CT model.
+
+    The model: position ``p``, velocity ``v`` (fixed frame), turn rate ``Omega``; each step
+    moves ``p`` by the constant-turn chord of ``v`` over ``h``, turns ``v`` by ``h Omega``,
+    then adds ``w`` in ``[-W, W]^2`` (fixed frame) to ``v`` and ``drift u``, ``|u| <= 1``, to
+    ``Omega``.  ``low``, ``high`` ``(B, 4)``: the initial box of ``(x, vx, y, vy)``;
+    ``omega0`` ``(B,)`` the initial turn rates (points); ``directions`` ``(D, 2)`` unit vectors.
+
+    With ``n = step + 1`` steps and ``v_0 = (vx, vy)``, the position is linear in ``p_0``,
+    ``v_0`` and the ``w_j`` for each turn sequence::
+
+        d . p_n = d . p_0 + vx A(d) + vy A(d rotated by -pi/2) + sum_{j=1}^{n-1} mu_j . w_j
+
+    where ``A`` is the unit-speed path sum of :class:`TurnDriftSupport` from ``Omega_0``
+    (``alpha = -theta``, ``d = (cos theta, sin theta)``), and ``mu_j . w_j <= W |mu_j|_1 =
+    W sqrt 2 max_m (a unit-speed path sum from time j at angle pi/4 + m pi/2 - theta)`` with
+    ``Omega_j`` anywhere in ``Omega_0 +- j drift``.  Each term is bounded by its own supremum
+    over the turn sequences (each term's own heading path stays coupled over time, which the
+    sector bound of :mod:`premonitor.models.ctheading` does not; the terms are decoupled from
+    each other), and ``vx``, ``vy`` at the box's ends.  The sum is padded by ``1e-9`` of its
+    magnitude.
+    """
+    n = int(step) + 1
+    d = np.asarray(directions, dtype=float)
+    theta = np.arctan2(d[:, 1], d[:, 0])
+    D = len(theta)
+    offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
+    angles = (offsets[None, :] - theta[:, None]).ravel()             # (D * 7,)
+    omega0 = np.asarray(omega0, dtype=float).ravel()
+    W = float(velocity_disturbance)
+    tds = turn_drift_support(h, drift, float(np.max(np.abs(omega0))) + (n + 1) * drift, n, angles,
+                             alpha_cells, rows_per_drift)
+    k_lo, k_hi = tds.rows(omega0, omega0)
+    n_rows = tds.columns.shape[2]
+    inside = (k_lo >= 0) & (k_hi < n_rows)
+    k_lo, k_hi = np.clip(k_lo, 0, n_rows - 1), np.clip(k_hi, 0, n_rows - 1)
+
+    def at(values):   # (n_angles, n_rows) -> (B, D, 7), the larger of the two rows of each omega0
+        v = np.maximum(values[:, k_lo], values[:, k_hi])           # (n_angles, B)
+        return v.T.reshape(-1, D, 7)
+
+    main = at(tds.columns[n])
+    A, Bp, Bm = main[..., 0], main[..., 1], main[..., 2]
+    vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
+    total = np.maximum(vx_lo * A, vx_hi * A)                          # vx in [vx_lo, vx_hi], vx_lo >= 0
+    inside &= low[:, 1] >= 0
+    vy_lo, vy_hi = low[:, 3:4], high[:, 3:4]
+    cand = []
+    for vy in (vy_lo, vy_hi, np.where((vy_lo <= 0) & (vy_hi >= 0), 0.0, vy_lo)):
+        cand.append(np.where(vy >= 0, vy * Bp, -vy * Bm))
+    total = total + np.maximum(np.maximum(cand[0], cand[1]), cand[2])
+    scale = np.abs(vx_hi) * np.abs(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (np.abs(Bp) + np.abs(Bm))
+    if W > 0:
+        for j in range(1, n):
+            w = at(tds.window_max(n - j, j * tds.K))[..., 3:].max(axis=2)   # (B, D)
+            total = total + W * math.sqrt(2.0) * w
+            scale = scale + W * math.sqrt(2.0) * np.abs(w)
+    px = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+    py = np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+    total = total + px + py
+    scale = scale + np.abs(px) + np.abs(py) + 1.0
+    total = total + 1e-9 * scale
+    return np.where(inside[:, None] & np.isfinite(total), total, np.inf)
