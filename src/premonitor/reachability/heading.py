@@ -82,6 +82,68 @@ def _row_window_max(x: np.ndarray, K: int) -> np.ndarray:
     return acc[:n].copy()
 
 
+def _rows(n_rows: int, half_rows: int, dO: float) -> tuple[np.ndarray, np.ndarray]:
+    """Turn-rate rows ``[(k - half_rows) dO, (k - half_rows + 1) dO]``, rounded outward."""
+    o_lo = (np.arange(n_rows) - half_rows) * dO
+    return np.nextafter(o_lo, -np.inf), np.nextafter(o_lo + dO, np.inf)
+
+
+def _query_cells(angles: np.ndarray, dA: float, M: int) -> tuple[np.ndarray, np.ndarray]:
+    """Heading cells within ``1e-9`` of each angle (two where an angle is on a cell edge)."""
+    a = np.mod(angles, _TWO_PI)
+    return (np.floor((a - 1e-9) / dA).astype(np.int64) % M, np.floor((a + 1e-9) / dA).astype(np.int64) % M)
+
+
+def _reward(h: float, M: int, o_lo: np.ndarray, o_hi: np.ndarray) -> np.ndarray:
+    """``(rows, M)``: upper bounds of ``h sinc(h Omega / 2) cos(alpha + h Omega / 2)`` over each cell."""
+    dA = _TWO_PI / M
+    half_lo = np.where((o_lo <= 0) & (o_hi >= 0), 0.0, np.minimum(np.abs(o_lo), np.abs(o_hi))) * (0.5 * h)
+    half_hi = np.maximum(np.abs(o_lo), np.abs(o_hi)) * (0.5 * h)
+    sinc_max = np.minimum(_sinc(half_lo) + 1e-15, 1.0)[:, None]
+    sinc_min = np.maximum(_sinc(half_hi) - 1e-15, 0.0)[:, None]
+    a_lo = np.arange(M) * dA
+    c_lo = a_lo[None, :] + (0.5 * h * o_lo)[:, None] - 1e-12
+    c_hi = a_lo[None, :] + dA + (0.5 * h * o_hi)[:, None] + 1e-12
+    cmax = np.minimum(sup_cos(c_lo, c_hi) + 1e-15, 1.0)
+    del c_lo, c_hi
+    return h * np.where(cmax >= 0, sinc_max * cmax, sinc_min * cmax) + 1e-13
+
+
+def _run_dp(h: float, M: int, o_lo: np.ndarray, o_hi: np.ndarray, K: int, layers: int,
+            q_lo: np.ndarray, q_hi: np.ndarray) -> np.ndarray:
+    """The cell dynamic program (module docstring); ``(layers + 1, n_queries, rows)`` values at the query cells."""
+    dA = _TWO_PI / M
+    n_rows = len(o_lo)
+    reward = _reward(h, M, o_lo, o_hi)
+    # successor alpha cells of row k: i + s_lo[k] .. i + s_lo[k] + L - 1
+    s_lo = np.floor(h * o_lo / dA - 1e-7).astype(np.int64)
+    s_hi = 1 + np.floor(h * o_hi / dA + 1e-7).astype(np.int64)
+    span = int((s_hi - s_lo).max()) + 1
+    start = np.mod(s_lo, M)
+    out = np.zeros((layers + 1, len(q_lo), n_rows))
+    prev = None
+    ext = np.empty((n_rows, 2 * M + span))
+    for r in range(1, layers + 1):
+        if prev is None:
+            cur = reward
+        else:
+            best = _row_window_max(prev, K)               # rows k - K .. k + K
+            ext[:, :M] = best
+            ext[:, M:2 * M] = best
+            ext[:, 2 * M:] = best[:, :span]
+            del best
+            win = ext[:, : 2 * M].copy()                  # win[:, c] = max of best[:, c .. c + span - 1] (mod M)
+            for t in range(1, span):
+                np.maximum(win, ext[:, t:t + 2 * M], out=win)
+            cur = np.empty_like(reward)
+            for k in range(n_rows):                       # row k's successors start at column i + s_lo[k]
+                np.add(reward[k], win[k, start[k]:start[k] + M], out=cur[k])
+            cur += 1e-13 + 1e-15 * np.abs(cur)
+        out[r] = np.maximum(cur[:, q_lo], cur[:, q_hi]).T
+        prev = cur
+    return out
+
+
 def _sinc(x: np.ndarray) -> np.ndarray:
     safe = np.where(x == 0, 1.0, x)
     return np.where(x == 0, 1.0, np.sin(safe) / safe)
@@ -131,51 +193,10 @@ class TurnDriftSupport:
         dA = _TWO_PI / M
         self.M, self.dA = M, dA
         self.angles = np.mod(np.asarray(angles, dtype=float).ravel(), _TWO_PI)
-        o_lo = (np.arange(n_rows) - half_rows) * dO
-        o_hi = o_lo + dO
-        o_lo = np.nextafter(o_lo, -np.inf)
-        o_hi = np.nextafter(o_hi, np.inf)
+        o_lo, o_hi = _rows(n_rows, half_rows, dO)
         self.omega_low, self.omega_high = o_lo, o_hi
-        # reward: h sinc(h Omega / 2) cos(alpha + h Omega / 2), bounded over each cell
-        half_lo = np.where((o_lo <= 0) & (o_hi >= 0), 0.0, np.minimum(np.abs(o_lo), np.abs(o_hi))) * (0.5 * h)
-        half_hi = np.maximum(np.abs(o_lo), np.abs(o_hi)) * (0.5 * h)
-        sinc_max = np.minimum(_sinc(half_lo) + 1e-15, 1.0)[:, None]
-        sinc_min = np.maximum(_sinc(half_hi) - 1e-15, 0.0)[:, None]
-        a_lo = np.arange(M) * dA
-        c_lo = a_lo[None, :] + (0.5 * h * o_lo)[:, None] - 1e-12
-        c_hi = a_lo[None, :] + dA + (0.5 * h * o_hi)[:, None] + 1e-12
-        cmax = np.minimum(sup_cos(c_lo, c_hi) + 1e-15, 1.0)
-        del c_lo, c_hi
-        reward = h * np.where(cmax >= 0, sinc_max * cmax, sinc_min * cmax) + 1e-13
-        del cmax
-        # successor alpha cells of row k: i + s_lo[k] .. i + s_lo[k] + L - 1
-        s_lo = np.floor(h * o_lo / dA - 1e-7).astype(np.int64)
-        s_hi = 1 + np.floor(h * o_hi / dA + 1e-7).astype(np.int64)
-        L = int((s_hi - s_lo).max()) + 1
-        start = np.mod(s_lo, M)
-        # query cells: every cell within 1e-9 of an angle
-        q_lo = np.floor((self.angles - 1e-9) / dA).astype(np.int64) % M
-        q_hi = np.floor((self.angles + 1e-9) / dA).astype(np.int64) % M
-        cols = np.zeros((self.layers + 1, len(self.angles), n_rows))
-        prev = None
-        ext = np.empty((n_rows, 2 * M + L))
-        for r in range(1, self.layers + 1):
-            if prev is None:
-                cur = reward
-            else:
-                best = _row_window_max(prev, K)                 # max over rows k - K .. k + K
-                ext[:, :M] = best
-                ext[:, M:2 * M] = best
-                ext[:, 2 * M:] = best[:, :L]
-                win = ext[:, : 2 * M].copy()                    # win[:, c] = max of best[:, c .. c + L - 1] (mod M)
-                for t in range(1, L):
-                    np.maximum(win, ext[:, t:t + 2 * M], out=win)
-                cur = np.empty_like(reward)
-                for k in range(n_rows):                         # row k's successors start at column i + s_lo[k]
-                    np.add(reward[k], win[k, start[k]:start[k] + M], out=cur[k])
-                cur += 1e-13 + 1e-15 * np.abs(cur)
-            cols[r] = np.maximum(cur[:, q_lo], cur[:, q_hi]).T
-            prev = cur
+        q_lo, q_hi = _query_cells(self.angles, dA, M)
+        cols = _run_dp(h, M, o_lo, o_hi, K, self.layers, q_lo, q_hi)     # (layers + 1, n_angles, rows)
         self.columns = cols
 
     def rows(self, omega_low: np.ndarray, omega_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -202,10 +223,14 @@ def _cached(h: float, drift: float, omega_max: float, layers: int, angles: bytes
 def turn_drift_support(h: float, drift: float, omega_max: float, layers: int, angles,
                        alpha_cells: int = 8192, rows_per_drift: int = 16) -> TurnDriftSupport:
     """A :class:`TurnDriftSupport`, cached per process (``omega_max`` rounded up to 0.25 rad/s, ``layers`` to 16)."""
+    return _cached(*_key(h, drift, omega_max, layers, angles, alpha_cells, rows_per_drift))
+
+
+def _key(h, drift, omega_max, layers, angles, alpha_cells, rows_per_drift) -> tuple:
     omega_max = math.ceil(max(omega_max, 0.0) / 0.25 + 1e-12) * 0.25
     layers = max(16, int(math.ceil(layers / 8)) * 8)
     a = np.ascontiguousarray(np.asarray(angles, dtype=float).ravel())
-    return _cached(float(h), float(drift), float(omega_max), layers, a.tobytes(), int(alpha_cells), int(rows_per_drift))
+    return float(h), float(drift), float(omega_max), layers, a.tobytes(), int(alpha_cells), int(rows_per_drift)
 
 
 def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0: np.ndarray,
@@ -241,8 +266,9 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     angles = (offsets[None, :] - theta[:, None]).ravel()             # (D * 7,)
     omega0 = np.asarray(omega0, dtype=float).ravel()
     W = float(velocity_disturbance)
-    tds = turn_drift_support(h, drift, float(np.max(np.abs(omega0))) + (n + 1) * drift, n, angles,
-                             alpha_cells, rows_per_drift)
+    key = _key(h, drift, float(np.max(np.abs(omega0))) + (max(n, 16) + 1) * drift, n, angles, alpha_cells,
+               rows_per_drift)
+    tds = _cached(*key)
     k_lo, k_hi = tds.rows(omega0, omega0)
     n_rows = tds.columns.shape[2]
     inside = (k_lo >= 0) & (k_hi < n_rows)
@@ -261,7 +287,8 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     cand = []
     for vy in (vy_lo, vy_hi, np.where((vy_lo <= 0) & (vy_hi >= 0), 0.0, vy_lo)):
         cand.append(np.where(vy >= 0, vy * Bp, -vy * Bm))
-    total = total + np.maximum(np.maximum(cand[0], cand[1]), cand[2])
+    vy_part = np.maximum(np.maximum(cand[0], cand[1]), cand[2])
+    total = total + vy_part
     scale = np.abs(vx_hi) * np.abs(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (np.abs(Bp) + np.abs(Bm))
     if W > 0:
         for j in range(1, n):
@@ -274,3 +301,4 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     scale = scale + np.abs(px) + np.abs(py) + 1.0
     total = total + 1e-9 * scale
     return np.where(inside[:, None] & np.isfinite(total), total, np.inf)
+
