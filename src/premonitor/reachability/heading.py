@@ -127,18 +127,24 @@ def _run_dp(h: float, M: int, o_lo: np.ndarray, o_hi: np.ndarray, K: int, layers
         if prev is None:
             cur = reward
         else:
-            best = _row_window_max(prev, K)               # rows k - K .. k + K
-            ext[:, :M] = best
-            ext[:, M:2 * M] = best
-            ext[:, 2 * M:] = best[:, :span]
-            del best
-            win = ext[:, : 2 * M].copy()                  # win[:, c] = max of best[:, c .. c + span - 1] (mod M)
-            for t in range(1, span):
-                np.maximum(win, ext[:, t:t + 2 * M], out=win)
-            cur = np.empty_like(reward)
-            for k in range(n_rows):                       # row k's successors start at column i + s_lo[k]
-                np.add(reward[k], win[k, start[k]:start[k] + M], out=cur[k])
-            cur += 1e-13 + 1e-15 * np.abs(cur)
+            # rows within (r - 1) K of the table's edge see +inf successors: only the band between is computed
+            b0, b1 = (r - 1) * K, n_rows - (r - 1) * K
+            cur = np.full_like(reward, np.inf)
+            if b1 > b0:
+                n_b = b1 - b0
+                best = _row_window_max(prev[b0 - K:b1 + K], K)[K:K + n_b]     # rows k - K .. k + K
+                e = ext[:n_b]
+                e[:, :M] = best
+                e[:, M:2 * M] = best
+                e[:, 2 * M:] = best[:, :span]
+                del best
+                win = e[:, : 2 * M].copy()                # win[:, c] = max of best[:, c .. c + span - 1] (mod M)
+                for t in range(1, span):
+                    np.maximum(win, e[:, t:t + 2 * M], out=win)
+                for k in range(b0, b1):                   # row k's successors start at column i + s_lo[k]
+                    np.add(reward[k], win[k - b0, start[k]:start[k] + M], out=cur[k])
+                band = cur[b0:b1]
+                band += 1e-13 + 1e-15 * np.abs(band)
         out[r] = np.maximum(cur[:, q_lo], cur[:, q_hi]).T
         prev = cur
     return out
@@ -222,12 +228,12 @@ def _cached(h: float, drift: float, omega_max: float, layers: int, angles: bytes
 
 def turn_drift_support(h: float, drift: float, omega_max: float, layers: int, angles,
                        alpha_cells: int = 8192, rows_per_drift: int = 16) -> TurnDriftSupport:
-    """A :class:`TurnDriftSupport`, cached per process (``omega_max`` rounded up to 0.25 rad/s, ``layers`` to 16)."""
+    """A :class:`TurnDriftSupport`, cached per process (``omega_max`` rounded up to 0.05 rad/s, ``layers`` to 16)."""
     return _cached(*_key(h, drift, omega_max, layers, angles, alpha_cells, rows_per_drift))
 
 
 def _key(h, drift, omega_max, layers, angles, alpha_cells, rows_per_drift) -> tuple:
-    omega_max = math.ceil(max(omega_max, 0.0) / 0.25 + 1e-12) * 0.25
+    omega_max = math.ceil(max(omega_max, 0.0) / 0.05 + 1e-9) * 0.05
     layers = max(16, int(math.ceil(layers / 8)) * 8)
     a = np.ascontiguousarray(np.asarray(angles, dtype=float).ravel())
     return float(h), float(drift), float(omega_max), layers, a.tobytes(), int(alpha_cells), int(rows_per_drift)
