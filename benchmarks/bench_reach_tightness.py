@@ -5,8 +5,9 @@ Usage: ``python benchmarks/bench_reach_tightness.py [--samples 100000] [--grid-o
 Table 0 (issue 11): over the ``paper-ct`` grid (every turn rate, speed cells every
 ``--speed-stride`` cells plus both ends; stride 1 = every cell), width of each set in x
 and y over the truly reached width, and set area over the area of the truly reached hull,
-worst and median per step, for today's engine (``paper-ct``) and the heading-sector support
-bounds (``paper-ct-tight``).  The set is what the kernels test: polygon(s) intersected with
+worst and median per step (and the cells of the worst area and the worst width), for today's
+engine (``paper-ct``) and the ``paper-ct-tight`` caps (heading-sector bounds and the turn-drift
+dynamic program of :mod:`premonitor.reachability.heading`, the smaller of the two).  The set is what the kernels test: polygon(s) intersected with
 the position box.  The reference is the convex hull of truly reachable positions: costate-
 optimised extremes in 32 directions over ~900 turn-drift sequences
 (:mod:`premonitor.reachability.extremes`) plus ``--grid-samples`` random adversarial
@@ -97,8 +98,13 @@ def grid_table(args) -> None:
     sets = {}
     for name, spec in (("paper-ct (today)", spec_plain), ("paper-ct-tight", spec_tight)):
         t = time.perf_counter()
+        cfg = ReachConfig(workers=args.workers, max_generators=spec.max_generators)
+        if spec is spec_tight and args.tight_directions:       # a finer support polygon (not the preset's)
+            cfg = ReachConfig(workers=args.workers, max_generators=args.tight_directions // 2,
+                              support_directions=args.tight_directions)
+            name = f"paper-ct-tight D{args.tight_directions}"
         sets[name] = compute_reach_sets(spec.forward_model(), lo_s, hi_s, u0, spec.steps, spec.h, degree=spec.degree,
-                                        config=ReachConfig(workers=args.workers))
+                                        config=cfg)
         print(f"{name}: {len(cells)} cells in {time.perf_counter() - t:.1f} s")
     fm = CTForwardModel()
     rng = np.random.default_rng(11)
@@ -108,6 +114,7 @@ def grid_table(args) -> None:
     ratios = {name: {k: [] for k in steps} for name in sets}
     violations = {name: 0 for name in sets}
     worst_cell = {name: {k: (0.0, 0.0, 0.0) for k in steps} for name in sets}
+    worst_width = {name: {k: (0.0, 0.0, 0.0) for k in steps} for name in sets}
     n_points = 0
     for b, (vl, vh, w) in enumerate(cells):
         ext = ct_extreme_points(fm, vl, vh, w, 15, 0.4, dirs, drifts)
@@ -127,6 +134,7 @@ def grid_table(args) -> None:
                     wx, wy, a = set_geometry(r.vertices[b, k - 1], r.hull_low[b, k - 1], r.hull_high[b, k - 1])
                     ratios[name][k].append((wx / ref_w[0], wy / ref_w[1], a / ref_a))
                     worst_cell[name][k] = max(worst_cell[name][k], (a / ref_a, vl, w))
+                    worst_width[name][k] = max(worst_width[name][k], (max(wx / ref_w[0], wy / ref_w[1]), vl, w))
     print(f"reference: {n_points} truly reachable positions over {len(cells)} cells x 15 steps "
           f"({time.perf_counter() - t0:.0f} s in all)")
     print(f"Table 0: set / truly reached, worst (median) over {len(cells)} cells of the paper-ct grid "
@@ -138,9 +146,10 @@ def grid_table(args) -> None:
             worst, med = a.max(axis=0), np.median(a, axis=0)
             cols = [f"{worst[i]:6.2f} ({med[i]:5.2f})" for i in range(3)]
             tag = f"{violations[name]}" if k == steps[0] else ""
-            wc = worst_cell[name][k]
+            wc, ww = worst_cell[name][k], worst_width[name][k]
             print(f"  {name:<18} {k:>4} {cols[0]:>15} {cols[1]:>15} {cols[2]:>16}  "
-                  f"<= {TARGET_W11[k]:.2f} / {TARGET_A11[k]:.1f}   {tag:>10}   worst area at v {wc[1]:g}, Omega0 {wc[2]:+.2f}")
+                  f"<= {TARGET_W11[k]:.2f} / {TARGET_A11[k]:.1f}   {tag:>10}   worst area at v {wc[1]:g}, Omega0 {wc[2]:+.2f};"
+                  f" width at v {ww[1]:g}, Omega0 {ww[2]:+.2f}")
     # the cell of Flow*'s published figure (Table 1's), against the new reference
     vl, vh, w = 20.0, 20.1, 0.1
     ext = ct_extreme_points(fm, vl, vh, w, 15, 0.4, dirs, drifts)
@@ -167,6 +176,8 @@ def main() -> None:
     ap.add_argument("--speed-stride", type=int, default=40, help="Table 0: every n-th speed cell (1 = all 280)")
     ap.add_argument("--grid-samples", type=int, default=2000, help="Table 0: random trajectories per cell")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--tight-directions", type=int, default=0,
+                    help="Table 0: paper-ct-tight with this many support directions and vertices (0 = the preset's 24)")
     args = ap.parse_args()
     grid_table(args)
     if args.grid_only:
