@@ -1,10 +1,14 @@
-"""Ex. 5.1's CT forward model with heading-sector support bounds (issue 11).
+"""Ex. 5.1's CT forward model with heading-sector and turn-drift support bounds (issue 11).
 
 The dynamics, disturbances and initial box are exactly :class:`CTForwardModel`'s; this
 class only adds the reachability engine's ``position_support`` and ``position_radius``
 hooks (``docs/reachability.md``), which cap the support-function polygons and the
 position hulls.  Taylor models of degree <= 3 in the 14 drift symbols cannot follow
 sin/cos over the +-1.1 rad heading spread of step 15; these bounds follow it.
+``position_support`` is the smaller of the sector bound derived below
+(:meth:`CTHeadingForwardModel.sector_support`, steps taken independently) and the dynamic
+program over (heading, turn rate) of :mod:`premonitor.reachability.heading`, which couples
+the steps (``drift_program=False`` leaves the sector bound alone).
 
 Derivation (body frame of the measurement, ``R(phi)`` the rotation, ``a_n`` the turn of
 step ``n``, ``psi_n = a_1 + ... + a_n``, ``w_j`` the velocity disturbance added after step
