@@ -114,3 +114,19 @@ def test_beyond_the_table_is_no_bound():
     assert np.isfinite(tds.columns[3, 0, tds.k0])
     with pytest.raises(ValueError):
         TurnDriftSupport(H, DRIFT, 10.0, 3, [0.0])
+
+
+def test_batched_hook_matches_the_per_step_bounds():
+    fm = CTHeadingForwardModel()
+    dirs = directions(24)
+    rng = np.random.default_rng(4)
+    v = rng.uniform(0, 30, 40)
+    v[:3] = 0.0
+    low = np.array([fm.initial_box(a, a + 0.1)[0] for a in v])
+    high = np.array([fm.initial_box(a, a + 0.1)[1] for a in v])
+    u0 = rng.uniform(-0.6, 0.6, (40, 1))
+    batched = fm.position_support_steps(15, low, high, u0, dirs)
+    sector = fm.sector_support_steps(15, low, high, u0, dirs)
+    for k in (0, 6, 14):
+        assert np.array_equal(sector[k], fm.sector_support(k, low, high, u0, dirs))
+        assert np.array_equal(batched[k], fm.position_support(k, low, high, u0, dirs))

@@ -174,3 +174,105 @@ class CTHeadingForwardModel(CTForwardModel):
         scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
         total = total + _PAD * (scale[:, None] + 1.0)
         return np.where(ok[:, None], total, np.inf)
+
+    def sector_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                             directions: np.ndarray) -> list[np.ndarray]:
+        """:meth:`sector_support` for steps ``0 .. steps - 1`` in one pass (``steps`` arrays ``(B, D)``).
+
+        The same sums in the same order, carried from step to step (each step's terms do not depend
+        on the last step), so ``O(steps^2)`` interval pairs instead of ``O(steps^3)``.
+        """
+        h = self.h
+        W = self.parameters.velocity_disturbance
+        d = np.asarray(directions, dtype=float)
+        theta = np.arctan2(d[:, 1], d[:, 0])[None, :]
+        B = low.shape[0]
+        v_lo = low[:, 1]
+        ok = v_lo > 0
+        safe = np.where(ok, v_lo, 1.0)
+        beta_lo = np.nextafter(np.arctan2(low[:, 3], safe), -np.inf) - 1e-15
+        beta_hi = np.nextafter(np.arctan2(high[:, 3], safe), np.inf) + 1e-15
+        c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
+                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
+        c_min = np.maximum(v_lo, 0.0)
+        omega0 = np.asarray(inputs, dtype=float)[:, 0]
+        turns = [self.turn_interval(k, omega0) for k in range(steps)]
+        sinc_min = []
+        for a_lo, a_hi in turns:
+            half = 0.5 * np.minimum(np.maximum(np.abs(a_lo), np.abs(a_hi)), np.pi)
+            sinc_min.append(np.maximum(np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
+                                       * (1 - 1e-12), 0.0)[:, None])
+        box = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+        box_y = np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+        box_scale = np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        v_total = np.zeros((B, d.shape[0]))
+        v_scale = np.zeros(B)
+        psi_lo = np.zeros(B)
+        psi_hi = np.zeros(B)
+        per_step, sx_hi, sx_lo, sy_hi, sy_lo, rot_lo, rot_hi = [], [], [], [], [], [], []
+        out = []
+        for k in range(steps):
+            a_lo, a_hi = turns[k]
+            biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
+            ok = ok & (biggest < np.pi)
+            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
+            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            cmax = sup_cos(phi_lo, phi_hi, theta)
+            half = 0.5 * np.minimum(biggest, np.pi)
+            sinc_lo = np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
+            r_hi = h * c_max
+            r_lo = h * np.maximum(sinc_lo * (1 - 1e-12), 0.0) * c_min
+            v_total = v_total + np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
+            v_scale = v_scale + r_hi
+            psi_lo = psi_lo + a_lo
+            psi_hi = psi_hi + a_hi
+            # pairs (j, k), j < k: w_j carried into step k's increment
+            for j in range(k):
+                lo = (rot_lo[j] + 0.5 * turns[k][0])[:, None]
+                hi = (rot_hi[j] + 0.5 * turns[k][1])[:, None]
+                per_step[j] = per_step[j] + sup_abs_cos_sin(lo, hi, theta)
+                s = sinc_min[k]
+                for comp, shift in ((0, 0.0), (1, np.pi / 2)):
+                    c_hi = sup_cos(lo, hi, theta - shift)
+                    c_lo = -sup_cos(lo, hi, theta - shift + np.pi)
+                    p_hi = np.where(c_hi >= 0, c_hi, s * c_hi)
+                    p_lo = np.where(c_lo <= 0, c_lo, s * c_lo)
+                    if comp == 0:
+                        sx_hi[j], sx_lo[j] = sx_hi[j] + p_hi, sx_lo[j] + p_lo
+                    else:
+                        sy_hi[j], sy_lo[j] = sy_hi[j] + p_hi, sy_lo[j] + p_lo
+                rot_lo[j] = rot_lo[j] + turns[k][0]
+                rot_hi[j] = rot_hi[j] + turns[k][1]
+            total = v_total.copy()
+            scale = v_scale.copy()
+            for j in range(k):
+                joint = np.maximum(np.abs(sx_hi[j]), np.abs(sx_lo[j])) + np.maximum(np.abs(sy_hi[j]), np.abs(sy_lo[j]))
+                total += h * W * np.minimum(per_step[j], joint)
+                scale += h * W * math.sqrt(2.0) * (k - j) * 2
+            total += box
+            total += box_y
+            scale += box_scale
+            total = total + _PAD * (scale[:, None] + 1.0)
+            out.append(np.where(ok[:, None], total, np.inf))
+            # w_k (added after step k) starts its pairs at step k + 1
+            per_step.append(0.0)
+            sx_hi.append(0.0)
+            sx_lo.append(0.0)
+            sy_hi.append(0.0)
+            sy_lo.append(0.0)
+            rot_lo.append(np.zeros(B))
+            rot_hi.append(np.zeros(B))
+        return out
+
+    def position_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                               directions: np.ndarray) -> list[np.ndarray]:
+        """:meth:`position_support` for steps ``0 .. steps - 1`` (the engine's batched hook)."""
+        sector = self.sector_support_steps(steps, low, high, inputs, directions)
+        if not self.drift_program or self.parameters.turn_rate_drift <= 0:
+            return sector
+        p = self.parameters
+        omega0 = np.asarray(inputs, dtype=float)[:, 0]
+        return [np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h, p.turn_rate_drift,
+                                                             p.velocity_disturbance, self.alpha_cells,
+                                                             self.rows_per_drift))
+                for k in range(steps)]

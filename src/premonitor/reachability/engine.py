@@ -363,7 +363,11 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         from premonitor.reachability.support import directions as _directions
         dirs = _directions(max(D_cap, 8)) if D_cap >= 8 else np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
         q = dirs.shape[0] // 4
-        caps = [np.asarray(supporter(k, low, high, u0, dirs), dtype=float) for k in range(steps)]
+        batched = getattr(forward_model, "position_support_steps", None)     # all steps in one pass, if offered
+        if batched is not None:
+            caps = [np.asarray(c, dtype=float) for c in batched(steps, low, high, u0, dirs)]
+        else:
+            caps = [np.asarray(supporter(k, low, high, u0, dirs), dtype=float) for k in range(steps)]
     hull_lo = np.empty((B, steps, n_state))
     hull_hi = np.empty((B, steps, n_state))
     in_lo = np.empty((B, steps, n_in))
