@@ -263,3 +263,111 @@ def test_factory_uses_innovation_noise_for_noise_aware_tables(small_fixed_wing_t
                               sigma_velocity=0.05)
         probs.append(float(tick.probability[0, 0]))
     assert probs[0] < 0.5 < probs[1]
+
+
+# ---------------------------------------------------------------- heading and distance bands (steady mode)
+BANDED = FixedWingParameters(turn_rate_band=0.5, band_first_step=0.15, band_rate=0.7, speed_band=3.0,
+                             speed_band_first_step=0.6, speed_band_rate=0.8, velocity_disturbance=0.0,
+                             velocity_error=0.4, heading_band_fraction=0.5, distance_band_fraction=0.5)
+
+
+def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, omega0, steps, rng, n):
+    """Trajectories (n, steps, 2) inside the per-step intervals, the heading band and the distance band.
+
+    Turn rates and speed changes are drawn at the per-step bounds or inside them and then clipped so
+    that the summed turn and the summed distance stay in their bands: the extremes reach both bands.
+    """
+    p = forward.parameters
+    x = np.zeros(n); y = np.zeros(n)
+    vx = np.full(n, v0, dtype=float); vy = np.full(n, lateral, dtype=float)
+    c0 = math.hypot(v0, lateral)
+    psi = np.zeros(n)
+    flown = np.zeros(n)                      # h sum (s_m - |c_0|)
+    out = np.empty((n, steps, 2))
+    turn_pattern = rng.integers(0, 4, size=n)      # random, top, bottom, top then bottom
+    speed_pattern = rng.integers(0, 3, size=n)
+    for k in range(steps):
+        m = k + 1
+        lo, hi = forward.turn_rate_interval(k, np.full(n, speed_low), np.full(n, omega0))
+        u = rng.uniform(size=n)
+        u = np.where(turn_pattern == 1, 1.0, np.where(turn_pattern == 2, 0.0, u))
+        u = np.where(turn_pattern == 3, float(k < steps // 2), u)
+        rate = lo + u * (hi - lo)
+        c_n = p.heading_deviation(m, H)
+        rate = np.clip(rate, np.maximum(lo, (m * H * omega0 - c_n - psi) / H),
+                       np.minimum(hi, (m * H * omega0 + c_n - psi) / H))
+        a_m = p.speed_deviation(m)
+        e = rng.uniform(-1, 1, size=n) * a_m
+        e = np.where(speed_pattern == 1, a_m, np.where(speed_pattern == 2, -a_m, e))
+        E = p.distance_deviation(m, H)
+        e = np.clip(e, (-E - flown) / H, (E - flown) / H)
+        along = e / c0
+        ex, ey = vx * (1 + along), vy * (1 + along)
+        moved = forward.model.step_components((x, ex, y, ey), (rate,), H)
+        turned = forward.model.step_components((x, vx, y, vy), (rate,), H)
+        x, vx, y, vy = moved[0], turned[1], moved[2], turned[3]
+        psi = psi + rate * H
+        flown = flown + H * e
+        out[:, k, 0], out[:, k, 1] = x, y
+    assert np.all(np.abs(psi - steps * H * omega0) <= p.heading_deviation(steps, H) + 1e-9)
+    return out
+
+
+def test_banded_support_holds_and_is_reached():
+    """Caps hold every trajectory in the bands, and the bands bite: shrunk caps are violated."""
+    from dataclasses import replace
+
+    from premonitor.reachability.support import directions
+    d = directions(32)
+    fm = FixedWingForwardModel(BANDED, h=H, steady=True)
+    unbanded = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.0, distance_band_fraction=0.0), h=H)
+    shrunk_h = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.4), h=H)
+    shrunk_d = FixedWingForwardModel(replace(BANDED, distance_band_fraction=0.4), h=H)
+    rng = np.random.default_rng(11)
+    low, high = fm.initial_box(16.0, 16.1)
+    escaped_h = escaped_d = 0
+    for omega0 in (-0.3, 0.0, 0.2):
+        u0 = np.array([[omega0]])
+        caps = [fm.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        loose = [unbanded.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_h = [shrunk_h.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_d = [shrunk_d.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        for v0, lat in ((low[1] + 1e-6, 0.0), (high[1], 0.0), (16.05, 0.39), (16.05, -0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 400)
+            for k in range(15):
+                proj = traj[:, k] @ d.T
+                assert np.all(proj <= caps[k][None, :] + 1e-9), (omega0, v0, lat, k)
+                escaped_h += int(np.any(proj > small_h[k][None, :] + 1e-9))
+                escaped_d += int(np.any(proj > small_d[k][None, :] + 1e-9))
+        assert caps[14].sum() < 0.9 * loose[14].sum()           # the bands tighten the 6 s set
+    assert escaped_h > 0 and escaped_d > 0
+
+
+def test_banded_reach_sets_contain_simulated_trajectories():
+    fm = FixedWingForwardModel(BANDED, h=H, steady=True)
+    rng = np.random.default_rng(12)
+    omegas = np.array([-0.4, 0.0, 0.25])
+    sets = compute_reach_sets(fm, np.full(3, 15.0), np.full(3, 15.1), omegas, steps=15, h=H)
+    low, _ = fm.initial_box(15.0, 15.1)
+    for b, omega0 in enumerate(omegas):
+        for v0, lat in ((low[1] + 1e-6, 0.0), (15.1 + 0.4, 0.0), (15.05, 0.39), (15.05, -0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 300)
+            for k in range(15):
+                assert points_in_polygons(sets.vertices[b, k], traj[:, k]).all(), (omega0, v0, lat, k)
+
+
+def test_bands_only_in_the_steady_mode():
+    from premonitor.reachability.support import directions
+    d = directions(16)
+    free = FixedWingForwardModel(BANDED, h=H, steady=False)
+    from dataclasses import replace
+    plain = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.0, distance_band_fraction=0.0), h=H,
+                                  steady=False)
+    low, high = free.initial_box(15.0, 15.1)
+    u0 = np.array([[0.1]])
+    for k in (4, 9, 14):
+        assert np.array_equal(free.position_support(k, low[None], high[None], u0, d),
+                              plain.position_support(k, low[None], high[None], u0, d))
+    assert BANDED.heading_deviation(1, H) == pytest.approx(0.5 * H * 0.15)
+    assert FixedWingParameters().heading_deviation(3, H) == math.inf
+    assert FixedWingParameters().distance_deviation(3, H) == math.inf

@@ -84,9 +84,19 @@ class FixedWingParameters:
     position_box : float
         Half width (m) of the initial position box; larger position errors are
         handled at run time by growing the obstacles (exact, translation invariance).
+    heading_band_fraction : float
+        Steady mode: the heading turned by step ``n`` differs from the constant turn at the
+        grid point by at most ``c_n = f h (b_1 + ... + b_n)``, ``|psi_n - n h Omega_0| <= c_n``
+        (a cumulative band: turn-rate deviations rarely stay at the band's edge, so the data's
+        heading deviations are a fraction of the per-step band's worst case; calibrated).
+        0 = no heading band.
+    distance_band_fraction : float
+        Steady mode: the distance flown by step ``n`` differs from ``n h |v_0|`` by at most
+        ``E_n = f h (a_1 + ... + a_n)`` (``a_m`` the speed band), ``|h sum_{m <= n} (s_m - |v_0|)| <= E_n``
+        with ``s_m`` the moving speed of step ``m`` (calibrated).  0 = no distance band.
     manoeuvre_probability : float
-        Probability, per prediction, that the turn rate leaves the band within the
-        table's horizon (calibrated upper bound).  0: steady sets only (one piece per
+        Probability, per prediction, that the turn rate leaves the band (or the heading or
+        the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
         set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
         joined with the steady set, weighted by this probability at run time.
     """
@@ -103,13 +113,15 @@ class FixedWingParameters:
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
+    heading_band_fraction: float = 0.0
+    distance_band_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.band_rate < 1.0 and 0.0 <= self.speed_band_rate < 1.0):
             raise ValueError("band_rate and speed_band_rate must be in [0, 1)")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
                      "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
-                     "speed_band_first_step"):
+                     "speed_band_first_step", "heading_band_fraction", "distance_band_fraction"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -127,6 +139,18 @@ class FixedWingParameters:
         """Steady-mode band (rad/s) of step ``n`` (1-based)."""
         top = self.turn_rate_band
         return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
+
+    def heading_deviation(self, n: int, h: float) -> float:
+        """Steady-mode heading band ``c_n`` (rad) after step ``n`` (1-based); ``inf`` without one."""
+        if self.heading_band_fraction <= 0:
+            return math.inf
+        return self.heading_band_fraction * h * sum(self.band(m) for m in range(1, n + 1))
+
+    def distance_deviation(self, n: int, h: float) -> float:
+        """Steady-mode distance band ``E_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
+        if self.distance_band_fraction <= 0:
+            return math.inf
+        return self.distance_band_fraction * h * sum(self.speed_deviation(m) for m in range(1, n + 1))
 
     def max_turn_rate(self, speed) -> np.ndarray:
         """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
@@ -249,21 +273,36 @@ class FixedWingForwardModel:
                          directions: np.ndarray) -> np.ndarray:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
 
-        The position is the initial offset plus one increment per step,
-        ``h sinc(a_n / 2) (1 + along_n) |c_0|`` in the direction ``phi_n = beta + psi_{n-1} + a_n / 2``
-        (``beta`` the initial velocity's angle in the box, ``psi`` the summed turns, ``a_n`` the
-        step's turn), plus the accumulated velocity disturbance (magnitude at most
-        ``h (1 + rel) sqrt 2 w (n - 1)``).  Each increment's direction lies in the interval that
-        the per-step turn-rate intervals give, its length in ``[r_lo, r_hi]``; the support of the
-        sum is at most the sum of the supports (steps taken independently: looser than the true
-        set, never smaller).  Also capped by :meth:`position_radius`.  ``inf`` where a cell's
-        heading is undefined (lowest speed <= 0) or a step turns by pi or more.
+        The position is the initial offset plus one increment per step, of length
+        ``L_n = h sinc(a_n / 2) s_n`` (``s_n = (1 + along_n) |c_0|`` the moving speed) in the direction
+        ``phi_n = beta + psi_{n-1} + a_n / 2`` (``beta`` the initial velocity's angle in the box,
+        ``psi`` the summed turns, ``a_n`` the step's turn), plus the accumulated velocity disturbance
+        (magnitude at most ``h (1 + rel) sqrt 2 w (n - 1)``).
+
+        * **Directions.**  ``psi_n`` lies in the sum of the per-step turn intervals, intersected in
+          the steady mode with the heading band ``n h Omega_0 +- c_n``; ``phi_n - beta`` lies in
+          ``psi_{n-1} + a_n / 2``, ``(psi_{n-1} + psi_n) / 2`` and ``psi_n - a_n / 2`` (all three
+          intervals hold it).  So ``cos(phi_n - theta) <= u_n``, the largest cosine over that interval.
+        * **Per-step bound.**  ``L_n in [r_lo, r_hi]`` independently: the support is at most
+          ``sum_n (r_hi u_n if u_n >= 0 else r_lo u_n)``.
+        * **Distance band** (steady mode).  The prefix sums ``T_n = L_1 + ... + L_n`` lie in
+          ``[T_min_n, T_max_n]`` (``T_n <= h sum s_m <= n h |c_0| + E_n``, ``T_n`` nondecreasing, ``L_n <= r_hi``;
+          ``T_n >= sinc_min (n h |c_0|_min - E_n)`` and ``>= T_min_{n-1} + r_lo``).  Splitting
+          ``u = u+ - u-`` and bounding ``u+`` above by its suffix maximum and ``u-`` below by its
+          prefix minimum (both nonincreasing), summation by parts gives
+          ``sum L_n u_n <= sum_n T_max_n (U_n - U_{n+1}) - sum_n T_min_n (V_n - V_{n+1})``.
+          The smaller of the two bounds is used.
+
+        Both are at most looser than the true set, never smaller.  Also capped by
+        :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
+        step turns by pi or more.
         """
         p = self.parameters
         h = self.h
         d = np.asarray(directions, dtype=float)                     # (D, 2)
         theta = np.arctan2(d[:, 1], d[:, 0])
         B = low.shape[0]
+        N = step + 1
         v_lo = low[:, 1]
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
@@ -277,29 +316,51 @@ class FixedWingForwardModel:
         scale = np.zeros(B)
         psi_lo = np.zeros(B)
         psi_hi = np.zeros(B)
-        for k in range(step + 1):
+        eps = 1e-12
+        banded = self.steady and p.distance_band_fraction > 0
+        u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
+        dev_sum = np.zeros(B)
+        positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
+        for k in range(N):
             n = k + 1
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
             ok &= biggest < np.pi
-            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
-            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            new_lo, new_hi = psi_lo + a_lo, psi_hi + a_hi
+            c_n = p.heading_deviation(n, h) if self.steady else math.inf
+            if math.isfinite(c_n):
+                new_lo = np.maximum(new_lo, n * h * omega0 - c_n)
+                new_hi = np.minimum(new_hi, n * h * omega0 + c_n)
+            dir_lo = np.maximum.reduce([psi_lo + 0.5 * a_lo, 0.5 * (psi_lo + new_lo), new_lo - 0.5 * a_hi])
+            dir_hi = np.minimum.reduce([psi_hi + 0.5 * a_hi, 0.5 * (psi_hi + new_hi), new_hi - 0.5 * a_lo])
+            dir_hi = np.maximum(dir_hi, dir_lo)
+            phi_lo = (beta_lo + dir_lo - eps * (1 + np.abs(dir_lo)))[:, None]
+            phi_hi = (beta_hi + dir_hi + eps * (1 + np.abs(dir_hi)))[:, None]
             width = phi_hi - phi_lo
             t = np.mod(theta[None, :] - phi_lo, 2 * np.pi)
             inside = (width >= 2 * np.pi) | (t <= width)
             cmax = np.where(inside, 1.0, np.maximum(np.cos(phi_lo - theta[None, :]), np.cos(phi_hi - theta[None, :])))
             half = 0.5 * biggest
             sinc_min = np.where(half > 0, np.sin(np.minimum(half, np.pi)) / np.where(half > 0, half, 1.0), 1.0)
+            sinc_min = np.maximum(sinc_min, 0.0)
             rel = p.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            positive &= rel < 1
             r_hi = h * (1 + rel) * c_max
-            r_lo = np.maximum(h * np.maximum(sinc_min, 0.0) * np.maximum(1 - rel, 0.0) * c_min, 0.0)
+            r_lo = np.maximum(h * sinc_min * np.maximum(1 - rel, 0.0) * c_min, 0.0)
             dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
             dev = np.broadcast_to(dev, (B,))
             total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
             scale += r_hi + dev
-            psi_lo += a_lo
-            psi_hi += a_hi
+            dev_sum += dev
+            psi_lo, psi_hi = new_lo, new_hi
+            if banded:
+                u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
+                dist_steps.append(p.distance_deviation(n, h))
+        if banded:
+            banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
+                                                     c_min, c_max) + dev_sum[:, None]
+            total = np.where(positive[:, None], np.minimum(total, banded_total), total)
         # initial offset box
         total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
         total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
@@ -308,6 +369,36 @@ class FixedWingForwardModel:
         radius = self.position_radius(step, low, high)
         total = np.minimum(total, radius[:, None] * (1 + 1e-12))
         return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+
+    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max):
+        """Upper bound ``(B, D)`` on ``sum_n L_n u_n`` under the distance band (:meth:`position_support`)."""
+        h = self.h
+        u = np.stack(u_steps)                                     # (N, B, D)
+        N = u.shape[0]
+        r_hi = np.stack(r_hi_steps)                               # (N, B)
+        r_lo = np.stack(r_lo_steps)
+        sinc = np.minimum.accumulate(np.stack(sinc_steps), axis=0)   # min over m <= n
+        E = np.asarray(dist_steps, dtype=float)[:, None]          # (N, 1)
+        n = np.arange(1, N + 1, dtype=float)[:, None]
+        # T_max: T_n <= P_m for every m >= n (L >= 0), T_n <= T_{n-1} + r_hi_n
+        P = n * h * c_max[None, :] + E
+        P = np.minimum.accumulate(P[::-1], axis=0)[::-1]
+        t_max = np.empty_like(P)
+        t_min = np.empty_like(P)
+        prev_max = np.zeros_like(c_max)
+        prev_min = np.zeros_like(c_max)
+        for k in range(N):
+            prev_max = np.minimum(P[k], prev_max + r_hi[k])
+            prev_min = np.maximum(sinc[k] * np.maximum(n[k] * h * c_min - E[k], 0.0), prev_min + r_lo[k])
+            t_max[k], t_min[k] = prev_max, prev_min
+        t_max = t_max * (1 + 1e-12)
+        t_min = t_min * (1 - 1e-12)
+        up = np.maximum.accumulate(np.maximum(u, 0.0)[::-1], axis=0)[::-1]     # suffix max of u+, nonincreasing
+        down = np.minimum.accumulate(np.maximum(-u, 0.0), axis=0)             # prefix min of u-, nonincreasing
+        zero = np.zeros_like(u[:1])
+        d_up = up - np.concatenate([up[1:], zero])                 # >= 0
+        d_down = down - np.concatenate([down[1:], zero])           # >= 0
+        return np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
