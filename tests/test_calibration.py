@@ -161,3 +161,47 @@ def test_calibrate_cli_writes_a_spec_that_precompute_reads(tmp_path, capsys):
     assert TableSpec.from_dict(__import__("json").loads(spec.to_json())) == spec
     # a bad coverage is a one-line error with exit status 2
     assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "1.5"]) == 2
+
+
+def test_heading_and_distance_bands_fitted_below_the_worst_case():
+    """On flights whose turn-rate changes do not stay at the band's edge, the cumulative bands are fractions
+    of the per-step worst case, the windows they hold are what the steady mode holds, and q counts them."""
+    from premonitor.models.calibration import Windows, cumulative_ratios, window_deviations
+    grid = np.linspace(-0.6, 0.6, 21)
+    make = lambda seed: flight_steps(resample(synthetic_flight(seed, seconds=500, sigma_p=0.05, sigma_v=0.02)[0],  # noqa: E731
+                                              0.4), 0.4)
+    train = [make(s) for s in range(50, 56)]
+    test = [make(s) for s in range(60, 63)]
+    result = fit(train, grid, 15, 0.9, FixedWingParameters(velocity_disturbance=0.0))
+    p = result.parameters
+    assert 0 < p.heading_band_fraction < 1 and 0 < p.distance_band_fraction < 1.5
+    assert p.heading_band_first_fraction >= p.heading_band_fraction
+    # the fitted heading band holds the fitting windows' heading deviations at the coverage (whole windows)
+    win = Windows.concatenate([window_deviations(f, grid, 15) for f in train])
+    assert np.mean(win.steady(p, 0.4)[:, -1]) >= 0.9
+    inside = np.ones(win.count, dtype=bool)
+    for n in range(1, 16):
+        lo, hi = p.heading_interval(n, 0.4, win.grid_point)
+        inside &= (win.heading[:, n - 1] >= lo) & (win.heading[:, n - 1] <= hi)
+    assert np.mean(inside) >= 0.9
+    # the fraction of the per-step worst case falls from the first step's towards F
+    b = np.array([p.band(n) for n in range(1, 16)])
+    c = np.array([p.heading_deviation(n, 0.4) for n in range(1, 16)])
+    f = c / (0.4 * np.cumsum(b))
+    assert f[0] >= f[-1] - 1e-12 and np.all(np.diff(f) <= 1e-12) and f[-1] == pytest.approx(p.heading_band_fraction, rel=0.05)
+    # at each step the outer band is above that step's 90 % quantile (the whole-window scale on top)
+    outer, inner = win.heading_sides(p.turning_threshold)
+    assert np.all(np.quantile(cumulative_ratios(outer, b, 0.4), 0.9, axis=0) <= f * (1 + 1e-9))
+    # heading deviation is the summed signed turn-rate deviation (not the sum of its magnitudes)
+    assert np.all(np.abs(win.heading) <= 0.4 * np.cumsum(win.turn, axis=1) + 1e-12)
+    # shrinking the inner side of the heading band leaves windows out: it is used
+    from dataclasses import replace
+    smaller = replace(p, heading_band_in_fraction=0.5 * p.heading_band_in_fraction,
+                      heading_band_in_first_fraction=0.5 * p.heading_band_in_first_fraction)
+    assert np.mean(win.steady(smaller, 0.4)[:, -1]) < np.mean(win.steady(p, 0.4)[:, -1])
+    # steady coverage counts all three bands; q covers what leaves any of them
+    cov = held_out_coverage(test, p, grid, 15)
+    assert cov["band_coverage"] <= cov["turn_band_coverage"]
+    assert cov["band_coverage_wilson"][1] >= 0.9
+    assert p.manoeuvre_probability >= 0.1 - 1e-12
+    assert result.band_exceedance <= 0.1 + 1e-9

@@ -268,7 +268,10 @@ def test_factory_uses_innovation_noise_for_noise_aware_tables(small_fixed_wing_t
 # ---------------------------------------------------------------- heading and distance bands (steady mode)
 BANDED = FixedWingParameters(turn_rate_band=0.5, band_first_step=0.15, band_rate=0.7, speed_band=3.0,
                              speed_band_first_step=0.6, speed_band_rate=0.8, velocity_disturbance=0.0,
-                             velocity_error=0.4, heading_band_fraction=0.5, distance_band_fraction=0.5)
+                             velocity_error=0.4, heading_band_fraction=0.5, heading_band_first_fraction=0.8,
+                             heading_band_rate=0.7, heading_band_in_fraction=0.25, heading_band_in_first_fraction=0.6,
+                             heading_band_in_rate=0.5, distance_band_fraction=0.5, distance_band_first_fraction=0.9,
+                             distance_band_rate=0.6)
 
 
 def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, omega0, steps, rng, n):
@@ -293,9 +296,9 @@ def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, ome
         u = np.where(turn_pattern == 1, 1.0, np.where(turn_pattern == 2, 0.0, u))
         u = np.where(turn_pattern == 3, float(k < steps // 2), u)
         rate = lo + u * (hi - lo)
-        c_n = p.heading_deviation(m, H)
-        rate = np.clip(rate, np.maximum(lo, (m * H * omega0 - c_n - psi) / H),
-                       np.minimum(hi, (m * H * omega0 + c_n - psi) / H))
+        dev_lo, dev_hi = p.heading_interval(m, H, np.full(n, omega0))
+        rate = np.clip(rate, np.maximum(lo, (m * H * omega0 + dev_lo - psi) / H),
+                       np.minimum(hi, (m * H * omega0 + dev_hi - psi) / H))
         a_m = p.speed_deviation(m)
         e = rng.uniform(-1, 1, size=n) * a_m
         e = np.where(speed_pattern == 1, a_m, np.where(speed_pattern == 2, -a_m, e))
@@ -309,7 +312,8 @@ def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, ome
         psi = psi + rate * H
         flown = flown + H * e
         out[:, k, 0], out[:, k, 1] = x, y
-    assert np.all(np.abs(psi - steps * H * omega0) <= p.heading_deviation(steps, H) + 1e-9)
+    dev_lo, dev_hi = p.heading_interval(steps, H, np.full(n, omega0))
+    assert np.all((psi - steps * H * omega0 >= dev_lo - 1e-9) & (psi - steps * H * omega0 <= dev_hi + 1e-9))
     return out
 
 
@@ -321,17 +325,20 @@ def test_banded_support_holds_and_is_reached():
     d = directions(32)
     fm = FixedWingForwardModel(BANDED, h=H, steady=True)
     unbanded = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.0, distance_band_fraction=0.0), h=H)
-    shrunk_h = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.4), h=H)
-    shrunk_d = FixedWingForwardModel(replace(BANDED, distance_band_fraction=0.4), h=H)
+    shrunk_h = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.4, heading_band_first_fraction=0.65), h=H)
+    shrunk_in = FixedWingForwardModel(replace(BANDED, heading_band_in_fraction=0.2,
+                                              heading_band_in_first_fraction=0.48), h=H)
+    shrunk_d = FixedWingForwardModel(replace(BANDED, distance_band_fraction=0.4, distance_band_first_fraction=0.72), h=H)
     rng = np.random.default_rng(11)
     low, high = fm.initial_box(16.0, 16.1)
-    escaped_h = escaped_d = 0
+    escaped_h = escaped_d = escaped_in = 0
     for omega0 in (-0.3, 0.0, 0.2):
         u0 = np.array([[omega0]])
         caps = [fm.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
         loose = [unbanded.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
         small_h = [shrunk_h.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
         small_d = [shrunk_d.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_in = [shrunk_in.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
         for v0, lat in ((low[1] + 1e-6, 0.0), (high[1], 0.0), (16.05, 0.39), (16.05, -0.39)):
             traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 400)
             for k in range(15):
@@ -339,8 +346,9 @@ def test_banded_support_holds_and_is_reached():
                 assert np.all(proj <= caps[k][None, :] + 1e-9), (omega0, v0, lat, k)
                 escaped_h += int(np.any(proj > small_h[k][None, :] + 1e-9))
                 escaped_d += int(np.any(proj > small_d[k][None, :] + 1e-9))
+                escaped_in += int(omega0 != 0 and np.any(proj > small_in[k][None, :] + 1e-9))
         assert caps[14].sum() < 0.9 * loose[14].sum()           # the bands tighten the 6 s set
-    assert escaped_h > 0 and escaped_d > 0
+    assert escaped_h > 0 and escaped_d > 0 and escaped_in > 0
 
 
 def test_banded_reach_sets_contain_simulated_trajectories():
@@ -368,6 +376,12 @@ def test_bands_only_in_the_steady_mode():
     for k in (4, 9, 14):
         assert np.array_equal(free.position_support(k, low[None], high[None], u0, d),
                               plain.position_support(k, low[None], high[None], u0, d))
-    assert BANDED.heading_deviation(1, H) == pytest.approx(0.5 * H * 0.15)
+    assert BANDED.heading_deviation(1, H) == pytest.approx(0.8 * H * 0.15)
+    assert BANDED.heading_deviation(1, H, inner=True) == pytest.approx(0.6 * H * 0.15)
+    # the inner side is towards the turn: positive for a left turn, negative for a right turn, both ways near 0
+    lo, hi = BANDED.heading_interval(5, H, np.array([0.3, -0.3, 0.05]))
+    outer, inner = BANDED.heading_deviation(5, H), BANDED.heading_deviation(5, H, inner=True)
+    assert inner < outer
+    assert np.allclose(lo, [-outer, -inner, -outer]) and np.allclose(hi, [inner, outer, outer])
     assert FixedWingParameters().heading_deviation(3, H) == math.inf
     assert FixedWingParameters().distance_deviation(3, H) == math.inf

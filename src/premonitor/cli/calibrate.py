@@ -80,8 +80,8 @@ def run(args) -> int:
     folds = folds_of(len(flights), args.folds)
     print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
     if len(folds) > 1:
-        print("fold  flights  band b1/rate/B rad/s  q      held-out windows  band coverage (Wilson 95%)  "
-              "2s/4s/6s  bank  roll  speed")
+        print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
+              "steady coverage (Wilson 95%)  2s/4s/6s  turn band only  bank  roll  speed")
         for j, test in enumerate(folds):
             train = [i for i in range(len(flights)) if i not in test]
             f = one_fit(train)
@@ -91,8 +91,10 @@ def run(args) -> int:
             by = cov["band_coverage_by_step"]
             at = "/".join(f"{by[min(m, len(by)) - 1]:.3f}" for m in (5, 10, 15))
             print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_rate:.3f}/{q.turn_rate_band:.3f}  "
+                  f"{q.heading_band_fraction:.3f}/{q.distance_band_fraction:.3f}       "
                   f"{q.manoeuvre_probability:.3f}  {cov['windows']:>16}  "
-                  f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})  {at}  {cov['bank_coverage']:.4f} "
+                  f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})    {at}  {cov['turn_band_coverage']:.4f}          "
+                  f"{cov['bank_coverage']:.4f} "
                   f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
     final = one_fit(list(range(len(flights))))
     p = final.parameters
@@ -104,9 +106,19 @@ def run(args) -> int:
     print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
           f"{p.turn_rate_band:.3f} - ({p.turn_rate_band:.3f} - {p.band_first_step:.3f}) {p.band_rate:.3f}^(n - 1) "
           f"rad/s, speed_band {p.speed_band:.3f} - ({p.speed_band:.3f} - {p.speed_band_first_step:.3f}) "
-          f"{p.speed_band_rate:.3f}^(n - 1) m/s, "
+          f"{p.speed_band_rate:.3f}^(n - 1) m/s, heading band ({p.heading_band_fraction:.3f} + ({p.heading_band_first_fraction:.3f} - "
+          f"{p.heading_band_fraction:.3f}) {p.heading_band_rate:.3f}^(n - 1)) x h sum b_m "
+          f"(at 2/4/6 s: {p.heading_deviation(min(5, steps), args.h):.3f}/{p.heading_deviation(min(10, steps), args.h):.3f}/"
+          f"{p.heading_deviation(steps, args.h):.3f} rad away from a turn), inner side ({p.heading_band_in_fraction:.3f} + "
+          f"({p.heading_band_in_first_fraction:.3f} - {p.heading_band_in_fraction:.3f}) {p.heading_band_in_rate:.3f}^(n - 1)) "
+          f"x h sum b_m ({p.heading_deviation(min(5, steps), args.h, inner=True):.3f}/"
+          f"{p.heading_deviation(min(10, steps), args.h, inner=True):.3f}/{p.heading_deviation(steps, args.h, inner=True):.3f} "
+          f"rad towards it; turning from |Omega_0| >= {p.turning_threshold:.2f} rad/s), distance band ({p.distance_band_fraction:.3f} + ({p.distance_band_first_fraction:.3f} - "
+          f"{p.distance_band_fraction:.3f}) {p.distance_band_rate:.3f}^(n - 1)) x h sum a_m "
+          f"({p.distance_deviation(min(5, steps), args.h):.2f}/{p.distance_deviation(min(10, steps), args.h):.2f}/"
+          f"{p.distance_deviation(steps, args.h):.2f} m), "
           f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
-          f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} outside the band)")
+          f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} not steady)")
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())))
     write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, coverage {args.coverage}")

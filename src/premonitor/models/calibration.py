@@ -24,8 +24,17 @@ curves the data show (fast early, saturating).  The speed band ``a_n`` is fitted
 changes ``|v_{i0+n} - v_{i0}|``; the accumulated per-step velocity disturbance
 is the one given (default 0).  For comparison the per-step rate that an
 accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
-is reported too.  The manoeuvre probability is the probability
-that a window leaves the band, ``1 - c`` by the conformal guarantee, or the
+is reported too.
+
+The steady mode also bounds the heading turned beyond the constant turn,
+``|h sum_{m <= n} (Omega_{i0+m-1} - Omega_0)| <= c_n = f_psi h (b_1 + ... + b_n)``, and the distance flown
+beyond the initial speed's, ``|h sum_{m <= n} (v_{i0+m} - v_{i0})| <= E_n = f_d h (a_1 + ... + a_n)``
+(turn-rate and speed deviations rarely stay at their bands' edges for long: on ALFA the 99 % heading
+deviation is about 0.75 of the per-step band's worst case, the 90 % one about 0.55).  The fractions are
+the ``coverage`` quantiles of the windows' ratios ``max_n dev_n / (h sum b)``; a window is *steady* when
+all three (turn rate, heading, distance) are inside, and one conformal scale applies to the largest of the
+three normalised scores, so a whole window is steady with the stated coverage.  The manoeuvre
+probability is the probability that a window is not steady, ``1 - c`` by the conformal guarantee, or the
 Wilson upper bound of the fitting flights' exceedance rate if that is larger.
 """
 
@@ -96,22 +105,66 @@ def flight_steps(track, h: float, min_speed: float = 3.0, name: str = "") -> Fli
     return FlightSteps(name, omega, speed, bank, roll, change, h)
 
 
-def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per window: ``|Omega_{i0+n-1} - Omega_0|`` ``(W, horizon)`` and the speed change ``|v_{i0+n} - v_{i0}|``."""
+@dataclass
+class Windows:
+    """Prediction windows of ``N`` steps: per-step deviations ``(W, N)`` from the steady forward model."""
+
+    turn: np.ndarray       # |Omega_{i0+n-1} - Omega_0| (rad/s)
+    speed: np.ndarray      # |v_{i0+n} - v_{i0}| (m/s)
+    heading: np.ndarray    # h sum_{m <= n} (Omega_{i0+m-1} - Omega_0) (rad, signed): heading turned beyond the constant turn
+    distance: np.ndarray   # |h sum_{m <= n} (v_{i0+m} - v_{i0})| (m): distance flown beyond the initial speed's
+    grid_point: np.ndarray  # (W,) Omega_0 (rad/s)
+
+    @staticmethod
+    def concatenate(parts: list["Windows"]) -> "Windows":
+        return Windows(*(np.concatenate([getattr(w, f) for w in parts])
+                         for f in ("turn", "speed", "heading", "distance", "grid_point")))
+
+    def heading_sides(self, turning: float) -> tuple[np.ndarray, np.ndarray]:
+        """Heading deviations ``(W, N)`` away from the turn (outer) and towards it (inner), >= 0; a grid
+        point below ``turning`` (rad/s) counts ``|deviation|`` on both sides."""
+        s = np.where(np.abs(self.grid_point) >= turning, np.sign(self.grid_point), 0.0)[:, None]
+        straight = s == 0
+        outer = np.where(straight, np.abs(self.heading), np.maximum(-s * self.heading, 0.0))
+        inner = np.where(straight, np.abs(self.heading), np.maximum(s * self.heading, 0.0))
+        return outer, inner
+
+    def steady(self, params: FixedWingParameters, h: float) -> np.ndarray:
+        """``(W, N)``: the window is inside the steady mode's bands (turn rate, heading, distance) up to step n."""
+        steps = range(1, self.turn.shape[1] + 1)
+        band = np.array([params.band(n) for n in steps])
+        distance = np.array([params.distance_deviation(n, h) for n in steps])
+        ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :])
+        for j, n in enumerate(steps):
+            lo, hi = params.heading_interval(n, h, self.grid_point)
+            ok[:, j] &= (self.heading[:, j] >= lo) & (self.heading[:, j] <= hi)
+        return np.cumprod(ok, axis=1).astype(bool)
+
+    @property
+    def count(self) -> int:
+        return int(self.turn.shape[0])
+
+
+def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Windows:
+    """Every window's deviations: turn rate from the grid point, speed, heading and distance (:class:`Windows`)."""
     omega = steps.turn_rate
     n_win = omega.size - horizon
     if n_win <= 0:
-        return np.zeros((0, horizon)), np.zeros((0, horizon))
+        empty = np.zeros((0, horizon))
+        return Windows(empty, empty, empty, empty, np.zeros(0))
     # window i0 = j + 1: Omega_0 from step j (ending at i0), future steps j + 1 .. j + horizon
     idx = np.arange(1, n_win + 1)
     last = omega[idx - 1]
     near = grid[np.argmin(np.abs(grid[None, :] - np.nan_to_num(last)[:, None]), axis=1)]
     future = np.stack([omega[idx + n - 1] for n in range(1, horizon + 1)], axis=1)
-    dev = np.abs(future - near[:, None])
+    signed = future - near[:, None]
     speed = steps.speed
-    dspeed = np.stack([np.abs(speed[idx + n] - speed[idx]) for n in range(1, horizon + 1)], axis=1)
-    ok = np.isfinite(last) & np.all(np.isfinite(dev), axis=1) & np.all(np.isfinite(dspeed), axis=1)
-    return dev[ok], dspeed[ok]
+    dspeed = np.stack([speed[idx + n] - speed[idx] for n in range(1, horizon + 1)], axis=1)
+    ok = np.isfinite(last) & np.all(np.isfinite(signed), axis=1) & np.all(np.isfinite(dspeed), axis=1)
+    signed, dspeed = signed[ok], dspeed[ok]
+    h = steps.h
+    return Windows(np.abs(signed), np.abs(dspeed), np.cumsum(signed, axis=1) * h,
+                   np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok])
 
 
 def band_profile(dev: np.ndarray, coverage: float) -> tuple[float, float, float]:
@@ -169,9 +222,36 @@ def _switches(steps: FlightSteps, threshold_deg: float = 10.0) -> tuple[int, flo
     return events, float(np.sum(ok) * steps.h)
 
 
-def _windows(flights, grid, horizon):
-    parts = [window_deviations(f, grid, horizon) for f in flights]
-    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+def _windows(flights, grid, horizon) -> Windows:
+    return Windows.concatenate([window_deviations(f, grid, horizon) for f in flights])
+
+
+def cumulative_ratios(dev: np.ndarray, per_step: np.ndarray, h: float) -> np.ndarray:
+    """``(W, N)`` ratios ``dev_n / (h sum_{m <= n} per_step_m)``: the fraction of the per-step bound's
+    worst case that a cumulative deviation (heading, distance) needs at step ``n``."""
+    worst = np.maximum(h * np.cumsum(per_step), 1e-12)
+    return dev / worst[None, :]
+
+
+def fraction_profile(ratios: np.ndarray, coverage: float) -> tuple[float, float, float]:
+    """Profile ``f_n = F + (f_1 - F) r^(n - 1)`` above the per-step ``coverage`` quantiles ``q_n`` of
+    ``ratios``: ``f_1 = q_1``, ``F = q_N`` and the smallest ``r`` with ``f_n >= q_n`` (``f_1 <= F``: the
+    constant ``max q``): ``(f_1, r, F)``."""
+    q = np.array([conformal_quantile(ratios[:, n], coverage) for n in range(ratios.shape[1])])
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"too few windows ({ratios.shape[0]}) for coverage {coverage}")
+    first, top = float(q[0]), float(q[-1])
+    if first <= top or ratios.shape[1] == 1:
+        return float(q.max()), 0.0, float(q.max())
+    n = np.arange(1, ratios.shape[1])
+    gap = (q[1:] - top) / (first - top)                     # must be <= r^(n - 1)
+    need = np.where(gap > 0, np.clip(gap, 0.0, 1.0) ** (1.0 / n), 0.0)
+    return first, min(float(need.max()), 0.999999), top
+
+
+def fraction_values(profile: tuple[float, float, float], horizon: int) -> np.ndarray:
+    first, rate, top = profile
+    return top + (max(first, top) - top) * rate ** np.arange(horizon)
 
 
 def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: float, limits: FixedWingParameters,
@@ -181,22 +261,50 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
     roll_q = math.degrees(conformal_quantile(roll, coverage))
-    dev, dspeed = _windows(flights, grid, horizon)
+    win = _windows(flights, grid, horizon)
+    dev, dspeed = win.turn, win.speed
+    h = flights[0].h
     profile = band_profile(dev, coverage)
-    scores = band_scores(dev, profile)
-    scale = conformal_quantile(scores, coverage)
-    if not math.isfinite(scale):
-        raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
+    turn_scale = conformal_quantile(band_scores(dev, profile), coverage)
+    if not math.isfinite(turn_scale):
+        raise ValueError(f"too few windows ({dev.shape[0]}) for coverage {coverage}")
     n = np.arange(1, horizon + 1)
     dv_q = conformal_quantile(np.max(dspeed / (n * math.sqrt(2.0))[None, :], axis=1), coverage)
     speed_profile = band_profile(dspeed, coverage)
     speed_scale = conformal_quantile(band_scores(dspeed, speed_profile), coverage)
-    outside = int(np.sum(scores > scale))
+    speed_band = speed_scale * _profile_values(speed_profile, horizon)
+    # steady mode = turn rate in its band, heading and distance in theirs: one score per window, the
+    # largest of the three (each normalised by its own coverage quantile), one conformal scale for all
+    band0 = turn_scale * _profile_values(profile, horizon)
+    # heading: the outer side (away from the turn) and the inner side have their own profiles
+    outer, inner = win.heading_sides(limits.turning_threshold)
+    outer_ratios = cumulative_ratios(outer, band0, h)
+    inner_ratios = cumulative_ratios(inner, band0, h)
+    side = 1.0 - 0.5 * (1.0 - coverage)          # each side leaves half the windows the whole band may
+    outer_profile = fraction_profile(outer_ratios, side)
+    inner_profile = fraction_profile(inner_ratios, side)
+    f_out = fraction_values(outer_profile, horizon)[None, :]
+    f_in = fraction_values(inner_profile, horizon)[None, :]
+    straight = (np.abs(win.grid_point) < limits.turning_threshold)[:, None]
+    heading_ratio = np.max(np.where(straight, outer_ratios / np.maximum(f_out, f_in),
+                                    np.maximum(outer_ratios / f_out, inner_ratios / f_in)), axis=1)
+    distance_ratios = cumulative_ratios(win.distance, speed_band, h)
+    distance_profile = fraction_profile(distance_ratios, coverage)
+    distance_ratio = np.max(distance_ratios / fraction_values(distance_profile, horizon)[None, :], axis=1)
+    heading_q = conformal_quantile(heading_ratio, coverage)
+    distance_q = conformal_quantile(distance_ratio, coverage)
+    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, heading_ratio / max(heading_q, 1e-12),
+                                distance_ratio / max(distance_q, 1e-12)])
+    joint = conformal_quantile(scores, coverage)
+    if not math.isfinite(joint):
+        raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
+    outside = int(np.sum(scores > joint))
+    q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
+    scale = turn_scale * joint
     events = sum(_switches(f)[0] for f in flights)
     seconds = sum(_switches(f)[1] for f in flights)
     sv = noise.sigma_velocity if noise is not None else 0.0
     sp = noise.sigma_position if noise is not None else 0.0
-    q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
     b1, rate, top = profile
     params = FixedWingParameters(
         bank_limit=min(max(limits.bank_limit, bank_q), 85.0),
@@ -208,6 +316,16 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         speed_band=float(speed_scale * speed_profile[2]),
         speed_band_first_step=float(speed_scale * speed_profile[0]),
         speed_band_rate=float(speed_profile[1]),
+        heading_band_fraction=float(heading_q * outer_profile[2]),
+        heading_band_first_fraction=float(heading_q * outer_profile[0]),
+        heading_band_rate=float(outer_profile[1]),
+        heading_band_in_fraction=float(max(heading_q * inner_profile[2], 1e-9)),
+        heading_band_in_first_fraction=float(heading_q * inner_profile[0]),
+        heading_band_in_rate=float(inner_profile[1]),
+        turning_threshold=float(limits.turning_threshold),
+        distance_band_fraction=float(distance_q * joint * distance_profile[2]),
+        distance_band_first_fraction=float(distance_q * joint * distance_profile[0]),
+        distance_band_rate=float(distance_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
         manoeuvre_probability=float(min(q, 1.0)))
@@ -217,10 +335,15 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
 
 def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, grid: np.ndarray, horizon: int,
                       ) -> dict:
-    """Coverage of ``params`` on ``flights``: windows inside the steady band (per horizon) and per-step limits."""
-    dev, dspeed = _windows(flights, grid, horizon)
-    band = np.array([params.band(n) for n in range(1, horizon + 1)])
-    inside = np.cumprod(dev <= band[None, :], axis=1).astype(bool)       # inside up to step n
+    """Coverage of ``params`` on ``flights``: windows inside the steady mode (turn-rate band, heading band and
+    distance band; per horizon) and per-step limits.  ``turn_band_coverage`` counts the turn-rate band alone."""
+    win = _windows(flights, grid, horizon)
+    dev, dspeed = win.turn, win.speed
+    h = flights[0].h if flights else 0.4
+    m_ = range(1, horizon + 1)
+    band = np.array([params.band(n) for n in m_])
+    turn_inside = np.cumprod(dev <= band[None, :], axis=1).astype(bool)
+    inside = win.steady(params, h)                         # inside up to step n
     n = np.arange(1, horizon + 1)
     allowed = np.array([params.speed_deviation(m) + m * math.sqrt(2.0) * params.velocity_disturbance for m in n])
     speed_ok = np.all(dspeed <= allowed[None, :], axis=1)
@@ -231,6 +354,7 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
             "band_coverage_by_step": [float(np.mean(inside[:, m])) if dev.size else math.nan for m in range(horizon)],
             "band_coverage": full / max(dev.shape[0], 1),
             "band_coverage_wilson": wilson_bounds(full, dev.shape[0]),
+            "turn_band_coverage": float(np.mean(turn_inside[:, -1])) if dev.size else math.nan,
             "speed_coverage": float(np.mean(speed_ok)) if dev.size else math.nan,
             "bank_coverage": float(np.mean(bank <= math.radians(params.bank_limit))) if bank.size else math.nan,
             "roll_rate_coverage": float(np.mean(roll <= math.radians(params.roll_rate))) if roll.size else math.nan}

@@ -84,16 +84,27 @@ class FixedWingParameters:
     position_box : float
         Half width (m) of the initial position box; larger position errors are
         handled at run time by growing the obstacles (exact, translation invariance).
-    heading_band_fraction : float
+    heading_band_fraction, heading_band_first_fraction, heading_band_rate : float
         Steady mode: the heading turned by step ``n`` differs from the constant turn at the
-        grid point by at most ``c_n = f h (b_1 + ... + b_n)``, ``|psi_n - n h Omega_0| <= c_n``
-        (a cumulative band: turn-rate deviations rarely stay at the band's edge, so the data's
-        heading deviations are a fraction of the per-step band's worst case; calibrated).
-        0 = no heading band.
-    distance_band_fraction : float
-        Steady mode: the distance flown by step ``n`` differs from ``n h |v_0|`` by at most
-        ``E_n = f h (a_1 + ... + a_n)`` (``a_m`` the speed band), ``|h sum_{m <= n} (s_m - |v_0|)| <= E_n``
-        with ``s_m`` the moving speed of step ``m`` (calibrated).  0 = no distance band.
+        grid point by at most ``c_n = f_n h (b_1 + ... + b_n)``, ``|psi_n - n h Omega_0| <= c_n``, with
+        ``f_n = F + (max(f_1, F) - F) rate^(n - 1)`` (``F`` the fraction, ``f_1`` the first step's): a
+        cumulative band (turn-rate deviations rarely stay at the band's edge, so the data's heading
+        deviations are a fraction of the per-step band's worst case, falling with ``n``; calibrated).
+        ``F`` 0 = no heading band.  For a turning grid point (``|Omega_0| >= turning_threshold``)
+        this is the *outer* side, away from the turn (roll-out, reversal); the inner side (the turn
+        tightened) has its own profile below; a grid point below the threshold gets the larger of the two
+        on both sides.
+    heading_band_in_fraction, heading_band_in_first_fraction, heading_band_in_rate : float
+        The inner side's profile, same form (0: the outer side's, a symmetric band).  The bank limit
+        already caps a tightening turn; the data's inner side is about half the outer one.
+    turning_threshold : float
+        Turn rate (rad/s) from which a grid point counts as *turning* (default 0.1: about 10 deg of
+        bank at 18 m/s); below it the grid point is *straight*.
+    distance_band_fraction, distance_band_first_fraction, distance_band_rate : float
+        Steady mode: the distance flown by step ``n`` differs from ``n h |c_0|`` by at most
+        ``E_n = f_n h (a_1 + ... + a_n)`` (``a_m`` the speed band, ``f_n`` of the same form),
+        ``|h sum_{m <= n} (s_m - |c_0|)| <= E_n`` with ``s_m = (1 + along_m) |c_0|`` the moving speed of
+        step ``m`` and ``|c_0|`` the true initial speed (calibrated).  ``F`` 0 = no distance band.
     manoeuvre_probability : float
         Probability, per prediction, that the turn rate leaves the band (or the heading or
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
@@ -114,14 +125,26 @@ class FixedWingParameters:
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
     heading_band_fraction: float = 0.0
+    heading_band_first_fraction: float = 0.0
+    heading_band_rate: float = 0.0
+    heading_band_in_fraction: float = 0.0
+    heading_band_in_first_fraction: float = 0.0
+    heading_band_in_rate: float = 0.0
+    turning_threshold: float = 0.1
     distance_band_fraction: float = 0.0
+    distance_band_first_fraction: float = 0.0
+    distance_band_rate: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (0.0 <= self.band_rate < 1.0 and 0.0 <= self.speed_band_rate < 1.0):
-            raise ValueError("band_rate and speed_band_rate must be in [0, 1)")
+        for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
+                     "heading_band_in_rate"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)!r}")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
                      "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
-                     "speed_band_first_step", "heading_band_fraction", "distance_band_fraction"):
+                     "speed_band_first_step", "heading_band_fraction", "distance_band_fraction",
+                     "heading_band_first_fraction", "distance_band_first_fraction", "heading_band_in_fraction",
+                     "heading_band_in_first_fraction", "turning_threshold"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -140,17 +163,39 @@ class FixedWingParameters:
         top = self.turn_rate_band
         return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
 
-    def heading_deviation(self, n: int, h: float) -> float:
-        """Steady-mode heading band ``c_n`` (rad) after step ``n`` (1-based); ``inf`` without one."""
-        if self.heading_band_fraction <= 0:
+    def heading_deviation(self, n: int, h: float, inner: bool = False) -> float:
+        """Steady-mode heading band ``c_n`` (rad) after step ``n`` (1-based), the outer side or (``inner``)
+        the inner side of a turn; ``inf`` without one."""
+        top, first, rate = self.heading_band_fraction, self.heading_band_first_fraction, self.heading_band_rate
+        if top <= 0:
             return math.inf
-        return self.heading_band_fraction * h * sum(self.band(m) for m in range(1, n + 1))
+        if inner and self.heading_band_in_fraction > 0:
+            top, first, rate = self.heading_band_in_fraction, self.heading_band_in_first_fraction, self.heading_band_in_rate
+        f = top + (max(first, top) - top) * rate ** (n - 1)
+        return f * h * sum(self.band(m) for m in range(1, n + 1))
+
+    def heading_interval(self, n: int, h: float, turn_rate) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``[lo, hi]`` (rad) on ``psi_n - n h Omega_0`` per grid point ``turn_rate`` (steady mode).
+
+        Outer side away from the turn, inner side towards it; grid points with
+        ``|Omega_0| < turning_threshold`` get the larger side both ways.
+        """
+        omega0 = np.asarray(turn_rate, dtype=float)
+        outer = self.heading_deviation(n, h)
+        inner = self.heading_deviation(n, h, inner=True)
+        both = max(outer, inner)
+        turning = np.abs(omega0) >= self.turning_threshold
+        lo = np.where(turning, np.where(omega0 > 0, -outer, -inner), -both)
+        hi = np.where(turning, np.where(omega0 > 0, inner, outer), both)
+        return lo, hi
 
     def distance_deviation(self, n: int, h: float) -> float:
         """Steady-mode distance band ``E_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
-        if self.distance_band_fraction <= 0:
+        top = self.distance_band_fraction
+        if top <= 0:
             return math.inf
-        return self.distance_band_fraction * h * sum(self.speed_deviation(m) for m in range(1, n + 1))
+        f = top + (max(self.distance_band_first_fraction, top) - top) * self.distance_band_rate ** (n - 1)
+        return f * h * sum(self.speed_deviation(m) for m in range(1, n + 1))
 
     def max_turn_rate(self, speed) -> np.ndarray:
         """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
@@ -280,7 +325,7 @@ class FixedWingForwardModel:
         (magnitude at most ``h (1 + rel) sqrt 2 w (n - 1)``).
 
         * **Directions.**  ``psi_n`` lies in the sum of the per-step turn intervals, intersected in
-          the steady mode with the heading band ``n h Omega_0 +- c_n``; ``phi_n - beta`` lies in
+          the steady mode with the heading band ``n h Omega_0 + [lo_n, hi_n]`` (:meth:`FixedWingParameters.heading_interval`); ``phi_n - beta`` lies in
           ``psi_{n-1} + a_n / 2``, ``(psi_{n-1} + psi_n) / 2`` and ``psi_n - a_n / 2`` (all three
           intervals hold it).  So ``cos(phi_n - theta) <= u_n``, the largest cosine over that interval.
         * **Per-step bound.**  ``L_n in [r_lo, r_hi]`` independently: the support is at most
@@ -328,10 +373,10 @@ class FixedWingForwardModel:
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
             ok &= biggest < np.pi
             new_lo, new_hi = psi_lo + a_lo, psi_hi + a_hi
-            c_n = p.heading_deviation(n, h) if self.steady else math.inf
-            if math.isfinite(c_n):
-                new_lo = np.maximum(new_lo, n * h * omega0 - c_n)
-                new_hi = np.minimum(new_hi, n * h * omega0 + c_n)
+            if self.steady and math.isfinite(p.heading_deviation(n, h)):
+                dev_lo, dev_hi = p.heading_interval(n, h, omega0)
+                new_lo = np.maximum(new_lo, n * h * omega0 + dev_lo)
+                new_hi = np.minimum(new_hi, n * h * omega0 + dev_hi)
             dir_lo = np.maximum.reduce([psi_lo + 0.5 * a_lo, 0.5 * (psi_lo + new_lo), new_lo - 0.5 * a_hi])
             dir_hi = np.minimum.reduce([psi_hi + 0.5 * a_hi, 0.5 * (psi_hi + new_hi), new_hi - 0.5 * a_lo])
             dir_hi = np.maximum(dir_hi, dir_lo)
@@ -356,7 +401,7 @@ class FixedWingForwardModel:
             psi_lo, psi_hi = new_lo, new_hi
             if banded:
                 u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
-                dist_steps.append(p.distance_deviation(n, h))
+                dist_steps.append(np.full(B, p.distance_deviation(n, h)))
         if banded:
             banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
                                                      c_min, c_max) + dev_sum[:, None]
@@ -378,7 +423,7 @@ class FixedWingForwardModel:
         r_hi = np.stack(r_hi_steps)                               # (N, B)
         r_lo = np.stack(r_lo_steps)
         sinc = np.minimum.accumulate(np.stack(sinc_steps), axis=0)   # min over m <= n
-        E = np.asarray(dist_steps, dtype=float)[:, None]          # (N, 1)
+        E = np.stack(dist_steps).astype(float)                    # (N, B)
         n = np.arange(1, N + 1, dtype=float)[:, None]
         # T_max: T_n <= P_m for every m >= n (L >= 0), T_n <= T_{n-1} + r_hi_n
         P = n * h * c_max[None, :] + E
