@@ -300,13 +300,18 @@ PRESETS: dict[str, TableSpec] = {
     "px4-fixed-wing": TableSpec(forward_kind="fixed-wing", noise_k=3.0,
                                 forward=(("bank_limit", 50.0), ("roll_rate", 70.0), ("turn_rate_band", 10.0),
                                          ("velocity_disturbance", 0.3), ("velocity_error", 0.6))),
-    # The same limits with the steady band, velocity change and manoeuvre probability calibrated on the ALFA
+    # The same limits with the steady bands (turn rate, speed, heading, distance) and q calibrated on the ALFA
     # Carbon-Z flights (9 no-failure flights + the alfa-sequence flight, coverage 0.99, rounded up; command in
     # docs/forward-model.md).  Fit on every ALFA flight: score ALFA with per-fold specs, not with this.
     "alfa-fixed-wing": TableSpec(forward_kind="fixed-wing", noise_k=3.0,
-                                 forward=(("bank_limit", 51.0), ("roll_rate", 70.0), ("turn_rate_band", 0.99),
-                                          ("band_first_step", 0.255), ("band_rate", 0.708), ("speed_band", 8.21),
+                                 forward=(("bank_limit", 51.0), ("roll_rate", 70.0), ("turn_rate_band", 1.10),
+                                          ("band_first_step", 0.29), ("band_rate", 0.708), ("speed_band", 8.21),
                                           ("speed_band_first_step", 1.25), ("speed_band_rate", 0.807),
+                                          ("heading_band_fraction", 0.81), ("heading_band_first_fraction", 1.02),
+                                          ("heading_band_rate", 0.86), ("heading_band_in_fraction", 0.52),
+                                          ("heading_band_in_first_fraction", 0.80), ("heading_band_in_rate", 0.92),
+                                          ("distance_band_fraction", 0.84), ("distance_band_first_fraction", 1.07),
+                                          ("distance_band_rate", 0.93), ("turning_threshold", 0.1),
                                           ("velocity_disturbance", 0.0), ("velocity_error", 0.6),
                                           ("manoeuvre_probability", 0.016))),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
