@@ -20,6 +20,11 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
   which is where slip and wind show); not accumulated step by step;
+* **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
+  beyond the constant turn, ``psi_n - n h Omega_0``, lies in a band that is a falling fraction of the
+  per-step band's worst case ``h (b_1 + ... + b_n)``, with its own profile on the side away from the turn
+  and on the side towards it; the distance flown beyond ``n h |c_0|`` lies in a band that is a fraction
+  of ``h (a_1 + ... + a_n)``.  They enter through :meth:`FixedWingForwardModel.position_support` only;
 * **velocity disturbance** -- optionally, each body-frame velocity component also
   changes by at most ``velocity_disturbance`` per step, accumulated (Ex. 5.1's form);
 * **measurement error** -- the initial box holds every true velocity within
