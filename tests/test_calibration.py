@@ -158,6 +158,8 @@ def test_calibrate_cli_writes_a_spec_that_precompute_reads(tmp_path, capsys):
     assert spec.forward_kind == "fixed-wing" and spec.noise_k == 3.0 and spec.manoeuvre_probability > 0
     p = spec.forward_parameters()
     assert 0 < p.band_first_step <= p.turn_rate_band and 0 <= p.band_rate < 1
+    assert p.heading_band_fraction > 0 and p.heading_band_in_fraction > 0 and p.distance_band_fraction > 0
+    assert "heading band" in text and "steady coverage" in text
     assert TableSpec.from_dict(__import__("json").loads(spec.to_json())) == spec
     # a bad coverage is a one-line error with exit status 2
     assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "1.5"]) == 2
@@ -205,3 +207,18 @@ def test_heading_and_distance_bands_fitted_below_the_worst_case():
     assert cov["band_coverage_wilson"][1] >= 0.9
     assert p.manoeuvre_probability >= 0.1 - 1e-12
     assert result.band_exceedance <= 0.1 + 1e-9
+
+
+def test_fraction_profile_lies_over_the_per_step_quantiles():
+    from premonitor.models.calibration import fraction_profile, fraction_values
+    rng = np.random.default_rng(4)
+    shape = 0.5 + 0.4 * 0.6 ** np.arange(15)                 # falling, as the data's ratios
+    ratios = rng.uniform(0, 1, size=(4000, 1)) * shape[None, :]
+    first, rate, top = fraction_profile(ratios, 0.9)
+    f = fraction_values((first, rate, top), 15)
+    q = np.quantile(ratios, 0.9, axis=0)
+    assert np.all(f >= q - 2e-3) and f[0] == pytest.approx(q[0], rel=0.01) and f[-1] == pytest.approx(q[-1], rel=0.01)
+    assert 0 < rate < 1 and np.max(f - q) < 0.05              # close above, not a constant at the top
+    # rising ratios: the constant largest quantile
+    first, rate, top = fraction_profile(ratios[:, ::-1], 0.9)
+    assert rate == 0.0 and first == top == pytest.approx(q.max(), rel=0.01)
