@@ -206,6 +206,12 @@ def test_heading_and_distance_bands_fitted_below_the_worst_case():
     assert cov["band_coverage"] <= cov["turn_band_coverage"]
     assert cov["band_coverage_wilson"][1] >= 0.9
     assert p.manoeuvre_probability >= 0.1 - 1e-12
+    # the manoeuvre mode's speed band is fitted at 0.99: wider than the steady one, held out mostly inside
+    assert p.manoeuvre_speed_scale > 1.0
+    steady_speed = np.array([p.speed_deviation(n) for n in range(1, 16)])
+    test_win = Windows.concatenate([window_deviations(f, grid, 15) for f in test])
+    assert cov["speed_coverage"] > np.mean(np.all(test_win.speed <= steady_speed[None, :], axis=1))
+    assert cov["speed_coverage"] >= 0.95
     assert result.band_exceedance <= 0.1 + 1e-9
 
 

@@ -58,7 +58,7 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
         rate = lo + u * (hi - lo)
         # the moving velocity: the carried velocity with its speed changed by at most a_n (at a bound half the time)
         sign = rng.choice([-1.0, 1.0], n)
-        mag = sign * p.speed_deviation(k + 1) * np.where(rng.uniform(size=n) < 0.5, 0.999, rng.uniform(size=n))
+        mag = sign * forward.speed_deviation(k + 1) * np.where(rng.uniform(size=n) < 0.5, 0.999, rng.uniform(size=n))
         speed = np.hypot(vx, vy)
         ex, ey = vx * (1 + mag / speed), vy * (1 + mag / speed)
         moved = forward.model.step_components((x, ex, y, ey), (rate,), H)
@@ -72,8 +72,9 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
 @pytest.mark.parametrize("steady", [True, False])
 def test_reach_sets_contain_limit_manoeuvres(steady):
     p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5, velocity_disturbance=0.1, speed_band=2.0,
-                            speed_band_first_step=0.5, speed_band_rate=0.8)
+                            speed_band_first_step=0.5, speed_band_rate=0.8, manoeuvre_speed_scale=1.5)
     fm = FixedWingForwardModel(p, h=H, steady=steady)
+    assert fm.speed_deviation(15) == pytest.approx(p.speed_deviation(15) * (1.0 if steady else 1.5))
     rng = np.random.default_rng(3)
     omegas = np.array([-0.5, 0.0, 0.3])
     sets = compute_reach_sets(fm, np.full(3, 15.0), np.full(3, 15.1), omegas, steps=15, h=H)
@@ -215,7 +216,7 @@ def test_position_support_bounds_simulated_positions():
     from premonitor.reachability.support import directions
     p = FixedWingParameters(turn_rate_band=0.4, band_first_step=0.1, band_rate=0.7, speed_band=2.0,
                             speed_band_first_step=0.3, speed_band_rate=0.8, velocity_disturbance=0.05,
-                            velocity_error=0.4)
+                            velocity_error=0.4, manoeuvre_speed_scale=1.4)
     rng = np.random.default_rng(5)
     d = directions(24)
     for steady in (True, False):

@@ -24,7 +24,9 @@ curves the data show (fast early, saturating).  The speed band ``a_n`` is fitted
 changes ``|v_{i0+n} - v_{i0}|``; the accumulated per-step velocity disturbance
 is the one given (default 0).  For comparison the per-step rate that an
 accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
-is reported too.
+is reported too.  The speed band is part of the steady mode (leaving it counts in
+``q``); the manoeuvre mode uses the speed band fitted at ``max(c, 0.99)`` (``manoeuvre_speed_scale``
+times the steady one), an assumption of the bound whose held-out coverage is reported.
 
 The steady mode also bounds the heading turned beyond the constant turn,
 ``|h sum_{m <= n} (Omega_{i0+m-1} - Omega_0)| <= c_n = f_psi h (b_1 + ... + b_n)``, and the distance flown
@@ -47,6 +49,10 @@ import numpy as np
 
 from premonitor.models.fixedwing import GRAVITY, FixedWingParameters
 
+
+
+MANOEUVRE_SPEED_COVERAGE = 0.99
+"""Coverage at which the manoeuvre mode's speed band is fitted (or the calibration's, if higher)."""
 
 
 def conformal_quantile(scores: np.ndarray, coverage: float) -> float:
@@ -134,7 +140,8 @@ class Windows:
         steps = range(1, self.turn.shape[1] + 1)
         band = np.array([params.band(n) for n in steps])
         distance = np.array([params.distance_deviation(n, h) for n in steps])
-        ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :])
+        speed = np.array([params.speed_deviation(n) for n in steps])
+        ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :]) & (self.speed <= speed[None, :])
         for j, n in enumerate(steps):
             lo, hi = params.heading_interval(n, h, self.grid_point)
             ok[:, j] &= (self.heading[:, j] >= lo) & (self.heading[:, j] <= hi)
@@ -273,8 +280,13 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     speed_profile = band_profile(dspeed, coverage)
     speed_scale = conformal_quantile(band_scores(dspeed, speed_profile), coverage)
     speed_band = speed_scale * _profile_values(speed_profile, horizon)
-    # steady mode = turn rate in its band, heading and distance in theirs: one score per window, the
-    # largest of the three (each normalised by its own coverage quantile), one conformal scale for all
+    speed_scores = band_scores(dspeed, speed_profile)
+    # the manoeuvre mode's speed band is an assumption: fitted at a high coverage
+    manoeuvre_speed = conformal_quantile(speed_scores, max(coverage, MANOEUVRE_SPEED_COVERAGE))
+    if not math.isfinite(manoeuvre_speed):
+        raise ValueError(f"too few windows ({speed_scores.size}) for coverage {MANOEUVRE_SPEED_COVERAGE}")
+    # steady mode = turn rate, speed, heading and distance in their bands: one score per window, the
+    # largest of the four (each normalised by its own coverage quantile), one conformal scale for all
     band0 = turn_scale * _profile_values(profile, horizon)
     # heading: the outer side (away from the turn) and the inner side have their own profiles
     outer, inner = win.heading_sides(limits.turning_threshold)
@@ -293,8 +305,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     distance_ratio = np.max(distance_ratios / fraction_values(distance_profile, horizon)[None, :], axis=1)
     heading_q = conformal_quantile(heading_ratio, coverage)
     distance_q = conformal_quantile(distance_ratio, coverage)
-    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, heading_ratio / max(heading_q, 1e-12),
-                                distance_ratio / max(distance_q, 1e-12)])
+    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, speed_scores / max(speed_scale, 1e-12),
+                                heading_ratio / max(heading_q, 1e-12), distance_ratio / max(distance_q, 1e-12)])
     joint = conformal_quantile(scores, coverage)
     if not math.isfinite(joint):
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
@@ -313,8 +325,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         band_first_step=float(scale * b1),
         band_rate=float(rate),
         velocity_disturbance=float(limits.velocity_disturbance),
-        speed_band=float(speed_scale * speed_profile[2]),
-        speed_band_first_step=float(speed_scale * speed_profile[0]),
+        speed_band=float(joint * speed_scale * speed_profile[2]),
+        speed_band_first_step=float(joint * speed_scale * speed_profile[0]),
         speed_band_rate=float(speed_profile[1]),
         heading_band_fraction=float(heading_q * outer_profile[2]),
         heading_band_first_fraction=float(heading_q * outer_profile[0]),
@@ -323,11 +335,12 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         heading_band_in_first_fraction=float(heading_q * inner_profile[0]),
         heading_band_in_rate=float(inner_profile[1]),
         turning_threshold=float(limits.turning_threshold),
-        distance_band_fraction=float(distance_q * joint * distance_profile[2]),
-        distance_band_first_fraction=float(distance_q * joint * distance_profile[0]),
+        distance_band_fraction=float(distance_q * distance_profile[2]),
+        distance_band_first_fraction=float(distance_q * distance_profile[0]),
         distance_band_rate=float(distance_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
+        manoeuvre_speed_scale=float(max(manoeuvre_speed / (joint * speed_scale), 1.0)),
         manoeuvre_probability=float(min(q, 1.0)))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv)
@@ -345,7 +358,9 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
     turn_inside = np.cumprod(dev <= band[None, :], axis=1).astype(bool)
     inside = win.steady(params, h)                         # inside up to step n
     n = np.arange(1, horizon + 1)
-    allowed = np.array([params.speed_deviation(m) + m * math.sqrt(2.0) * params.velocity_disturbance for m in n])
+    # the manoeuvre mode's speed band (an assumption of both modes; the steady band is in ``inside``)
+    allowed = np.array([params.speed_deviation(m) * max(params.manoeuvre_speed_scale, 1.0)
+                        + m * math.sqrt(2.0) * params.velocity_disturbance for m in n])
     speed_ok = np.all(dspeed <= allowed[None, :], axis=1)
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])

@@ -110,6 +110,10 @@ class FixedWingParameters:
         ``E_n = f_n h (a_1 + ... + a_n)`` (``a_m`` the speed band, ``f_n`` of the same form),
         ``|h sum_{m <= n} (s_m - |c_0|)| <= E_n`` with ``s_m = (1 + along_m) |c_0|`` the moving speed of
         step ``m`` and ``|c_0|`` the true initial speed (calibrated).  ``F`` 0 = no distance band.
+    manoeuvre_speed_scale : float
+        Manoeuvre mode: the speed band times this (>= 1; ``premonitor calibrate`` fits the speed band at
+        the coverage for the steady mode, where leaving it counts in ``q``, and at ``max(coverage, 0.99)``
+        for the manoeuvre mode, where it is an assumption).
     manoeuvre_probability : float
         Probability, per prediction, that the turn rate leaves the band (or the heading or
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
@@ -129,6 +133,7 @@ class FixedWingParameters:
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
+    manoeuvre_speed_scale: float = 1.0
     heading_band_fraction: float = 0.0
     heading_band_first_fraction: float = 0.0
     heading_band_rate: float = 0.0
@@ -149,7 +154,7 @@ class FixedWingParameters:
                      "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
                      "speed_band_first_step", "heading_band_fraction", "distance_band_fraction",
                      "heading_band_first_fraction", "distance_band_first_fraction", "heading_band_in_fraction",
-                     "heading_band_in_first_fraction", "turning_threshold"):
+                     "heading_band_in_first_fraction", "turning_threshold", "manoeuvre_speed_scale"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -241,13 +246,18 @@ class FixedWingForwardModel:
     model: CoordinatedTurn = CoordinatedTurn()
     n_disturbances: int = 5
 
+    def speed_deviation(self, n: int) -> float:
+        """Speed band (m/s) of step ``n`` (1-based) in this mode (the manoeuvre mode's is scaled up)."""
+        a = self.parameters.speed_deviation(n)
+        return a if self.steady else a * max(self.parameters.manoeuvre_speed_scale, 1.0)
+
     def disturbance_half_widths(self) -> np.ndarray:
         """Largest half widths: ``w_vx, w_vy`` (m/s), relative speed and slip deviations, turn-rate deviation."""
         p = self.parameters
         band = 2.0 * float(p.max_turn_rate(SPEED_FLOOR))
         if self.steady:
             band = min(band, p.turn_rate_band)
-        rel = p.speed_band / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
+        rel = self.speed_deviation(10 ** 6) / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
         return np.array([p.velocity_disturbance, p.velocity_disturbance, rel, rel, band])
 
     def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
@@ -267,7 +277,7 @@ class FixedWingForwardModel:
         n = step + 1
         # lowest speed reachable by the start of step n: each step changes the speed by <= sqrt(2) w
         v = (np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
-             - math.sqrt(2.0) * p.speed_deviation(n))
+             - math.sqrt(2.0) * self.speed_deviation(n))
         ramp = n * p.max_turn_rate_change(v, self.h)
         if self.steady:
             ramp = np.minimum(ramp, p.band(n))
@@ -293,7 +303,7 @@ class FixedWingForwardModel:
         half = np.empty((B, 5))
         half[:, :2] = p.velocity_disturbance
         # relative deviation: |v| >= the box's lowest speed, so a_n / that covers a deviation of a_n
-        rel = p.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
+        rel = self.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
         half[:, 2] = np.nextafter(rel * (1 + 1e-12), np.inf)
         half[:, 3] = 0.0          # the band is along the track: turn-rate bounds hold the ground-track heading
         centre[:, 4] = mid
@@ -315,7 +325,7 @@ class FixedWingForwardModel:
         n = step + 1
         m = np.arange(1, n + 1)
         carried = speed[:, None] + math.sqrt(2.0) * p.velocity_disturbance * (m - 1)[None, :]      # (B, n)
-        rel = np.array([p.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
+        rel = np.array([self.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
         radius = corner + self.h * np.sum(carried * (1 + rel), axis=1)
         return radius * (1.0 + 1e-12) + 1e-12
 
@@ -394,7 +404,7 @@ class FixedWingForwardModel:
             half = 0.5 * biggest
             sinc_min = np.where(half > 0, np.sin(np.minimum(half, np.pi)) / np.where(half > 0, half, 1.0), 1.0)
             sinc_min = np.maximum(sinc_min, 0.0)
-            rel = p.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            rel = self.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
             positive &= rel < 1
             r_hi = h * (1 + rel) * c_max
             r_lo = np.maximum(h * sinc_min * np.maximum(1 - rel, 0.0) * c_min, 0.0)
