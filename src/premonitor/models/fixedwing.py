@@ -19,7 +19,8 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
-  which is where slip and wind show); not accumulated step by step;
+  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band is
+  ``manoeuvre_speed_scale`` times wider (fitted at a higher coverage);
 * **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
   beyond the constant turn, ``psi_n - n h Omega_0``, lies in a band that is a falling fraction of the
   per-step band's worst case ``h (b_1 + ... + b_n)``, with its own profile on the side away from the turn
