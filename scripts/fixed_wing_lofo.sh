@@ -17,7 +17,7 @@ for c in "$@"; do
     # a table already built from an equal spec is reused (its precompute.txt is kept)
     if [ -f "$tables/fw-$c-$fold.npz" ] && [ -f "$dir/precompute.txt" ] && \
        python -c "import sys; from premonitor.table import load_table; from premonitor.table.spec import TableSpec; \
-sys.exit(0 if load_table(sys.argv[1]).spec == TableSpec.from_toml(sys.argv[2]) else 1)" "$tables/fw-$c-$fold.npz" "$dir/spec.toml"; then
+sys.exit(0 if load_table(sys.argv[1]).spec == TableSpec.from_toml(sys.argv[2]) else 1)" "$tables/fw-$c-$fold.npz" "$dir/spec.toml" 2>/dev/null; then
       :
     else
       premonitor precompute --spec "$dir/spec.toml" --out "$tables/fw-$c-$fold.npz" --workers 2 > "$dir/precompute.txt" 2>&1

@@ -297,13 +297,16 @@ def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, ome
         u = np.where(turn_pattern == 1, 1.0, np.where(turn_pattern == 2, 0.0, u))
         u = np.where(turn_pattern == 3, float(k < steps // 2), u)
         rate = lo + u * (hi - lo)
-        dev_lo, dev_hi = p.heading_interval(m, H, np.full(n, omega0))
+        if forward.steady:
+            dev_lo, dev_hi = p.heading_interval(m, H, np.full(n, omega0))
+        else:
+            dev_lo, dev_hi = np.full(n, -np.inf), np.full(n, np.inf)
         rate = np.clip(rate, np.maximum(lo, (m * H * omega0 + dev_lo - psi) / H),
                        np.minimum(hi, (m * H * omega0 + dev_hi - psi) / H))
-        a_m = p.speed_deviation(m)
+        a_m = forward.speed_deviation(m)
         e = rng.uniform(-1, 1, size=n) * a_m
         e = np.where(speed_pattern == 1, a_m, np.where(speed_pattern == 2, -a_m, e))
-        E = p.distance_deviation(m, H)
+        E = forward.distance_deviation(m)
         e = np.clip(e, (-E - flown) / H, (E - flown) / H)
         along = e / c0
         ex, ey = vx * (1 + along), vy * (1 + along)
@@ -313,7 +316,7 @@ def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, ome
         psi = psi + rate * H
         flown = flown + H * e
         out[:, k, 0], out[:, k, 1] = x, y
-    dev_lo, dev_hi = p.heading_interval(steps, H, np.full(n, omega0))
+    dev_lo, dev_hi = p.heading_interval(steps, H, np.full(n, omega0)) if forward.steady else (-np.inf, np.inf)
     assert np.all((psi - steps * H * omega0 >= dev_lo - 1e-9) & (psi - steps * H * omega0 <= dev_hi + 1e-9))
     return out
 
@@ -386,3 +389,35 @@ def test_bands_only_in_the_steady_mode():
     assert np.allclose(lo, [-outer, -inner, -outer]) and np.allclose(hi, [inner, outer, outer])
     assert FixedWingParameters().heading_deviation(3, H) == math.inf
     assert FixedWingParameters().distance_deviation(3, H) == math.inf
+
+
+def test_manoeuvre_speed_and_distance_bands_hold_and_bite():
+    """The manoeuvre mode's wider speed band and its distance band: simulated trajectories at their
+    edges stay inside the reach sets and the caps, and escape caps with the distance band shrunk."""
+    from dataclasses import replace
+
+    from premonitor.reachability.support import directions
+    p = replace(BANDED, manoeuvre_speed_scale=1.5, manoeuvre_distance_scale=0.7)
+    fm = FixedWingForwardModel(p, h=H, steady=False)
+    assert fm.speed_deviation(3) == pytest.approx(1.5 * p.speed_deviation(3))
+    assert fm.distance_deviation(3) == pytest.approx(0.7 * 1.5 * p.distance_deviation(3, H))
+    assert FixedWingForwardModel(BANDED, h=H, steady=False).distance_deviation(3) == math.inf
+    shrunk = FixedWingForwardModel(replace(p, manoeuvre_distance_scale=0.55), h=H, steady=False)
+    d = directions(32)
+    rng = np.random.default_rng(21)
+    omegas = np.array([-0.3, 0.0, 0.2])
+    sets = compute_reach_sets(fm, np.full(3, 16.0), np.full(3, 16.1), omegas, steps=15, h=H)
+    low, high = fm.initial_box(16.0, 16.1)
+    escaped = 0
+    for b, omega0 in enumerate(omegas):
+        u0 = np.array([[omega0]])
+        caps = [fm.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small = [shrunk.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        for v0, lat in ((low[1] + 1e-6, 0.0), (high[1], 0.0), (16.05, 0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 300)
+            for k in range(15):
+                proj = traj[:, k] @ d.T
+                assert np.all(proj <= caps[k][None, :] + 1e-9), (omega0, v0, k)
+                assert points_in_polygons(sets.vertices[b, k], traj[:, k]).all(), (omega0, v0, k)
+                escaped += int(np.any(proj > small[k][None, :] + 1e-9))
+    assert escaped > 0

@@ -26,7 +26,8 @@ is the one given (default 0).  For comparison the per-step rate that an
 accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
 is reported too.  The speed band is part of the steady mode (leaving it counts in
 ``q``); the manoeuvre mode uses the speed band fitted at ``max(c, 0.99)`` (``manoeuvre_speed_scale``
-times the steady one), an assumption of the bound whose held-out coverage is reported.
+times the steady one) and the steady distance band's profile scaled at that coverage
+(``manoeuvre_distance_scale``), assumptions of the bound whose held-out coverage is reported.
 
 The steady mode also bounds the heading turned beyond the constant turn,
 ``|h sum_{m <= n} (Omega_{i0+m-1} - Omega_0)| <= c_n = f_psi h (b_1 + ... + b_n)``, and the distance flown
@@ -47,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from premonitor.models.fixedwing import GRAVITY, FixedWingParameters
+from premonitor.models.fixedwing import GRAVITY, FixedWingForwardModel, FixedWingParameters
 
 
 
@@ -312,6 +313,11 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
     outside = int(np.sum(scores > joint))
     q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
+    # the manoeuvre mode's distance band: the steady profile, scaled at the manoeuvre speed band's coverage
+    speed_scale_m = max(manoeuvre_speed / (joint * speed_scale), 1.0)
+    steady_distance = distance_q * fraction_values(distance_profile, horizon) * h * np.cumsum(joint * speed_band)
+    manoeuvre_distance = conformal_quantile(np.max(win.distance / (speed_scale_m * steady_distance)[None, :], axis=1),
+                                            max(coverage, MANOEUVRE_SPEED_COVERAGE))
     scale = turn_scale * joint
     events = sum(_switches(f)[0] for f in flights)
     seconds = sum(_switches(f)[1] for f in flights)
@@ -340,7 +346,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         distance_band_rate=float(distance_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
-        manoeuvre_speed_scale=float(max(manoeuvre_speed / (joint * speed_scale), 1.0)),
+        manoeuvre_speed_scale=float(speed_scale_m),
+        manoeuvre_distance_scale=float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0,
         manoeuvre_probability=float(min(q, 1.0)))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv)
@@ -358,10 +365,12 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
     turn_inside = np.cumprod(dev <= band[None, :], axis=1).astype(bool)
     inside = win.steady(params, h)                         # inside up to step n
     n = np.arange(1, horizon + 1)
-    # the manoeuvre mode's speed band (an assumption of both modes; the steady band is in ``inside``)
+    # the manoeuvre mode's speed and distance bands (assumptions; the steady ones are in ``inside``)
     allowed = np.array([params.speed_deviation(m) * max(params.manoeuvre_speed_scale, 1.0)
                         + m * math.sqrt(2.0) * params.velocity_disturbance for m in n])
-    speed_ok = np.all(dspeed <= allowed[None, :], axis=1)
+    manoeuvre = FixedWingForwardModel(params, h=h, steady=False)
+    flown = np.array([manoeuvre.distance_deviation(m) for m in n])
+    speed_ok = np.all(dspeed <= allowed[None, :], axis=1) & np.all(win.distance <= flown[None, :], axis=1)
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     full = int(np.sum(inside[:, -1])) if dev.size else 0

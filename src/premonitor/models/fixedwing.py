@@ -115,6 +115,9 @@ class FixedWingParameters:
         Manoeuvre mode: the speed band times this (>= 1; ``premonitor calibrate`` fits the speed band at
         the coverage for the steady mode, where leaving it counts in ``q``, and at ``max(coverage, 0.99)``
         for the manoeuvre mode, where it is an assumption).
+    manoeuvre_distance_scale : float
+        Manoeuvre mode: distance band ``E_n`` times ``manoeuvre_speed_scale`` times this (fitted at the
+        manoeuvre speed band's coverage, an assumption like that band); 0 = none.
     manoeuvre_probability : float
         Probability, per prediction, that the turn rate leaves the band (or the heading or
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
@@ -135,6 +138,7 @@ class FixedWingParameters:
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
     manoeuvre_speed_scale: float = 1.0
+    manoeuvre_distance_scale: float = 0.0
     heading_band_fraction: float = 0.0
     heading_band_first_fraction: float = 0.0
     heading_band_rate: float = 0.0
@@ -155,7 +159,8 @@ class FixedWingParameters:
                      "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
                      "speed_band_first_step", "heading_band_fraction", "distance_band_fraction",
                      "heading_band_first_fraction", "distance_band_first_fraction", "heading_band_in_fraction",
-                     "heading_band_in_first_fraction", "turning_threshold", "manoeuvre_speed_scale"):
+                     "heading_band_in_first_fraction", "turning_threshold", "manoeuvre_speed_scale",
+                     "manoeuvre_distance_scale"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -252,6 +257,15 @@ class FixedWingForwardModel:
         a = self.parameters.speed_deviation(n)
         return a if self.steady else a * max(self.parameters.manoeuvre_speed_scale, 1.0)
 
+    def distance_deviation(self, n: int) -> float:
+        """Distance band (m) after step ``n`` (1-based) in this mode; ``inf`` without one."""
+        p = self.parameters
+        if self.steady:
+            return p.distance_deviation(n, self.h)
+        if p.manoeuvre_distance_scale <= 0:
+            return math.inf
+        return p.manoeuvre_distance_scale * max(p.manoeuvre_speed_scale, 1.0) * p.distance_deviation(n, self.h)
+
     def disturbance_half_widths(self) -> np.ndarray:
         """Largest half widths: ``w_vx, w_vy`` (m/s), relative speed and slip deviations, turn-rate deviation."""
         p = self.parameters
@@ -346,7 +360,7 @@ class FixedWingForwardModel:
           intervals hold it).  So ``cos(phi_n - theta) <= u_n``, the largest cosine over that interval.
         * **Per-step bound.**  ``L_n in [r_lo, r_hi]`` independently: the support is at most
           ``sum_n (r_hi u_n if u_n >= 0 else r_lo u_n)``.
-        * **Distance band** (steady mode).  The prefix sums ``T_n = L_1 + ... + L_n`` lie in
+        * **Distance band** (steady mode; the manoeuvre mode's, if it has one).  The prefix sums ``T_n = L_1 + ... + L_n`` lie in
           ``[T_min_n, T_max_n]`` (``T_n <= h sum s_m <= n h |c_0| + E_n``, ``T_n`` nondecreasing, ``L_n <= r_hi``;
           ``T_n >= sinc_min (n h |c_0|_min - E_n)`` and ``>= T_min_{n-1} + r_lo``).  Splitting
           ``u = u+ - u-`` and bounding ``u+`` above by its suffix maximum and ``u-`` below by its
@@ -378,7 +392,7 @@ class FixedWingForwardModel:
         psi_lo = np.zeros(B)
         psi_hi = np.zeros(B)
         eps = 1e-12
-        banded = self.steady and p.distance_band_fraction > 0
+        banded = math.isfinite(self.distance_deviation(1))
         u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
         dev_sum = np.zeros(B)
         positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
@@ -417,7 +431,7 @@ class FixedWingForwardModel:
             psi_lo, psi_hi = new_lo, new_hi
             if banded:
                 u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
-                dist_steps.append(np.full(B, p.distance_deviation(n, h)))
+                dist_steps.append(np.full(B, self.distance_deviation(n)))
         if banded:
             banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
                                                      c_min, c_max) + dev_sum[:, None]
