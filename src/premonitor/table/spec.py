@@ -312,6 +312,7 @@ PRESETS: dict[str, TableSpec] = {
                                           ("heading_band_in_first_fraction", 0.80), ("heading_band_in_rate", 0.92),
                                           ("distance_band_fraction", 0.76), ("distance_band_first_fraction", 0.96),
                                           ("distance_band_rate", 0.93), ("turning_threshold", 0.1),
+                                          ("manoeuvre_speed_scale", 1.0), ("manoeuvre_distance_scale", 0.90),
                                           ("velocity_disturbance", 0.0), ("velocity_error", 0.6),
                                           ("manoeuvre_probability", 0.016))),
     # A small CT table for tests: 5-25 m/s in 0.5 m/s cells, 11 turn rates (440 sets).
