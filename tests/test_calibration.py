@@ -168,6 +168,8 @@ def test_calibrate_cli_writes_a_spec_that_precompute_reads(tmp_path, capsys):
 def test_heading_and_distance_bands_fitted_below_the_worst_case():
     """On flights whose turn-rate changes do not stay at the band's edge, the cumulative bands are fractions
     of the per-step worst case, the windows they hold are what the steady mode holds, and q counts them."""
+    from dataclasses import replace
+
     from premonitor.models.calibration import Windows, cumulative_ratios, window_deviations
     grid = np.linspace(-0.6, 0.6, 21)
     make = lambda seed: flight_steps(resample(synthetic_flight(seed, seconds=500, sigma_p=0.05, sigma_v=0.02)[0],  # noqa: E731
@@ -197,7 +199,6 @@ def test_heading_and_distance_bands_fitted_below_the_worst_case():
     # heading deviation is the summed signed turn-rate deviation (not the sum of its magnitudes)
     assert np.all(np.abs(win.heading) <= 0.4 * np.cumsum(win.turn, axis=1) + 1e-12)
     # shrinking the inner side of the heading band leaves windows out: it is used
-    from dataclasses import replace
     smaller = replace(p, heading_band_in_fraction=0.5 * p.heading_band_in_fraction,
                       heading_band_in_first_fraction=0.5 * p.heading_band_in_first_fraction)
     assert np.mean(win.steady(smaller, 0.4)[:, -1]) < np.mean(win.steady(p, 0.4)[:, -1])
@@ -206,12 +207,12 @@ def test_heading_and_distance_bands_fitted_below_the_worst_case():
     assert cov["band_coverage"] <= cov["turn_band_coverage"]
     assert cov["band_coverage_wilson"][1] >= 0.9
     assert p.manoeuvre_probability >= 0.1 - 1e-12
-    # the manoeuvre mode's speed band is fitted at 0.99: wider than the steady one, held out mostly inside
-    assert p.manoeuvre_speed_scale > 1.0
-    steady_speed = np.array([p.speed_deviation(n) for n in range(1, 16)])
-    test_win = Windows.concatenate([window_deviations(f, grid, 15) for f in test])
-    assert cov["speed_coverage"] > np.mean(np.all(test_win.speed <= steady_speed[None, :], axis=1))
-    assert cov["speed_coverage"] >= 0.95
+    # the speed band (both modes) and the manoeuvre distance band are assumptions fitted at 0.99, not at 0.9:
+    # held out, they hold more windows than the steady mode does
+    assert p.manoeuvre_speed_scale == 1.0 and p.manoeuvre_distance_scale > 0
+    assert cov["speed_coverage"] >= 0.95 and cov["speed_coverage"] > cov["band_coverage"]
+    at_09 = replace(p, speed_band=0.8 * p.speed_band, speed_band_first_step=0.8 * p.speed_band_first_step)
+    assert held_out_coverage(test, at_09, grid, 15)["speed_coverage"] < cov["speed_coverage"]
     assert result.band_exceedance <= 0.1 + 1e-9
 
 

@@ -81,7 +81,7 @@ def run(args) -> int:
     print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
     if len(folds) > 1:
         print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
-              "steady coverage (Wilson 95%)  2s/4s/6s  turn band only  bank  roll  speed (manoeuvre band)")
+              "steady coverage (Wilson 95%)  2s/4s/6s  turn band only  bank  roll  speed + manoeuvre distance (assumed)")
         for j, test in enumerate(folds):
             train = [i for i in range(len(flights)) if i not in test]
             f = one_fit(train)
@@ -117,8 +117,7 @@ def run(args) -> int:
           f"{p.distance_band_fraction:.3f}) {p.distance_band_rate:.3f}^(n - 1)) x h sum a_m "
           f"({p.distance_deviation(min(5, steps), args.h):.2f}/{p.distance_deviation(min(10, steps), args.h):.2f}/"
           f"{p.distance_deviation(steps, args.h):.2f} m), "
-          f"manoeuvre mode's speed band {p.manoeuvre_speed_scale:.3f} x the steady one and distance band "
-          f"{p.manoeuvre_distance_scale:.3f} x {p.manoeuvre_speed_scale:.3f} x the steady one, "
+          f"manoeuvre mode's distance band {p.manoeuvre_distance_scale:.3f} x the steady one, "
           f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
           f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} not steady)")
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,

@@ -24,10 +24,10 @@ curves the data show (fast early, saturating).  The speed band ``a_n`` is fitted
 changes ``|v_{i0+n} - v_{i0}|``; the accumulated per-step velocity disturbance
 is the one given (default 0).  For comparison the per-step rate that an
 accumulated disturbance would need, ``max_n |v_{i0+n} - v_{i0}| / (n sqrt 2)``,
-is reported too.  The speed band is part of the steady mode (leaving it counts in
-``q``); the manoeuvre mode uses the speed band fitted at ``max(c, 0.99)`` (``manoeuvre_speed_scale``
-times the steady one) and the steady distance band's profile scaled at that coverage
-(``manoeuvre_distance_scale``), assumptions of the bound whose held-out coverage is reported.
+is reported too.  The speed band is fitted at ``max(c, 0.99)``: like the bank and roll limits it is an
+assumption of both modes (not counted in ``q``), and so is the manoeuvre mode's distance band, the
+steady distance band's profile scaled at that coverage (``manoeuvre_distance_scale``); their held-out
+coverage is reported.
 
 The steady mode also bounds the heading turned beyond the constant turn,
 ``|h sum_{m <= n} (Omega_{i0+m-1} - Omega_0)| <= c_n = f_psi h (b_1 + ... + b_n)``, and the distance flown
@@ -52,8 +52,9 @@ from premonitor.models.fixedwing import GRAVITY, FixedWingForwardModel, FixedWin
 
 
 
-MANOEUVRE_SPEED_COVERAGE = 0.99
-"""Coverage at which the manoeuvre mode's speed band is fitted (or the calibration's, if higher)."""
+SPEED_COVERAGE = 0.99
+"""Coverage at which the speed band and the manoeuvre mode's distance band are fitted (or the
+calibration's, if higher): they are assumptions of the bound, not counted in the manoeuvre probability."""
 
 
 def conformal_quantile(scores: np.ndarray, coverage: float) -> float:
@@ -141,8 +142,7 @@ class Windows:
         steps = range(1, self.turn.shape[1] + 1)
         band = np.array([params.band(n) for n in steps])
         distance = np.array([params.distance_deviation(n, h) for n in steps])
-        speed = np.array([params.speed_deviation(n) for n in steps])
-        ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :]) & (self.speed <= speed[None, :])
+        ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :])
         for j, n in enumerate(steps):
             lo, hi = params.heading_interval(n, h, self.grid_point)
             ok[:, j] &= (self.heading[:, j] >= lo) & (self.heading[:, j] <= hi)
@@ -278,16 +278,15 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         raise ValueError(f"too few windows ({dev.shape[0]}) for coverage {coverage}")
     n = np.arange(1, horizon + 1)
     dv_q = conformal_quantile(np.max(dspeed / (n * math.sqrt(2.0))[None, :], axis=1), coverage)
-    speed_profile = band_profile(dspeed, coverage)
-    speed_scale = conformal_quantile(band_scores(dspeed, speed_profile), coverage)
+    # the speed band is an assumption of both modes (like the bank and roll limits): fitted at a high coverage
+    speed_coverage = max(coverage, SPEED_COVERAGE)
+    speed_profile = band_profile(dspeed, speed_coverage)
+    speed_scale = conformal_quantile(band_scores(dspeed, speed_profile), speed_coverage)
+    if not math.isfinite(speed_scale):
+        raise ValueError(f"too few windows ({dspeed.shape[0]}) for the speed band's coverage {speed_coverage}")
     speed_band = speed_scale * _profile_values(speed_profile, horizon)
-    speed_scores = band_scores(dspeed, speed_profile)
-    # the manoeuvre mode's speed band is an assumption: fitted at a high coverage
-    manoeuvre_speed = conformal_quantile(speed_scores, max(coverage, MANOEUVRE_SPEED_COVERAGE))
-    if not math.isfinite(manoeuvre_speed):
-        raise ValueError(f"too few windows ({speed_scores.size}) for coverage {MANOEUVRE_SPEED_COVERAGE}")
-    # steady mode = turn rate, speed, heading and distance in their bands: one score per window, the
-    # largest of the four (each normalised by its own coverage quantile), one conformal scale for all
+    # steady mode = turn rate, heading and distance in their bands: one score per window, the largest
+    # of the three (each normalised by its own coverage quantile), one conformal scale for all
     band0 = turn_scale * _profile_values(profile, horizon)
     # heading: the outer side (away from the turn) and the inner side have their own profiles
     outer, inner = win.heading_sides(limits.turning_threshold)
@@ -306,18 +305,16 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     distance_ratio = np.max(distance_ratios / fraction_values(distance_profile, horizon)[None, :], axis=1)
     heading_q = conformal_quantile(heading_ratio, coverage)
     distance_q = conformal_quantile(distance_ratio, coverage)
-    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, speed_scores / max(speed_scale, 1e-12),
-                                heading_ratio / max(heading_q, 1e-12), distance_ratio / max(distance_q, 1e-12)])
+    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, heading_ratio / max(heading_q, 1e-12),
+                                distance_ratio / max(distance_q, 1e-12)])
     joint = conformal_quantile(scores, coverage)
     if not math.isfinite(joint):
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
     outside = int(np.sum(scores > joint))
     q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
-    # the manoeuvre mode's distance band: the steady profile, scaled at the manoeuvre speed band's coverage
-    speed_scale_m = max(manoeuvre_speed / (joint * speed_scale), 1.0)
-    steady_distance = distance_q * fraction_values(distance_profile, horizon) * h * np.cumsum(joint * speed_band)
-    manoeuvre_distance = conformal_quantile(np.max(win.distance / (speed_scale_m * steady_distance)[None, :], axis=1),
-                                            max(coverage, MANOEUVRE_SPEED_COVERAGE))
+    # the manoeuvre mode's distance band: the steady profile, scaled at the speed band's coverage
+    steady_distance = joint * distance_q * fraction_values(distance_profile, horizon) * h * np.cumsum(speed_band)
+    manoeuvre_distance = conformal_quantile(np.max(win.distance / steady_distance[None, :], axis=1), speed_coverage)
     scale = turn_scale * joint
     events = sum(_switches(f)[0] for f in flights)
     seconds = sum(_switches(f)[1] for f in flights)
@@ -331,8 +328,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         band_first_step=float(scale * b1),
         band_rate=float(rate),
         velocity_disturbance=float(limits.velocity_disturbance),
-        speed_band=float(joint * speed_scale * speed_profile[2]),
-        speed_band_first_step=float(joint * speed_scale * speed_profile[0]),
+        speed_band=float(speed_scale * speed_profile[2]),
+        speed_band_first_step=float(speed_scale * speed_profile[0]),
         speed_band_rate=float(speed_profile[1]),
         heading_band_fraction=float(heading_q * outer_profile[2]),
         heading_band_first_fraction=float(heading_q * outer_profile[0]),
@@ -341,12 +338,11 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         heading_band_in_first_fraction=float(heading_q * inner_profile[0]),
         heading_band_in_rate=float(inner_profile[1]),
         turning_threshold=float(limits.turning_threshold),
-        distance_band_fraction=float(distance_q * distance_profile[2]),
-        distance_band_first_fraction=float(distance_q * distance_profile[0]),
+        distance_band_fraction=float(joint * distance_q * distance_profile[2]),
+        distance_band_first_fraction=float(joint * distance_q * distance_profile[0]),
         distance_band_rate=float(distance_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
-        manoeuvre_speed_scale=float(speed_scale_m),
         manoeuvre_distance_scale=float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0,
         manoeuvre_probability=float(min(q, 1.0)))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
