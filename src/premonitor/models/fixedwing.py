@@ -19,8 +19,9 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
-  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band is
-  ``manoeuvre_speed_scale`` times wider (fitted at a higher coverage);
+  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band may be
+  ``manoeuvre_speed_scale`` times wider (1 in calibrated specs); the manoeuvre mode may have a distance
+  band of its own (``manoeuvre_distance_scale``);
 * **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
   beyond the constant turn, ``psi_n - n h Omega_0``, lies in a band that is a falling fraction of the
   per-step band's worst case ``h (b_1 + ... + b_n)``, with its own profile on the side away from the turn
@@ -112,12 +113,11 @@ class FixedWingParameters:
         ``|h sum_{m <= n} (s_m - |c_0|)| <= E_n`` with ``s_m = (1 + along_m) |c_0|`` the moving speed of
         step ``m`` and ``|c_0|`` the true initial speed (calibrated).  ``F`` 0 = no distance band.
     manoeuvre_speed_scale : float
-        Manoeuvre mode: the speed band times this (>= 1; ``premonitor calibrate`` fits the speed band at
-        the coverage for the steady mode, where leaving it counts in ``q``, and at ``max(coverage, 0.99)``
-        for the manoeuvre mode, where it is an assumption).
+        Manoeuvre mode: the speed band times this (>= 1; 1 in calibrated specs, where the speed band is
+        fitted at ``max(coverage, 0.99)`` and bounds both modes).
     manoeuvre_distance_scale : float
         Manoeuvre mode: distance band ``E_n`` times ``manoeuvre_speed_scale`` times this (fitted at the
-        manoeuvre speed band's coverage, an assumption like that band); 0 = none.
+        speed band's coverage, an assumption like that band); 0 = none.
     manoeuvre_probability : float
         Probability, per prediction, that the turn rate leaves the band (or the heading or
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
