@@ -158,6 +158,74 @@ def test_calibrate_cli_writes_a_spec_that_precompute_reads(tmp_path, capsys):
     assert spec.forward_kind == "fixed-wing" and spec.noise_k == 3.0 and spec.manoeuvre_probability > 0
     p = spec.forward_parameters()
     assert 0 < p.band_first_step <= p.turn_rate_band and 0 <= p.band_rate < 1
+    assert p.heading_band_fraction > 0 and p.heading_band_in_fraction > 0 and p.distance_band_fraction > 0
+    assert "heading band" in text and "steady coverage" in text
     assert TableSpec.from_dict(__import__("json").loads(spec.to_json())) == spec
     # a bad coverage is a one-line error with exit status 2
     assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "1.5"]) == 2
+
+
+def test_heading_and_distance_bands_fitted_below_the_worst_case():
+    """On flights whose turn-rate changes do not stay at the band's edge, the cumulative bands are fractions
+    of the per-step worst case, the windows they hold are what the steady mode holds, and q counts them."""
+    from dataclasses import replace
+
+    from premonitor.models.calibration import Windows, cumulative_ratios, window_deviations
+    grid = np.linspace(-0.6, 0.6, 21)
+    make = lambda seed: flight_steps(resample(synthetic_flight(seed, seconds=500, sigma_p=0.05, sigma_v=0.02)[0],  # noqa: E731
+                                              0.4), 0.4)
+    train = [make(s) for s in range(50, 56)]
+    test = [make(s) for s in range(60, 63)]
+    result = fit(train, grid, 15, 0.9, FixedWingParameters(velocity_disturbance=0.0))
+    p = result.parameters
+    assert 0 < p.heading_band_fraction < 1 and 0 < p.distance_band_fraction < 1.5
+    assert p.heading_band_first_fraction >= p.heading_band_fraction
+    # the fitted heading band holds the fitting windows' heading deviations at the coverage (whole windows)
+    win = Windows.concatenate([window_deviations(f, grid, 15) for f in train])
+    assert np.mean(win.steady(p, 0.4)[:, -1]) >= 0.9
+    inside = np.ones(win.count, dtype=bool)
+    for n in range(1, 16):
+        lo, hi = p.heading_interval(n, 0.4, win.grid_point)
+        inside &= (win.heading[:, n - 1] >= lo) & (win.heading[:, n - 1] <= hi)
+    assert np.mean(inside) >= 0.9
+    # the fraction of the per-step worst case falls from the first step's towards F
+    b = np.array([p.band(n) for n in range(1, 16)])
+    c = np.array([p.heading_deviation(n, 0.4) for n in range(1, 16)])
+    f = c / (0.4 * np.cumsum(b))
+    assert f[0] >= f[-1] - 1e-12 and np.all(np.diff(f) <= 1e-12) and f[-1] == pytest.approx(p.heading_band_fraction, rel=0.05)
+    # at each step the outer band is above that step's 90 % quantile (the whole-window scale on top)
+    outer, inner = win.heading_sides(p.turning_threshold)
+    assert np.all(np.quantile(cumulative_ratios(outer, b, 0.4), 0.9, axis=0) <= f * (1 + 1e-9))
+    # heading deviation is the summed signed turn-rate deviation (not the sum of its magnitudes)
+    assert np.all(np.abs(win.heading) <= 0.4 * np.cumsum(win.turn, axis=1) + 1e-12)
+    # shrinking the inner side of the heading band leaves windows out: it is used
+    smaller = replace(p, heading_band_in_fraction=0.5 * p.heading_band_in_fraction,
+                      heading_band_in_first_fraction=0.5 * p.heading_band_in_first_fraction)
+    assert np.mean(win.steady(smaller, 0.4)[:, -1]) < np.mean(win.steady(p, 0.4)[:, -1])
+    # steady coverage counts all three bands; q covers what leaves any of them
+    cov = held_out_coverage(test, p, grid, 15)
+    assert cov["band_coverage"] <= cov["turn_band_coverage"]
+    assert cov["band_coverage_wilson"][1] >= 0.9
+    assert p.manoeuvre_probability >= 0.1 - 1e-12
+    # the speed band (both modes) and the manoeuvre distance band are assumptions fitted at 0.99, not at 0.9:
+    # held out, they hold more windows than the steady mode does
+    assert p.manoeuvre_speed_scale == 1.0 and p.manoeuvre_distance_scale > 0
+    assert cov["speed_coverage"] >= 0.95 and cov["speed_coverage"] > cov["band_coverage"]
+    at_09 = replace(p, speed_band=0.8 * p.speed_band, speed_band_first_step=0.8 * p.speed_band_first_step)
+    assert held_out_coverage(test, at_09, grid, 15)["speed_coverage"] < cov["speed_coverage"]
+    assert result.band_exceedance <= 0.1 + 1e-9
+
+
+def test_fraction_profile_lies_over_the_per_step_quantiles():
+    from premonitor.models.calibration import fraction_profile, fraction_values
+    rng = np.random.default_rng(4)
+    shape = 0.5 + 0.4 * 0.6 ** np.arange(15)                 # falling, as the data's ratios
+    ratios = rng.uniform(0, 1, size=(4000, 1)) * shape[None, :]
+    first, rate, top = fraction_profile(ratios, 0.9)
+    f = fraction_values((first, rate, top), 15)
+    q = np.quantile(ratios, 0.9, axis=0)
+    assert np.all(f >= q - 2e-3) and f[0] == pytest.approx(q[0], rel=0.01) and f[-1] == pytest.approx(q[-1], rel=0.01)
+    assert 0 < rate < 1 and np.max(f - q) < 0.05              # close above, not a constant at the top
+    # rising ratios: the constant largest quantile
+    first, rate, top = fraction_profile(ratios[:, ::-1], 0.9)
+    assert rate == 0.0 and first == top == pytest.approx(q.max(), rel=0.01)

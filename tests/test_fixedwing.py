@@ -58,7 +58,7 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
         rate = lo + u * (hi - lo)
         # the moving velocity: the carried velocity with its speed changed by at most a_n (at a bound half the time)
         sign = rng.choice([-1.0, 1.0], n)
-        mag = sign * p.speed_deviation(k + 1) * np.where(rng.uniform(size=n) < 0.5, 0.999, rng.uniform(size=n))
+        mag = sign * forward.speed_deviation(k + 1) * np.where(rng.uniform(size=n) < 0.5, 0.999, rng.uniform(size=n))
         speed = np.hypot(vx, vy)
         ex, ey = vx * (1 + mag / speed), vy * (1 + mag / speed)
         moved = forward.model.step_components((x, ex, y, ey), (rate,), H)
@@ -72,8 +72,9 @@ def _simulate(forward: FixedWingForwardModel, v0, lateral, omega0, steps, rng, n
 @pytest.mark.parametrize("steady", [True, False])
 def test_reach_sets_contain_limit_manoeuvres(steady):
     p = FixedWingParameters(turn_rate_band=0.25, velocity_error=0.5, velocity_disturbance=0.1, speed_band=2.0,
-                            speed_band_first_step=0.5, speed_band_rate=0.8)
+                            speed_band_first_step=0.5, speed_band_rate=0.8, manoeuvre_speed_scale=1.5)
     fm = FixedWingForwardModel(p, h=H, steady=steady)
+    assert fm.speed_deviation(15) == pytest.approx(p.speed_deviation(15) * (1.0 if steady else 1.5))
     rng = np.random.default_rng(3)
     omegas = np.array([-0.5, 0.0, 0.3])
     sets = compute_reach_sets(fm, np.full(3, 15.0), np.full(3, 15.1), omegas, steps=15, h=H)
@@ -215,7 +216,7 @@ def test_position_support_bounds_simulated_positions():
     from premonitor.reachability.support import directions
     p = FixedWingParameters(turn_rate_band=0.4, band_first_step=0.1, band_rate=0.7, speed_band=2.0,
                             speed_band_first_step=0.3, speed_band_rate=0.8, velocity_disturbance=0.05,
-                            velocity_error=0.4)
+                            velocity_error=0.4, manoeuvre_speed_scale=1.4)
     rng = np.random.default_rng(5)
     d = directions(24)
     for steady in (True, False):
@@ -263,3 +264,160 @@ def test_factory_uses_innovation_noise_for_noise_aware_tables(small_fixed_wing_t
                               sigma_velocity=0.05)
         probs.append(float(tick.probability[0, 0]))
     assert probs[0] < 0.5 < probs[1]
+
+
+# ---------------------------------------------------------------- heading and distance bands (steady mode)
+BANDED = FixedWingParameters(turn_rate_band=0.5, band_first_step=0.15, band_rate=0.7, speed_band=3.0,
+                             speed_band_first_step=0.6, speed_band_rate=0.8, velocity_disturbance=0.0,
+                             velocity_error=0.4, heading_band_fraction=0.5, heading_band_first_fraction=0.8,
+                             heading_band_rate=0.7, heading_band_in_fraction=0.25, heading_band_in_first_fraction=0.6,
+                             heading_band_in_rate=0.5, distance_band_fraction=0.5, distance_band_first_fraction=0.9,
+                             distance_band_rate=0.6)
+
+
+def _simulate_banded(forward: FixedWingForwardModel, speed_low, v0, lateral, omega0, steps, rng, n):
+    """Trajectories (n, steps, 2) inside the per-step intervals, the heading band and the distance band.
+
+    Turn rates and speed changes are drawn at the per-step bounds or inside them and then clipped so
+    that the summed turn and the summed distance stay in their bands: the extremes reach both bands.
+    """
+    p = forward.parameters
+    x = np.zeros(n); y = np.zeros(n)
+    vx = np.full(n, v0, dtype=float); vy = np.full(n, lateral, dtype=float)
+    c0 = math.hypot(v0, lateral)
+    psi = np.zeros(n)
+    flown = np.zeros(n)                      # h sum (s_m - |c_0|)
+    out = np.empty((n, steps, 2))
+    turn_pattern = rng.integers(0, 4, size=n)      # random, top, bottom, top then bottom
+    speed_pattern = rng.integers(0, 3, size=n)
+    for k in range(steps):
+        m = k + 1
+        lo, hi = forward.turn_rate_interval(k, np.full(n, speed_low), np.full(n, omega0))
+        u = rng.uniform(size=n)
+        u = np.where(turn_pattern == 1, 1.0, np.where(turn_pattern == 2, 0.0, u))
+        u = np.where(turn_pattern == 3, float(k < steps // 2), u)
+        rate = lo + u * (hi - lo)
+        if forward.steady:
+            dev_lo, dev_hi = p.heading_interval(m, H, np.full(n, omega0))
+        else:
+            dev_lo, dev_hi = np.full(n, -np.inf), np.full(n, np.inf)
+        rate = np.clip(rate, np.maximum(lo, (m * H * omega0 + dev_lo - psi) / H),
+                       np.minimum(hi, (m * H * omega0 + dev_hi - psi) / H))
+        a_m = forward.speed_deviation(m)
+        e = rng.uniform(-1, 1, size=n) * a_m
+        e = np.where(speed_pattern == 1, a_m, np.where(speed_pattern == 2, -a_m, e))
+        E = forward.distance_deviation(m)
+        e = np.clip(e, (-E - flown) / H, (E - flown) / H)
+        along = e / c0
+        ex, ey = vx * (1 + along), vy * (1 + along)
+        moved = forward.model.step_components((x, ex, y, ey), (rate,), H)
+        turned = forward.model.step_components((x, vx, y, vy), (rate,), H)
+        x, vx, y, vy = moved[0], turned[1], moved[2], turned[3]
+        psi = psi + rate * H
+        flown = flown + H * e
+        out[:, k, 0], out[:, k, 1] = x, y
+    dev_lo, dev_hi = p.heading_interval(steps, H, np.full(n, omega0)) if forward.steady else (-np.inf, np.inf)
+    assert np.all((psi - steps * H * omega0 >= dev_lo - 1e-9) & (psi - steps * H * omega0 <= dev_hi + 1e-9))
+    return out
+
+
+def test_banded_support_holds_and_is_reached():
+    """Caps hold every trajectory in the bands, and the bands bite: shrunk caps are violated."""
+    from dataclasses import replace
+
+    from premonitor.reachability.support import directions
+    d = directions(32)
+    fm = FixedWingForwardModel(BANDED, h=H, steady=True)
+    unbanded = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.0, distance_band_fraction=0.0), h=H)
+    shrunk_h = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.4, heading_band_first_fraction=0.65), h=H)
+    shrunk_in = FixedWingForwardModel(replace(BANDED, heading_band_in_fraction=0.2,
+                                              heading_band_in_first_fraction=0.48), h=H)
+    shrunk_d = FixedWingForwardModel(replace(BANDED, distance_band_fraction=0.4, distance_band_first_fraction=0.72), h=H)
+    rng = np.random.default_rng(11)
+    low, high = fm.initial_box(16.0, 16.1)
+    escaped_h = escaped_d = escaped_in = 0
+    for omega0 in (-0.3, 0.0, 0.2):
+        u0 = np.array([[omega0]])
+        caps = [fm.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        loose = [unbanded.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_h = [shrunk_h.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_d = [shrunk_d.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small_in = [shrunk_in.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        for v0, lat in ((low[1] + 1e-6, 0.0), (high[1], 0.0), (16.05, 0.39), (16.05, -0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 400)
+            for k in range(15):
+                proj = traj[:, k] @ d.T
+                assert np.all(proj <= caps[k][None, :] + 1e-9), (omega0, v0, lat, k)
+                escaped_h += int(np.any(proj > small_h[k][None, :] + 1e-9))
+                escaped_d += int(np.any(proj > small_d[k][None, :] + 1e-9))
+                escaped_in += int(omega0 != 0 and np.any(proj > small_in[k][None, :] + 1e-9))
+        assert caps[14].sum() < 0.9 * loose[14].sum()           # the bands tighten the 6 s set
+    assert escaped_h > 0 and escaped_d > 0 and escaped_in > 0
+
+
+def test_banded_reach_sets_contain_simulated_trajectories():
+    fm = FixedWingForwardModel(BANDED, h=H, steady=True)
+    rng = np.random.default_rng(12)
+    omegas = np.array([-0.4, 0.0, 0.25])
+    sets = compute_reach_sets(fm, np.full(3, 15.0), np.full(3, 15.1), omegas, steps=15, h=H)
+    low, _ = fm.initial_box(15.0, 15.1)
+    for b, omega0 in enumerate(omegas):
+        for v0, lat in ((low[1] + 1e-6, 0.0), (15.1 + 0.4, 0.0), (15.05, 0.39), (15.05, -0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 300)
+            for k in range(15):
+                assert points_in_polygons(sets.vertices[b, k], traj[:, k]).all(), (omega0, v0, lat, k)
+
+
+def test_bands_only_in_the_steady_mode():
+    from premonitor.reachability.support import directions
+    d = directions(16)
+    free = FixedWingForwardModel(BANDED, h=H, steady=False)
+    from dataclasses import replace
+    plain = FixedWingForwardModel(replace(BANDED, heading_band_fraction=0.0, distance_band_fraction=0.0), h=H,
+                                  steady=False)
+    low, high = free.initial_box(15.0, 15.1)
+    u0 = np.array([[0.1]])
+    for k in (4, 9, 14):
+        assert np.array_equal(free.position_support(k, low[None], high[None], u0, d),
+                              plain.position_support(k, low[None], high[None], u0, d))
+    assert BANDED.heading_deviation(1, H) == pytest.approx(0.8 * H * 0.15)
+    assert BANDED.heading_deviation(1, H, inner=True) == pytest.approx(0.6 * H * 0.15)
+    # the inner side is towards the turn: positive for a left turn, negative for a right turn, both ways near 0
+    lo, hi = BANDED.heading_interval(5, H, np.array([0.3, -0.3, 0.05]))
+    outer, inner = BANDED.heading_deviation(5, H), BANDED.heading_deviation(5, H, inner=True)
+    assert inner < outer
+    assert np.allclose(lo, [-outer, -inner, -outer]) and np.allclose(hi, [inner, outer, outer])
+    assert FixedWingParameters().heading_deviation(3, H) == math.inf
+    assert FixedWingParameters().distance_deviation(3, H) == math.inf
+
+
+def test_manoeuvre_speed_and_distance_bands_hold_and_bite():
+    """The manoeuvre mode's wider speed band and its distance band: simulated trajectories at their
+    edges stay inside the reach sets and the caps, and escape caps with the distance band shrunk."""
+    from dataclasses import replace
+
+    from premonitor.reachability.support import directions
+    p = replace(BANDED, manoeuvre_speed_scale=1.5, manoeuvre_distance_scale=0.7)
+    fm = FixedWingForwardModel(p, h=H, steady=False)
+    assert fm.speed_deviation(3) == pytest.approx(1.5 * p.speed_deviation(3))
+    assert fm.distance_deviation(3) == pytest.approx(0.7 * 1.5 * p.distance_deviation(3, H))
+    assert FixedWingForwardModel(BANDED, h=H, steady=False).distance_deviation(3) == math.inf
+    shrunk = FixedWingForwardModel(replace(p, manoeuvre_distance_scale=0.55), h=H, steady=False)
+    d = directions(32)
+    rng = np.random.default_rng(21)
+    omegas = np.array([-0.3, 0.0, 0.2])
+    sets = compute_reach_sets(fm, np.full(3, 16.0), np.full(3, 16.1), omegas, steps=15, h=H)
+    low, high = fm.initial_box(16.0, 16.1)
+    escaped = 0
+    for b, omega0 in enumerate(omegas):
+        u0 = np.array([[omega0]])
+        caps = [fm.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        small = [shrunk.position_support(k, low[None], high[None], u0, d)[0] for k in range(15)]
+        for v0, lat in ((low[1] + 1e-6, 0.0), (high[1], 0.0), (16.05, 0.39)):
+            traj = _simulate_banded(fm, low[1], v0, lat, omega0, 15, rng, 300)
+            for k in range(15):
+                proj = traj[:, k] @ d.T
+                assert np.all(proj <= caps[k][None, :] + 1e-9), (omega0, v0, k)
+                assert points_in_polygons(sets.vertices[b, k], traj[:, k]).all(), (omega0, v0, k)
+                escaped += int(np.any(proj > small[k][None, :] + 1e-9))
+    assert escaped > 0

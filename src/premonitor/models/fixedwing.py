@@ -19,7 +19,14 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
-  which is where slip and wind show); not accumulated step by step;
+  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band may be
+  ``manoeuvre_speed_scale`` times wider (1 in calibrated specs); the manoeuvre mode may have a distance
+  band of its own (``manoeuvre_distance_scale``);
+* **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
+  beyond the constant turn, ``psi_n - n h Omega_0``, lies in a band that is a falling fraction of the
+  per-step band's worst case ``h (b_1 + ... + b_n)``, with its own profile on the side away from the turn
+  and on the side towards it; the distance flown beyond ``n h |c_0|`` lies in a band that is a fraction
+  of ``h (a_1 + ... + a_n)``.  They enter through :meth:`FixedWingForwardModel.position_support` only;
 * **velocity disturbance** -- optionally, each body-frame velocity component also
   changes by at most ``velocity_disturbance`` per step, accumulated (Ex. 5.1's form);
 * **measurement error** -- the initial box holds every true velocity within
@@ -84,9 +91,36 @@ class FixedWingParameters:
     position_box : float
         Half width (m) of the initial position box; larger position errors are
         handled at run time by growing the obstacles (exact, translation invariance).
+    heading_band_fraction, heading_band_first_fraction, heading_band_rate : float
+        Steady mode: the heading turned by step ``n`` differs from the constant turn at the
+        grid point by at most ``c_n = f_n h (b_1 + ... + b_n)``, ``|psi_n - n h Omega_0| <= c_n``, with
+        ``f_n = F + (max(f_1, F) - F) rate^(n - 1)`` (``F`` the fraction, ``f_1`` the first step's): a
+        cumulative band (turn-rate deviations rarely stay at the band's edge, so the data's heading
+        deviations are a fraction of the per-step band's worst case, falling with ``n``; calibrated).
+        ``F`` 0 = no heading band.  For a turning grid point (``|Omega_0| >= turning_threshold``)
+        this is the *outer* side, away from the turn (roll-out, reversal); the inner side (the turn
+        tightened) has its own profile below; a grid point below the threshold gets the larger of the two
+        on both sides.
+    heading_band_in_fraction, heading_band_in_first_fraction, heading_band_in_rate : float
+        The inner side's profile, same form (0: the outer side's, a symmetric band).  The bank limit
+        already caps a tightening turn; the data's inner side is about half the outer one.
+    turning_threshold : float
+        Turn rate (rad/s) from which a grid point counts as *turning* (default 0.1: about 10 deg of
+        bank at 18 m/s); below it the grid point is *straight*.
+    distance_band_fraction, distance_band_first_fraction, distance_band_rate : float
+        Steady mode: the distance flown by step ``n`` differs from ``n h |c_0|`` by at most
+        ``E_n = f_n h (a_1 + ... + a_n)`` (``a_m`` the speed band, ``f_n`` of the same form),
+        ``|h sum_{m <= n} (s_m - |c_0|)| <= E_n`` with ``s_m = (1 + along_m) |c_0|`` the moving speed of
+        step ``m`` and ``|c_0|`` the true initial speed (calibrated).  ``F`` 0 = no distance band.
+    manoeuvre_speed_scale : float
+        Manoeuvre mode: the speed band times this (>= 1; 1 in calibrated specs, where the speed band is
+        fitted at ``max(coverage, 0.99)`` and bounds both modes).
+    manoeuvre_distance_scale : float
+        Manoeuvre mode: distance band ``E_n`` times ``manoeuvre_speed_scale`` times this (fitted at the
+        speed band's coverage, an assumption like that band); 0 = none.
     manoeuvre_probability : float
-        Probability, per prediction, that the turn rate leaves the band within the
-        table's horizon (calibrated upper bound).  0: steady sets only (one piece per
+        Probability, per prediction, that the turn rate leaves the band (or the heading or
+        the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
         set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
         joined with the steady set, weighted by this probability at run time.
     """
@@ -103,13 +137,30 @@ class FixedWingParameters:
     velocity_error: float = 0.6
     position_box: float = 0.1
     manoeuvre_probability: float = 0.0
+    manoeuvre_speed_scale: float = 1.0
+    manoeuvre_distance_scale: float = 0.0
+    heading_band_fraction: float = 0.0
+    heading_band_first_fraction: float = 0.0
+    heading_band_rate: float = 0.0
+    heading_band_in_fraction: float = 0.0
+    heading_band_in_first_fraction: float = 0.0
+    heading_band_in_rate: float = 0.0
+    turning_threshold: float = 0.1
+    distance_band_fraction: float = 0.0
+    distance_band_first_fraction: float = 0.0
+    distance_band_rate: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (0.0 <= self.band_rate < 1.0 and 0.0 <= self.speed_band_rate < 1.0):
-            raise ValueError("band_rate and speed_band_rate must be in [0, 1)")
+        for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
+                     "heading_band_in_rate"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)!r}")
         for name in ("bank_limit", "roll_rate", "turn_rate_band", "velocity_disturbance", "velocity_error",
                      "position_box", "manoeuvre_probability", "band_first_step", "speed_band",
-                     "speed_band_first_step"):
+                     "speed_band_first_step", "heading_band_fraction", "distance_band_fraction",
+                     "heading_band_first_fraction", "distance_band_first_fraction", "heading_band_in_fraction",
+                     "heading_band_in_first_fraction", "turning_threshold", "manoeuvre_speed_scale",
+                     "manoeuvre_distance_scale"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -127,6 +178,40 @@ class FixedWingParameters:
         """Steady-mode band (rad/s) of step ``n`` (1-based)."""
         top = self.turn_rate_band
         return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
+
+    def heading_deviation(self, n: int, h: float, inner: bool = False) -> float:
+        """Steady-mode heading band ``c_n`` (rad) after step ``n`` (1-based), the outer side or (``inner``)
+        the inner side of a turn; ``inf`` without one."""
+        top, first, rate = self.heading_band_fraction, self.heading_band_first_fraction, self.heading_band_rate
+        if top <= 0:
+            return math.inf
+        if inner and self.heading_band_in_fraction > 0:
+            top, first, rate = self.heading_band_in_fraction, self.heading_band_in_first_fraction, self.heading_band_in_rate
+        f = top + (max(first, top) - top) * rate ** (n - 1)
+        return f * h * sum(self.band(m) for m in range(1, n + 1))
+
+    def heading_interval(self, n: int, h: float, turn_rate) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``[lo, hi]`` (rad) on ``psi_n - n h Omega_0`` per grid point ``turn_rate`` (steady mode).
+
+        Outer side away from the turn, inner side towards it; grid points with
+        ``|Omega_0| < turning_threshold`` get the larger side both ways.
+        """
+        omega0 = np.asarray(turn_rate, dtype=float)
+        outer = self.heading_deviation(n, h)
+        inner = self.heading_deviation(n, h, inner=True)
+        both = max(outer, inner)
+        turning = np.abs(omega0) >= self.turning_threshold
+        lo = np.where(turning, np.where(omega0 > 0, -outer, -inner), -both)
+        hi = np.where(turning, np.where(omega0 > 0, inner, outer), both)
+        return lo, hi
+
+    def distance_deviation(self, n: int, h: float) -> float:
+        """Steady-mode distance band ``E_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
+        top = self.distance_band_fraction
+        if top <= 0:
+            return math.inf
+        f = top + (max(self.distance_band_first_fraction, top) - top) * self.distance_band_rate ** (n - 1)
+        return f * h * sum(self.speed_deviation(m) for m in range(1, n + 1))
 
     def max_turn_rate(self, speed) -> np.ndarray:
         """Bank-limited turn rate ``g tan(phi_max) / v`` (rad/s) at ``speed`` (m/s)."""
@@ -167,13 +252,27 @@ class FixedWingForwardModel:
     model: CoordinatedTurn = CoordinatedTurn()
     n_disturbances: int = 5
 
+    def speed_deviation(self, n: int) -> float:
+        """Speed band (m/s) of step ``n`` (1-based) in this mode (the manoeuvre mode's is scaled up)."""
+        a = self.parameters.speed_deviation(n)
+        return a if self.steady else a * max(self.parameters.manoeuvre_speed_scale, 1.0)
+
+    def distance_deviation(self, n: int) -> float:
+        """Distance band (m) after step ``n`` (1-based) in this mode; ``inf`` without one."""
+        p = self.parameters
+        if self.steady:
+            return p.distance_deviation(n, self.h)
+        if p.manoeuvre_distance_scale <= 0:
+            return math.inf
+        return p.manoeuvre_distance_scale * max(p.manoeuvre_speed_scale, 1.0) * p.distance_deviation(n, self.h)
+
     def disturbance_half_widths(self) -> np.ndarray:
         """Largest half widths: ``w_vx, w_vy`` (m/s), relative speed and slip deviations, turn-rate deviation."""
         p = self.parameters
         band = 2.0 * float(p.max_turn_rate(SPEED_FLOOR))
         if self.steady:
             band = min(band, p.turn_rate_band)
-        rel = p.speed_band / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
+        rel = self.speed_deviation(10 ** 6) / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
         return np.array([p.velocity_disturbance, p.velocity_disturbance, rel, rel, band])
 
     def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
@@ -193,7 +292,7 @@ class FixedWingForwardModel:
         n = step + 1
         # lowest speed reachable by the start of step n: each step changes the speed by <= sqrt(2) w
         v = (np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
-             - math.sqrt(2.0) * p.speed_deviation(n))
+             - math.sqrt(2.0) * self.speed_deviation(n))
         ramp = n * p.max_turn_rate_change(v, self.h)
         if self.steady:
             ramp = np.minimum(ramp, p.band(n))
@@ -219,7 +318,7 @@ class FixedWingForwardModel:
         half = np.empty((B, 5))
         half[:, :2] = p.velocity_disturbance
         # relative deviation: |v| >= the box's lowest speed, so a_n / that covers a deviation of a_n
-        rel = p.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
+        rel = self.speed_deviation(step + 1) / np.maximum(low[:, 1], SPEED_FLOOR)
         half[:, 2] = np.nextafter(rel * (1 + 1e-12), np.inf)
         half[:, 3] = 0.0          # the band is along the track: turn-rate bounds hold the ground-track heading
         centre[:, 4] = mid
@@ -241,7 +340,7 @@ class FixedWingForwardModel:
         n = step + 1
         m = np.arange(1, n + 1)
         carried = speed[:, None] + math.sqrt(2.0) * p.velocity_disturbance * (m - 1)[None, :]      # (B, n)
-        rel = np.array([p.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
+        rel = np.array([self.speed_deviation(j) for j in m])[None, :] / np.maximum(low[:, 1:2], SPEED_FLOOR)
         radius = corner + self.h * np.sum(carried * (1 + rel), axis=1)
         return radius * (1.0 + 1e-12) + 1e-12
 
@@ -249,21 +348,36 @@ class FixedWingForwardModel:
                          directions: np.ndarray) -> np.ndarray:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
 
-        The position is the initial offset plus one increment per step,
-        ``h sinc(a_n / 2) (1 + along_n) |c_0|`` in the direction ``phi_n = beta + psi_{n-1} + a_n / 2``
-        (``beta`` the initial velocity's angle in the box, ``psi`` the summed turns, ``a_n`` the
-        step's turn), plus the accumulated velocity disturbance (magnitude at most
-        ``h (1 + rel) sqrt 2 w (n - 1)``).  Each increment's direction lies in the interval that
-        the per-step turn-rate intervals give, its length in ``[r_lo, r_hi]``; the support of the
-        sum is at most the sum of the supports (steps taken independently: looser than the true
-        set, never smaller).  Also capped by :meth:`position_radius`.  ``inf`` where a cell's
-        heading is undefined (lowest speed <= 0) or a step turns by pi or more.
+        The position is the initial offset plus one increment per step, of length
+        ``L_n = h sinc(a_n / 2) s_n`` (``s_n = (1 + along_n) |c_0|`` the moving speed) in the direction
+        ``phi_n = beta + psi_{n-1} + a_n / 2`` (``beta`` the initial velocity's angle in the box,
+        ``psi`` the summed turns, ``a_n`` the step's turn), plus the accumulated velocity disturbance
+        (magnitude at most ``h (1 + rel) sqrt 2 w (n - 1)``).
+
+        * **Directions.**  ``psi_n`` lies in the sum of the per-step turn intervals, intersected in
+          the steady mode with the heading band ``n h Omega_0 + [lo_n, hi_n]`` (:meth:`FixedWingParameters.heading_interval`); ``phi_n - beta`` lies in
+          ``psi_{n-1} + a_n / 2``, ``(psi_{n-1} + psi_n) / 2`` and ``psi_n - a_n / 2`` (all three
+          intervals hold it).  So ``cos(phi_n - theta) <= u_n``, the largest cosine over that interval.
+        * **Per-step bound.**  ``L_n in [r_lo, r_hi]`` independently: the support is at most
+          ``sum_n (r_hi u_n if u_n >= 0 else r_lo u_n)``.
+        * **Distance band** (steady mode; the manoeuvre mode's, if it has one).  The prefix sums ``T_n = L_1 + ... + L_n`` lie in
+          ``[T_min_n, T_max_n]`` (``T_n <= h sum s_m <= n h |c_0| + E_n``, ``T_n`` nondecreasing, ``L_n <= r_hi``;
+          ``T_n >= sinc_min (n h |c_0|_min - E_n)`` and ``>= T_min_{n-1} + r_lo``).  Splitting
+          ``u = u+ - u-`` and bounding ``u+`` above by its suffix maximum and ``u-`` below by its
+          prefix minimum (both nonincreasing), summation by parts gives
+          ``sum L_n u_n <= sum_n T_max_n (U_n - U_{n+1}) - sum_n T_min_n (V_n - V_{n+1})``.
+          The smaller of the two bounds is used.
+
+        Both are at most looser than the true set, never smaller.  Also capped by
+        :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
+        step turns by pi or more.
         """
         p = self.parameters
         h = self.h
         d = np.asarray(directions, dtype=float)                     # (D, 2)
         theta = np.arctan2(d[:, 1], d[:, 0])
         B = low.shape[0]
+        N = step + 1
         v_lo = low[:, 1]
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
@@ -277,29 +391,51 @@ class FixedWingForwardModel:
         scale = np.zeros(B)
         psi_lo = np.zeros(B)
         psi_hi = np.zeros(B)
-        for k in range(step + 1):
+        eps = 1e-12
+        banded = math.isfinite(self.distance_deviation(1))
+        u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
+        dev_sum = np.zeros(B)
+        positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
+        for k in range(N):
             n = k + 1
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
             ok &= biggest < np.pi
-            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
-            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
+            new_lo, new_hi = psi_lo + a_lo, psi_hi + a_hi
+            if self.steady and math.isfinite(p.heading_deviation(n, h)):
+                dev_lo, dev_hi = p.heading_interval(n, h, omega0)
+                new_lo = np.maximum(new_lo, n * h * omega0 + dev_lo)
+                new_hi = np.minimum(new_hi, n * h * omega0 + dev_hi)
+            dir_lo = np.maximum.reduce([psi_lo + 0.5 * a_lo, 0.5 * (psi_lo + new_lo), new_lo - 0.5 * a_hi])
+            dir_hi = np.minimum.reduce([psi_hi + 0.5 * a_hi, 0.5 * (psi_hi + new_hi), new_hi - 0.5 * a_lo])
+            dir_hi = np.maximum(dir_hi, dir_lo)
+            phi_lo = (beta_lo + dir_lo - eps * (1 + np.abs(dir_lo)))[:, None]
+            phi_hi = (beta_hi + dir_hi + eps * (1 + np.abs(dir_hi)))[:, None]
             width = phi_hi - phi_lo
             t = np.mod(theta[None, :] - phi_lo, 2 * np.pi)
             inside = (width >= 2 * np.pi) | (t <= width)
             cmax = np.where(inside, 1.0, np.maximum(np.cos(phi_lo - theta[None, :]), np.cos(phi_hi - theta[None, :])))
             half = 0.5 * biggest
             sinc_min = np.where(half > 0, np.sin(np.minimum(half, np.pi)) / np.where(half > 0, half, 1.0), 1.0)
-            rel = p.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            sinc_min = np.maximum(sinc_min, 0.0)
+            rel = self.speed_deviation(n) / np.maximum(v_lo, SPEED_FLOOR)
+            positive &= rel < 1
             r_hi = h * (1 + rel) * c_max
-            r_lo = np.maximum(h * np.maximum(sinc_min, 0.0) * np.maximum(1 - rel, 0.0) * c_min, 0.0)
+            r_lo = np.maximum(h * sinc_min * np.maximum(1 - rel, 0.0) * c_min, 0.0)
             dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
             dev = np.broadcast_to(dev, (B,))
             total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
             scale += r_hi + dev
-            psi_lo += a_lo
-            psi_hi += a_hi
+            dev_sum += dev
+            psi_lo, psi_hi = new_lo, new_hi
+            if banded:
+                u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
+                dist_steps.append(np.full(B, self.distance_deviation(n)))
+        if banded:
+            banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
+                                                     c_min, c_max) + dev_sum[:, None]
+            total = np.where(positive[:, None], np.minimum(total, banded_total), total)
         # initial offset box
         total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
         total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
@@ -308,6 +444,36 @@ class FixedWingForwardModel:
         radius = self.position_radius(step, low, high)
         total = np.minimum(total, radius[:, None] * (1 + 1e-12))
         return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+
+    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max):
+        """Upper bound ``(B, D)`` on ``sum_n L_n u_n`` under the distance band (:meth:`position_support`)."""
+        h = self.h
+        u = np.stack(u_steps)                                     # (N, B, D)
+        N = u.shape[0]
+        r_hi = np.stack(r_hi_steps)                               # (N, B)
+        r_lo = np.stack(r_lo_steps)
+        sinc = np.minimum.accumulate(np.stack(sinc_steps), axis=0)   # min over m <= n
+        E = np.stack(dist_steps).astype(float)                    # (N, B)
+        n = np.arange(1, N + 1, dtype=float)[:, None]
+        # T_max: T_n <= P_m for every m >= n (L >= 0), T_n <= T_{n-1} + r_hi_n
+        P = n * h * c_max[None, :] + E
+        P = np.minimum.accumulate(P[::-1], axis=0)[::-1]
+        t_max = np.empty_like(P)
+        t_min = np.empty_like(P)
+        prev_max = np.zeros_like(c_max)
+        prev_min = np.zeros_like(c_max)
+        for k in range(N):
+            prev_max = np.minimum(P[k], prev_max + r_hi[k])
+            prev_min = np.maximum(sinc[k] * np.maximum(n[k] * h * c_min - E[k], 0.0), prev_min + r_lo[k])
+            t_max[k], t_min[k] = prev_max, prev_min
+        t_max = t_max * (1 + 1e-12)
+        t_min = t_min * (1 - 1e-12)
+        up = np.maximum.accumulate(np.maximum(u, 0.0)[::-1], axis=0)[::-1]     # suffix max of u+, nonincreasing
+        down = np.minimum.accumulate(np.maximum(-u, 0.0), axis=0)             # prefix min of u-, nonincreasing
+        zero = np.zeros_like(u[:1])
+        d_up = up - np.concatenate([up[1:], zero])                 # >= 0
+        d_down = down - np.concatenate([down[1:], zero])           # >= 0
+        return np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:
