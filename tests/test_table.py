@@ -266,3 +266,16 @@ def test_errors_on_worker_processes_reach_the_caller():
     import pickle
     error = pickle.loads(pickle.dumps(InputError("spec.toml", "bad value", 3)))
     assert isinstance(error, InputError) and str(error) == "spec.toml:3: bad value"
+
+
+def test_table_cache_key_covers_the_forward_models(tmp_path, monkeypatch):
+    """A change to a forward model (not only to the engine) must give a new cache name."""
+    import premonitor.table.cache as cache
+    names = {str(p.relative_to(p.parents[1])) for p in cache.table_sources()}
+    assert {"models/fixedwing.py", "models/ctheading.py", "reachability/engine.py",
+            "table/build.py"} <= names
+    before = cache._engine_digest()
+    real_read = type(cache.table_sources()[0]).read_bytes
+    monkeypatch.setattr(type(cache.table_sources()[0]), "read_bytes",
+                        lambda self: real_read(self) + (b"#" if self.name == "fixedwing.py" else b""))
+    assert cache._engine_digest() != before

@@ -2,7 +2,9 @@
 
 Location: ``$PREMONITOR_CACHE`` or ``$XDG_CACHE_HOME/premonitor`` or
 ``~/.cache/premonitor``; the file name carries a hash of the spec and of the
-reachability engine's source, so a changed preset or engine is rebuilt, and
+source of everything that decides a table's sets (the reachability engine, the
+forward models and the table builder), so a changed preset, engine or model is
+rebuilt, and
 every load verifies the checksum as usual.
 """
 
@@ -27,12 +29,23 @@ def cache_dir() -> Path:
     return path
 
 
+def table_sources() -> list[Path]:
+    """The source files that decide a table's sets, sorted.
+
+    The reachability engine, the forward models (a model's bounds feed the
+    engine) and the table's builder and spec.
+    """
+    package = Path(__file__).parent.parent
+    return sorted([*(package / "reachability").glob("*.py"), *(package / "models").glob("*.py"),
+                   package / "table" / "build.py", package / "table" / "spec.py"])
+
+
 def _engine_digest() -> bytes:
-    """Hash of the reachability package's source files (the engine that builds tables)."""
-    import premonitor.reachability as engine
+    """Hash of :func:`table_sources` (names relative to the package, and contents)."""
+    package = Path(__file__).parent.parent
     digest = hashlib.sha256()
-    for source in sorted(Path(engine.__file__).parent.glob("*.py")):
-        digest.update(source.name.encode())
+    for source in table_sources():
+        digest.update(str(source.relative_to(package)).encode())
         digest.update(source.read_bytes())
     return digest.digest()
 
