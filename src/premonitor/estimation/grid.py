@@ -18,6 +18,17 @@ longer than ``max_gap`` resets to ``p0`` and re-anchors; a measurement that no
 grid point explains (smallest chi-square above ``mismatch_chi2``) is a model
 mismatch: the distribution resets to ``p0`` and the measurement becomes the
 new anchor.
+
+Batch first: :class:`BatchGridFilter` holds ``V`` filters (one per vehicle) as
+``(V, K)`` arrays and updates any subset of them in one call;
+:class:`GridBayesFilter` is a batch of one with the per-measurement API.  For
+the CT model the step, the residuals and the chi-square run in one compiled
+loop (the step's coefficients ``sin``, ``cos``, ``h sinc``, ``h versinc`` of
+``Omega_j dt`` are computed with numpy once per distinct ``dt`` and kept); the
+logarithms and exponentials are numpy's, on the same values in the same order as
+:func:`scipy.special.logsumexp`, so the posteriors are bit for bit those of the
+plain numpy filter (tested).  Other models step with numpy, one vehicle at a
+time.
 """
 
 from __future__ import annotations
@@ -26,6 +37,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.special import logsumexp
 
 from premonitor.estimation.base import FilterEvent, FilterUpdate
@@ -122,9 +134,431 @@ class FilterConfig:
             raise ValueError("mismatch_chi2 must be positive")
 
 
-@dataclass
+
+#: Event codes of :class:`BatchGridFilter` (``EV_RESIDUAL``: skipped, the residual overflowed; ``EV_IDLE``: no
+#: measurement for that vehicle in this call).
+(EV_UPDATED, EV_STARTED, EV_NONFINITE, EV_NOT_LATER, EV_GAP, EV_MISMATCH, EV_RESIDUAL, EV_IDLE) = range(8)
+
+#: Event code -> :class:`FilterEvent` (None for ``EV_IDLE``).
+EVENT_OF_CODE: tuple[FilterEvent | None, ...] = (
+    FilterEvent.UPDATED, FilterEvent.STARTED, FilterEvent.SKIPPED_NONFINITE, FilterEvent.SKIPPED_NOT_LATER,
+    FilterEvent.RESET_GAP, FilterEvent.MODEL_MISMATCH, FilterEvent.SKIPPED_NONFINITE, None)
+
+
+def event_reason(code: int, dt: float, min_chi2: float, config: FilterConfig) -> str:
+    """The reason string of event ``code`` (as :meth:`GridBayesFilter.update` gives it)."""
+    if code == EV_NONFINITE:
+        return "non-finite time, measurement or noise"
+    if code == EV_STARTED:
+        return "filter started from its prior"
+    if code == EV_NOT_LATER:
+        return f"{'repeated' if dt == 0 else 'earlier'} timestamp ({dt:+.3f} s)"
+    if code == EV_GAP:
+        return f"gap of {dt:.3f} s > {config.max_gap} s: reset"
+    if code == EV_MISMATCH:
+        return (f"no grid point explains the measurement (min chi2 {min_chi2:.1f} > "
+                f"{config.mismatch_chi2}): reset to p0")
+    if code == EV_RESIDUAL:
+        return NONFINITE_RESIDUAL
+    if code == EV_IDLE:
+        return "no measurement this tick"
+    return ""
+
+
+@dataclass(frozen=True)
+class BatchUpdate:
+    """What one :meth:`BatchGridFilter.update` did, per vehicle (``(V,)`` arrays).
+
+    Attributes
+    ----------
+    event : numpy.ndarray
+        int8 event codes (``EV_*``).
+    dt : numpy.ndarray
+        Time since the vehicle's anchor (NaN where not computed).
+    min_chi2 : numpy.ndarray
+        Smallest normalised squared residual (NaN where no update ran).
+    """
+
+    event: np.ndarray
+    dt: np.ndarray
+    min_chi2: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def _ct_chi2(anchor, state, sigma, coef, which, chi2, min_chi2, finite):
+    """CT residual chi-square of rows ``i`` against every grid point (coefficients ``coef[which[i]]``)."""
+    for i in range(anchor.shape[0]):
+        x, vx, y, vy = anchor[i, 0], anchor[i, 1], anchor[i, 2], anchor[i, 3]
+        sn, cs, hs, hv = coef[which[i], 0], coef[which[i], 1], coef[which[i], 2], coef[which[i], 3]
+        low = np.inf
+        ok = True
+        for k in range(chi2.shape[1]):
+            q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
+            q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
+            q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
+            q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
+            value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+            chi2[i, k] = value
+            if not np.isfinite(value):
+                ok = False
+            elif value < low:
+                low = value
+        finite[i] = ok
+        min_chi2[i] = low if ok else np.nan
+
+
+@njit(cache=True, nogil=True)
+def _classify(t, state, sigma, live, max_gap, base, event, dt, posterior, prior, anchor_t, anchor_state, has_anchor):
+    """Events that need no Bayes step (in place; STARTED and GAP restart at once); returns the rows to update."""
+    v = t.shape[0]
+    rows = np.empty(v, dtype=np.int64)
+    n = 0
+    for i in range(v):
+        dt[i] = np.nan
+        if not live[i]:
+            event[i] = EV_IDLE
+            continue
+        ok = np.isfinite(t[i])
+        for j in range(state.shape[1]):
+            if not (np.isfinite(state[i, j]) and np.isfinite(sigma[i, j]) and sigma[i, j] > 0):
+                ok = False
+        if not ok:
+            event[i] = EV_NONFINITE
+            continue
+        if has_anchor[i]:
+            d = t[i] - anchor_t[i]
+            dt[i] = d
+            if d <= 0:
+                event[i] = EV_NOT_LATER
+                continue
+            if d <= max_gap:
+                event[i] = EV_UPDATED            # provisional: a Bayes step decides
+                rows[n] = i
+                n += 1
+                continue
+            event[i] = EV_GAP
+        else:
+            event[i] = EV_STARTED
+        for k in range(base.shape[0]):
+            posterior[i, k] = base[k]
+            prior[i, k] = base[k]
+        anchor_t[i] = t[i]
+        for j in range(state.shape[1]):
+            anchor_state[i, j] = state[i, j]
+        has_anchor[i] = True
+    return rows[:n]
+
+
+@njit(cache=True, nogil=True)
+def _judge(rows, mc, ok, mismatch_chi2, t, state, base, event, min_chi2, posterior, prior, anchor_t, anchor_state):
+    """Overflow (skipped) and model mismatch (restart) among ``rows``; returns the indices into ``rows`` to update."""
+    keep = np.empty(rows.shape[0], dtype=np.int64)
+    n = 0
+    for j in range(rows.shape[0]):
+        i = rows[j]
+        min_chi2[i] = mc[j]
+        if not ok[j]:
+            event[i] = EV_RESIDUAL
+        elif not mc[j] <= mismatch_chi2:
+            event[i] = EV_MISMATCH
+            for k in range(base.shape[0]):
+                posterior[i, k] = base[k]
+                prior[i, k] = base[k]
+            anchor_t[i] = t[i]
+            for c in range(state.shape[1]):
+                anchor_state[i, c] = state[i, c]
+        else:
+            keep[n] = j
+            n += 1
+    return keep[:n]
+
+
+@njit(cache=True, nogil=True)
+def _anchor(rows, t, state, event, anchor_t, anchor_state):
+    for i in rows:
+        event[i] = EV_UPDATED
+        anchor_t[i] = t[i]
+        for c in range(state.shape[1]):
+            anchor_state[i, c] = state[i, c]
+
+
+@njit(cache=True, nogil=True)
+def _has_zero(a):
+    for x in a.ravel():
+        if x == 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _log_posterior(log_prior, chi2, log_post, shifted, a_max, count):
+    """``log_post = log_prior - chi2 / 2``, and the terms of scipy's logsumexp of each row."""
+    for i in range(chi2.shape[0]):
+        top = -np.inf
+        for k in range(chi2.shape[1]):
+            value = log_prior[i, k] - 0.5 * chi2[i, k]
+            log_post[i, k] = value
+            if value > top:
+                top = value
+        n = 0.0
+        for k in range(chi2.shape[1]):
+            if log_post[i, k] == top:
+                n += 1.0
+                shifted[i, k] = -np.inf - top
+            else:
+                shifted[i, k] = log_post[i, k] - top
+        a_max[i] = top
+        count[i] = n
+
+
+@njit(cache=True, nogil=True)
+def _normalise(log_post, log1p_s, log_m, a_max):
+    """``log_post -= log1p(s) + log(m) + a_max`` per row (scipy's logsumexp); False where that is not finite."""
+    ok = np.ones(log_post.shape[0], dtype=np.bool_)
+    for i in range(log_post.shape[0]):
+        total = log1p_s[i] + log_m[i] + a_max[i]
+        if not np.isfinite(total):
+            ok[i] = False
+            continue
+        for k in range(log_post.shape[1]):
+            log_post[i, k] = log_post[i, k] - total
+    return ok
+
+
+@njit(cache=True, nogil=True)
+def _store(rows, post, total, eps, base, posterior, prior):
+    """``posterior[rows] = post / total``; ``prior[rows] = (1 - eps) posterior + eps base``."""
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        for k in range(post.shape[1]):
+            p = post[j, k] / total[j]
+            posterior[r, k] = p
+            prior[r, k] = (1.0 - eps) * p + eps * base[k]
+
+
+class BatchGridFilter:
+    """``V`` grid filters (one per vehicle) on one grid and model, updated together.
+
+    Parameters
+    ----------
+    model : VehicleModel
+    grid : InputGrid
+    config : FilterConfig
+    vehicles : int
+        Number of filters ``V`` (:meth:`grow` adds more).
+    innovation : tuple of float, optional
+        ``(model_position, model_velocity)``: replace each measurement's
+        standard deviations by the innovation's
+        (:func:`premonitor.estimation.noise.innovation_sigmas`, CT only), as
+        :class:`~premonitor.estimation.noise.InnovationGridFilter` does.
+
+    Attributes
+    ----------
+    posterior, prior : numpy.ndarray
+        ``(V, K)`` weights: the last posterior (before the epsilon mix) and the
+        prior of the next measurement.
+    anchor_t, anchor_state, has_anchor : numpy.ndarray
+        Per vehicle, the last accepted measurement (its time and state).
+    """
+
+    _COEF_CACHE = 256
+
+    def __init__(self, model: VehicleModel, grid: InputGrid, config: FilterConfig | None = None, vehicles: int = 1,
+                 innovation: tuple[float, float] | None = None) -> None:
+        config = FilterConfig() if config is None else config
+        if grid.points.shape[1] != len(model.input_names):
+            raise ValueError(f"grid has {grid.points.shape[1]} input dimensions, "
+                             f"model {model.name!r} has {len(model.input_names)}")
+        if len(config.measurement_noise) != len(model.state_names):
+            raise ValueError(f"measurement_noise needs {len(model.state_names)} components "
+                             f"{model.state_names} for model {model.name!r}")
+        if innovation is not None and tuple(model.state_names) != ("x", "vx", "y", "vy"):
+            raise ValueError("innovation noise needs the CT state (x, vx, y, vy)")
+        from premonitor.models.ct import CoordinatedTurn
+        self.model, self.grid, self.config = model, grid, config
+        self.innovation = None if innovation is None else (float(innovation[0]), float(innovation[1]))
+        self._ct = isinstance(model, CoordinatedTurn)
+        self._omega = np.ascontiguousarray(grid.points[:, 0]) if self._ct else None
+        self._coef: dict[float, np.ndarray] = {}
+        n = len(model.state_names)
+        k = len(grid)
+        self.posterior = np.empty((0, k))
+        self.prior = np.empty((0, k))
+        self.anchor_t = np.empty(0)
+        self.anchor_state = np.empty((0, n))
+        self.has_anchor = np.empty(0, dtype=bool)
+        self.grow(vehicles)
+
+    @property
+    def size(self) -> int:
+        """Number of filters ``V``."""
+        return len(self.anchor_t)
+
+    def grow(self, extra: int) -> None:
+        """Add ``extra`` fresh filters at the end."""
+        base = np.tile(self.grid.base, (extra, 1))
+        self.posterior = np.concatenate([self.posterior, base])
+        self.prior = np.concatenate([self.prior, base.copy()])
+        self.anchor_t = np.concatenate([self.anchor_t, np.full(extra, np.nan)])
+        self.anchor_state = np.concatenate([self.anchor_state, np.full((extra, self.anchor_state.shape[1]), np.nan)])
+        self.has_anchor = np.concatenate([self.has_anchor, np.zeros(extra, dtype=bool)])
+
+    def reset(self, rows=None) -> None:
+        """Forget the anchors of ``rows`` (indices or mask; all when None) and return them to ``p0``."""
+        rows = slice(None) if rows is None else rows
+        self.posterior[rows] = self.grid.base
+        self.prior[rows] = self.grid.base
+        self.anchor_t[rows] = np.nan
+        self.anchor_state[rows] = np.nan
+        self.has_anchor[rows] = False
+
+    # ------------------------------------------------------------------ update
+    def update(self, t, state, sigma=None, live=None) -> BatchUpdate:
+        """Process one measurement per live vehicle.
+
+        Parameters
+        ----------
+        t : array_like
+            ``(V,)`` measurement times (s).
+        state : array_like
+            ``(V, n_state)`` measured model states.
+        sigma : array_like, optional
+            ``(V, n_state)`` standard deviations (default: the config's).
+        live : array_like of bool, optional
+            ``(V,)`` vehicles with a measurement (default: all); the others are
+            ``EV_IDLE`` and untouched.
+
+        Returns
+        -------
+        BatchUpdate
+        """
+        v = self.size
+        n_state = self.anchor_state.shape[1]
+        t = np.ascontiguousarray(t, dtype=float).reshape(v)
+        state = np.ascontiguousarray(state, dtype=float).reshape(v, n_state)
+        if sigma is None:
+            sigma = np.empty((v, n_state))
+            sigma[:] = self.config.measurement_noise
+        else:
+            sigma = np.ascontiguousarray(sigma, dtype=float).reshape(v, n_state)
+        live = np.ones(v, dtype=np.bool_) if live is None else np.ascontiguousarray(live, dtype=np.bool_).reshape(v)
+        if self.innovation is not None:
+            sigma = self._innovation_sigma(t, sigma, live)
+        event = np.empty(v, dtype=np.int8)
+        dt = np.empty(v)
+        min_chi2 = np.full(v, np.nan)
+        rows = _classify(t, state, sigma, live, float(self.config.max_gap), self.grid.base, event, dt,
+                         self.posterior, self.prior, self.anchor_t, self.anchor_state, self.has_anchor)
+        if rows.size:
+            if self._ct:
+                chi2, mc, ok = self._ct_chi2(rows, dt[rows], state[rows], sigma[rows])
+            else:
+                chi2, mc, ok = self._generic_chi2(rows, dt[rows], state[rows], sigma[rows])
+            upd = _judge(rows, mc, ok, float(self.config.mismatch_chi2), t, state, self.grid.base, event, min_chi2,
+                         self.posterior, self.prior, self.anchor_t, self.anchor_state)
+            if upd.size:
+                self._bayes(rows[upd], chi2[upd] if upd.size < rows.size else chi2)
+                _anchor(rows[upd], t, state, event, self.anchor_t, self.anchor_state)
+        return BatchUpdate(event, dt, min_chi2)
+
+    def _innovation_sigma(self, t, sigma, live):
+        from premonitor.estimation.noise import innovation_sigmas
+        with np.errstate(invalid="ignore"):
+            use = live & self.has_anchor & np.isfinite(t) & (t > self.anchor_t) & np.isfinite(sigma).all(axis=1)
+        if not use.any():
+            return sigma
+        rows = np.flatnonzero(use)
+        s = sigma[rows]
+        sp, sv = innovation_sigmas(0.5 * (s[:, 0] + s[:, 2]), 0.5 * (s[:, 1] + s[:, 3]),
+                                   t[rows] - self.anchor_t[rows], *self.innovation)
+        sigma = sigma.copy()
+        sigma[rows] = np.stack([sp, sv, sp, sv], axis=1)
+        return sigma
+
+    def _coefficients(self, dts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """CT step coefficients ``(U, 4, K)`` (sin, cos, h sinc, h versinc of ``Omega dt``) and each row's index."""
+        from premonitor.models.base import NUMPY_OPS
+        if dts.size == 1:
+            key = float(dts[0])
+            coef = self._coef.get(key)
+            if coef is None:
+                coef = self._coef_for(np.array([key]), NUMPY_OPS)[0]
+                self._remember(key, coef)
+            return coef[None], np.zeros(1, dtype=np.int64)
+        unique, which = np.unique(dts, return_inverse=True)
+        missing = [u for u in unique.tolist() if u not in self._coef]
+        if missing:
+            for u, coef in zip(missing, self._coef_for(np.array(missing), NUMPY_OPS)):
+                self._remember(u, coef)
+        return np.stack([self._coef[u] for u in unique.tolist()]), which.astype(np.int64)
+
+    def _coef_for(self, dts, ops):
+        h = dts[:, None]
+        a = self._omega[None, :] * h
+        return np.ascontiguousarray(np.stack([ops.sin(a), ops.cos(a), ops.sinc(a) * h, ops.versinc(a) * h], axis=1))
+
+    def _remember(self, key, coef):
+        if len(self._coef) >= self._COEF_CACHE:
+            self._coef.clear()
+        self._coef[key] = coef
+
+    def _ct_chi2(self, rows, dt, state, sigma):
+        coef, which = self._coefficients(dt)
+        n, k = len(rows), len(self.grid)
+        chi2 = np.empty((n, k))
+        mc = np.empty(n)
+        ok = np.empty(n, dtype=np.bool_)
+        _ct_chi2(np.ascontiguousarray(self.anchor_state[rows]), np.ascontiguousarray(state),
+                 np.ascontiguousarray(sigma), coef, which, chi2, mc, ok)
+        return chi2, mc, ok
+
+    def _generic_chi2(self, rows, dt, state, sigma):
+        """Any model: numpy, one vehicle at a time (the step need not broadcast over vehicles)."""
+        n, k = len(rows), len(self.grid)
+        chi2 = np.empty((n, k))
+        mc = np.full(n, np.nan)
+        ok = np.zeros(n, dtype=bool)
+        for j, r in enumerate(rows):
+            with np.errstate(over="ignore", invalid="ignore"):
+                predicted = self.model.step(self.anchor_state[r][None, :], self.grid.points, float(dt[j]))
+                residual = state[j][None, :] - predicted
+                for i in self.model.angle_components:
+                    residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
+                chi2[j] = np.sum((residual / sigma[j]) ** 2, axis=-1)
+            ok[j] = bool(np.all(np.isfinite(chi2[j])))
+            if ok[j]:
+                mc[j] = float(np.min(chi2[j]))
+        return chi2, mc, ok
+
+    def _bayes(self, rows, chi2) -> np.ndarray:
+        """Bayes rule and the epsilon mix for ``rows``; returns the rows updated (all, unless the normaliser
+        was not finite, which cannot happen for a prior with a positive entry and finite chi-squares)."""
+        n, k = chi2.shape
+        prior = self.prior[rows]
+        if _has_zero(prior):
+            with np.errstate(divide="ignore"):
+                log_prior = np.log(prior)
+        else:
+            log_prior = np.log(prior)
+        log_post = np.empty((n, k))
+        shifted = np.empty((n, k))
+        a_max = np.empty(n)
+        count = np.empty(n)
+        _log_posterior(log_prior, chi2, log_post, shifted, a_max, count)
+        # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
+        ok = _normalise(log_post, np.log1p(np.exp(shifted).sum(axis=-1) / count), np.log(count), a_max)
+        if not ok.all():      # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
+            bad = np.flatnonzero(~ok)
+            log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
+            log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
+        post = np.exp(log_post)
+        _store(rows.astype(np.int64), post, post.sum(axis=-1), float(self.config.epsilon), self.grid.base,
+               self.posterior, self.prior)
+        return rows
+
+
 class GridBayesFilter:
-    """Categorical Bayes filter over a fixed input grid.
+    """Categorical Bayes filter over a fixed input grid: one vehicle (a :class:`BatchGridFilter` of one).
 
     Parameters
     ----------
@@ -133,33 +567,36 @@ class GridBayesFilter:
     config : FilterConfig
     """
 
-    model: VehicleModel
-    grid: InputGrid
-    config: FilterConfig = field(default_factory=FilterConfig)
+    def __init__(self, model: VehicleModel, grid: InputGrid, config: FilterConfig | None = None) -> None:
+        self.model = model
+        self.grid = grid
+        self.config = FilterConfig() if config is None else config
+        self.batch = BatchGridFilter(model, grid, self.config, vehicles=1)
 
-    def __post_init__(self) -> None:
-        if self.grid.points.shape[1] != len(self.model.input_names):
-            raise ValueError(f"grid has {self.grid.points.shape[1]} input dimensions, "
-                             f"model {self.model.name!r} has {len(self.model.input_names)}")
-        if len(self.config.measurement_noise) != len(self.model.state_names):
-            raise ValueError(f"measurement_noise needs {len(self.model.state_names)} components "
-                             f"{self.model.state_names} for model {self.model.name!r}")
-        self.reset()
+    def __repr__(self) -> str:
+        return f"GridBayesFilter(model={self.model!r}, grid={len(self.grid)} points, config={self.config!r})"
+
+    @property
+    def posterior(self) -> np.ndarray:
+        """``(K,)`` posterior of the last update (before the epsilon mix)."""
+        return self.batch.posterior[0]
+
+    @property
+    def prior(self) -> np.ndarray:
+        """``(K,)`` prior of the next measurement."""
+        return self.batch.prior[0]
+
+    @property
+    def _anchor_t(self) -> float | None:
+        return float(self.batch.anchor_t[0]) if self.batch.has_anchor[0] else None
+
+    @property
+    def _anchor_state(self) -> np.ndarray | None:
+        return self.batch.anchor_state[0].copy() if self.batch.has_anchor[0] else None
 
     def reset(self) -> None:
         """Forget the anchor measurement and return to ``p0``."""
-        self._anchor_t: float | None = None
-        self._anchor_state: np.ndarray | None = None
-        self.posterior = self.grid.base.copy()
-        self.prior = self.grid.base.copy()
-
-    def _restart(self, t: float, state: np.ndarray) -> None:
-        self.posterior = self.grid.base.copy()
-        self.prior = self.grid.base.copy()
-        self._anchor_t, self._anchor_state = t, state
-
-    def _result(self, event: FilterEvent, reason: str, **extra) -> FilterUpdate:
-        return FilterUpdate(event, reason, self.posterior.copy(), self.prior.copy(), **extra)
+        self.batch.reset()
 
     def update(self, t: float, state, noise=None) -> FilterUpdate:
         """Process the measurement ``state`` (model coordinates) taken at time ``t``.
@@ -177,44 +614,20 @@ class GridBayesFilter:
         -------
         FilterUpdate
         """
-        state = np.asarray(state, dtype=float)
-        sigma = np.asarray(self.config.measurement_noise if noise is None else noise, dtype=float)
-        if not (math.isfinite(t) and np.all(np.isfinite(state)) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
-            return self._result(FilterEvent.SKIPPED_NONFINITE, "non-finite time, measurement or noise")
-        if self._anchor_t is None:
-            self._restart(t, state)
-            return self._result(FilterEvent.STARTED, "filter started from its prior")
-        dt = t - self._anchor_t
-        if dt <= 0:
-            what = "repeated" if dt == 0 else "earlier"
-            return self._result(FilterEvent.SKIPPED_NOT_LATER, f"{what} timestamp ({dt:+.3f} s)", dt=dt)
-        if dt > self.config.max_gap:
-            self._restart(t, state)
-            return self._result(FilterEvent.RESET_GAP, f"gap of {dt:.3f} s > {self.config.max_gap} s: reset", dt=dt)
-        with np.errstate(over="ignore", invalid="ignore"):
-            predicted = self.model.step(self._anchor_state[None, :], self.grid.points, dt)
-            residual = state[None, :] - predicted
-            for i in self.model.angle_components:
-                residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
-            chi2 = np.sum((residual / sigma) ** 2, axis=-1)
-        if not np.all(np.isfinite(chi2)):  # overflow from garbage: no update, no mismatch reset, no anchor
-            return self._result(FilterEvent.SKIPPED_NONFINITE, NONFINITE_RESIDUAL, dt=dt)
-        min_chi2 = float(np.min(chi2))
-        if not min_chi2 <= self.config.mismatch_chi2:
-            self._restart(t, state)
-            return self._result(FilterEvent.MODEL_MISMATCH,
-                                f"no grid point explains the measurement (min chi2 {min_chi2:.1f} > "
-                                f"{self.config.mismatch_chi2}): reset to p0", min_chi2=min_chi2, dt=dt)
-        with np.errstate(divide="ignore"):
-            log_post = np.log(self.prior) - 0.5 * chi2
-        log_post -= logsumexp(log_post)
-        posterior = np.exp(log_post)
-        posterior /= posterior.sum()
-        self.posterior = posterior
-        eps = self.config.epsilon
-        self.prior = (1.0 - eps) * posterior + eps * self.grid.base
-        self._anchor_t, self._anchor_state = t, state
-        return self._result(FilterEvent.UPDATED, "", min_chi2=min_chi2, dt=dt)
+        state = np.asarray(state, dtype=float).reshape(1, -1)
+        if state.shape[1] != self.batch.anchor_state.shape[1]:
+            raise ValueError(f"expected a state of {self.batch.anchor_state.shape[1]} components")
+        sigma = None if noise is None else np.asarray(noise, dtype=float).reshape(1, -1)
+        out = self.batch.update(np.array([t], dtype=float), state, sigma)
+        code = int(out.event[0])
+        dt, mc = float(out.dt[0]), float(out.min_chi2[0])
+        extra = {}
+        if code in (EV_NOT_LATER, EV_GAP, EV_RESIDUAL, EV_MISMATCH, EV_UPDATED):
+            extra["dt"] = dt
+        if code in (EV_MISMATCH, EV_UPDATED):
+            extra["min_chi2"] = mc
+        return FilterUpdate(EVENT_OF_CODE[code], event_reason(code, dt, mc, self.config),
+                            self.batch.posterior[0].copy(), self.batch.prior[0].copy(), **extra)
 
     def mode(self) -> np.ndarray:
         """Grid point of highest posterior weight."""

@@ -12,13 +12,17 @@ only on a separation certificate, each sound on its own:
 
 With ``B`` ignored this is exactly the SAT test of ``P`` and ``O``; with it,
 sets are tighter at long horizons, where the polygon is looser than the hull.
-Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  Loops stop at the
+Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  :func:`batch_bounds` is
+the one lookup kernel: V vehicles (a single monitor is a batch of one), speed-cell
+ranges, obstacles grown for measurement noise, mode pieces, both questions.  Loops stop at the
 first certificate and skip pairs already known to meet.  Obstacles are moved
 into the body frame here, once per obstacle.  The cross-check against the numpy version is in
 ``tests/test_table.py``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -159,75 +163,6 @@ def table_hits(verts, normals, offsets, bbox, scale, nscale, rows, k_count, p_co
 
 
 @njit(cache=True, nogil=True)
-def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count, world, x0, y0, c, s,
-                 weights, horizon_steps, at, within):
-    """Collision bounds straight from the sets: ``at (H, O)`` and ``within (H, O)``.
-
-    For each grid point and obstacle the steps are scanned in order; after the
-    first meeting step only the horizon steps are still tested (the
-    within-horizon answer is known from then on).  Equal to
-    :func:`table_hits` followed by :func:`weighted_bounds`.
-    """
-    ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
-    n_h = horizon_steps.shape[0]
-    n_o = ob.shape[0]
-    last = horizon_steps.max()
-    at[:, :] = 0.0
-    within[:, :] = 0.0
-    # per step, the union box of all grid points' sets: an obstacle apart from it (with the largest
-    # tolerance of the step) is apart from every set of the step, so those pairs are skipped
-    near = np.zeros((last, n_o), dtype=np.bool_)
-    per_step = k_count * p_count
-    ubox = np.empty((1, 4))
-    for step in range(last):
-        ubox[0, 0] = ubox[0, 1] = np.inf
-        ubox[0, 2] = ubox[0, 3] = -np.inf
-        uscale = 0.0
-        unscale = 0.0
-        for r in range(step * per_step, (step + 1) * per_step):
-            ubox[0, 0] = min(ubox[0, 0], bbox[r, 0])
-            ubox[0, 1] = min(ubox[0, 1], bbox[r, 1])
-            ubox[0, 2] = max(ubox[0, 2], bbox[r, 2])
-            ubox[0, 3] = max(ubox[0, 3], bbox[r, 3])
-            uscale = max(uscale, scale[r])
-            unscale = max(unscale, nscale[r])
-        for o in range(n_o):
-            tol = TIE4 * max(uscale, ob_scale[o]) * max(unscale, ob_nscale[o])
-            near[step, o] = not boxes_apart(ubox, 0, ob_bbox, o, tol)
-    for k in range(k_count):
-        for o in range(n_o):
-            first = -1
-            for step in range(last):
-                if not near[step, o]:
-                    continue
-                needed = first < 0
-                if not needed:
-                    for hi in range(n_h):
-                        if horizon_steps[hi] == step + 1:
-                            needed = True
-                if not needed:
-                    continue
-                meets = False
-                for piece in range(p_count):
-                    r = (step * k_count + k) * p_count + piece
-                    tol = TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
-                    if not boxes_apart(bbox, r, ob_bbox, o, tol) and pair_meets(verts, normals, offsets, bbox, r,
-                                                                                  ob, on, oo, o, tol):
-                        meets = True
-                        break
-                if meets:
-                    if first < 0:
-                        first = step
-                    for hi in range(n_h):
-                        if horizon_steps[hi] == step + 1:
-                            at[hi, o] += weights[k]
-            if first >= 0:
-                for hi in range(n_h):
-                    if horizon_steps[hi] > first:
-                        within[hi, o] += weights[k]
-
-
-@njit(cache=True, nogil=True)
 def weighted_bounds(hits, weights, horizon_steps, at, within):
     """Sum ``weights (K,)`` over grid points whose sets meet each obstacle.
 
@@ -302,3 +237,282 @@ def prepare_sets(verts, count, hull_low, hull_high, use_hull):
         scale[r] = max(big, abs(xmin), abs(ymin), abs(xmax), abs(ymax)) + 1.0
         nscale[r] = nbig + 1.0
     return normals, offsets, bbox, scale, nscale
+
+
+@njit(cache=True, nogil=True)
+def grow_obstacles(world, x0, y0, grow, rotation_sine):
+    """Obstacles ``world (O, Vo, 2)`` grown by squares: ``(O, Vo + 4, 2)`` CCW convex polygons.
+
+    Obstacle ``o`` is grown by the square of half width
+    ``grow + 2 rho_o rotation_sine``, ``rho_o`` the largest distance of the
+    position-grown obstacle from ``(x0, y0)`` (``rotation_sine = sin(delta / 2)``;
+    0 for no rotation).  The result is the convex hull of every vertex moved to
+    the four corners (Andrew's monotone chain), padded by repeating its last
+    vertex, then moved outward by a relative 1e-12 about its vertex mean; the half width is padded
+    for the rounding of the moved vertices.
+    """
+    n_o, n_w = world.shape[0], world.shape[1]
+    n_out = n_w + 4
+    out = np.empty((n_o, n_out, 2))
+    pts = np.empty((4 * n_w, 2))
+    hull = np.empty((8 * n_w + 2, 2))
+    used = 3
+    for o in range(n_o):
+        rho = 0.0
+        big = 0.0
+        for w in range(n_w):
+            rho = max(rho, math.hypot(world[o, w, 0] - x0, world[o, w, 1] - y0))
+            big = max(big, abs(world[o, w, 0]), abs(world[o, w, 1]))
+        g = grow + 2.0 * (rho + grow * math.sqrt(2.0)) * rotation_sine
+        # relative pad for this sum, absolute pad for rounding the moved vertices at this magnitude
+        g = g * (1.0 + 1e-12) + 16.0 * 2.220446049250313e-16 * (big + g) + 1e-300
+        m = 0
+        for w in range(n_w):
+            for sx in (-1.0, 1.0):
+                for sy in (-1.0, 1.0):
+                    pts[m, 0] = world[o, w, 0] + sx * g
+                    pts[m, 1] = world[o, w, 1] + sy * g
+                    m += 1
+        order = np.arange(m)                       # insertion sort by (x, y): m is small
+        for a in range(1, m):
+            i = order[a]
+            b = a - 1
+            while b >= 0 and (pts[order[b], 0] > pts[i, 0] or
+                              (pts[order[b], 0] == pts[i, 0] and pts[order[b], 1] > pts[i, 1])):
+                order[b + 1] = order[b]
+                b -= 1
+            order[b + 1] = i
+        size = 0
+        for pass_ in range(2):
+            start = size
+            for j in range(m):
+                i = order[j] if pass_ == 0 else order[m - 1 - j]
+                while size - start >= 2:
+                    ax = hull[size - 1, 0] - hull[size - 2, 0]
+                    ay = hull[size - 1, 1] - hull[size - 2, 1]
+                    bx = pts[i, 0] - hull[size - 2, 0]
+                    by = pts[i, 1] - hull[size - 2, 1]
+                    if ax * by - ay * bx <= 0.0:
+                        size -= 1
+                    else:
+                        break
+                hull[size, 0] = pts[i, 0]
+                hull[size, 1] = pts[i, 1]
+                size += 1
+            size -= 1                       # last point of each chain starts the other
+        count = min(size, n_out)
+        cx = 0.0
+        cy = 0.0
+        for v in range(count):
+            cx += hull[v, 0]
+            cy += hull[v, 1]
+        cx /= count
+        cy /= count
+        used = max(used, count)
+        for v in range(n_out):
+            src = v if v < count else count - 1
+            out[o, v, 0] = cx + (hull[src, 0] - cx) * (1.0 + 1e-12)
+            out[o, v, 1] = cy + (hull[src, 1] - cy) * (1.0 + 1e-12)
+    return out[:, :used]                   # repeated trailing vertices beyond every hull's count dropped
+
+
+@njit(cache=True, nogil=True)
+def step_unions(bbox, scale, nscale, steps, per_step, p_count):
+    """Per cell, step and piece: the union box of the grid points' sets and the largest tolerance scales.
+
+    Rows are ``(step, k, piece)``; returns ``(S, N, P, 4)``, ``(S, N, P)`` x 2.
+    """
+    n_s = bbox.shape[0]
+    ubox = np.empty((n_s, steps, p_count, 4))
+    us = np.zeros((n_s, steps, p_count))
+    un = np.zeros((n_s, steps, p_count))
+    for c in range(n_s):
+        for step in range(steps):
+            for piece in range(p_count):
+                ubox[c, step, piece, 0] = ubox[c, step, piece, 1] = np.inf
+                ubox[c, step, piece, 2] = ubox[c, step, piece, 3] = -np.inf
+            for r in range(step * per_step, (step + 1) * per_step):
+                piece = r % p_count
+                ubox[c, step, piece, 0] = min(ubox[c, step, piece, 0], bbox[c, r, 0])
+                ubox[c, step, piece, 1] = min(ubox[c, step, piece, 1], bbox[c, r, 1])
+                ubox[c, step, piece, 2] = max(ubox[c, step, piece, 2], bbox[c, r, 2])
+                ubox[c, step, piece, 3] = max(ubox[c, step, piece, 3], bbox[c, r, 3])
+                us[c, step, piece] = max(us[c, step, piece], scale[c, r])
+                un[c, step, piece] = max(un[c, step, piece], nscale[c, r])
+    return ubox, us, un
+
+
+@njit(cache=True, nogil=True)
+def batch_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, unscale, k_count, p_count,
+                 additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, at_steps,
+                 n_within, at, within, counters):
+    """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
+
+    Parameters
+    ----------
+    verts, normals, offsets, bbox, scale, nscale : numpy.ndarray
+        The stored sets per speed cell, rows ``(step, k, piece)``: ``(S, R, V, 2)``,
+        ``(S, R, V, 2)``, ``(S, R, V)``, ``(S, R, 4)``, ``(S, R)``, ``(S, R)``
+        (:attr:`premonitor.table.TablePredictor.set_arrays`).
+    ubox, uscale, unscale : numpy.ndarray
+        Per cell, step and piece, the union box of the grid points' sets and the
+        largest tolerance scales (:func:`step_unions`).
+    k_count, p_count : int
+        Grid points and pieces per step.
+    additive, nested : bool
+        ``additive``: a grid point adds ``piece_weights[v, k, p]`` for every
+        piece that meets (mode weighting), else its pieces are one set (their
+        union) weighted by ``piece_weights[v, k, 0]``.  ``nested`` (with
+        ``additive``): each piece contains the one before, so a piece is not
+        tested when a larger one is apart.
+    world : numpy.ndarray
+        ``(O, Vo, 2)`` obstacles, world frame.
+    rows : numpy.ndarray
+        ``(n,)`` vehicle rows to answer; the other rows of the outputs are untouched.
+    c0, c1 : numpy.ndarray
+        ``(V,)`` first and last speed cell per vehicle: a (grid point, piece)
+        meets at a step if the set of any cell in ``c0..c1`` does.
+    x0, y0, cs, sn : numpy.ndarray
+        ``(V,)`` body-frame origin and heading cosine and sine.
+    grow, sine : numpy.ndarray
+        ``(V,)`` obstacle growth for the position error and the rotation bound
+        ``sin(delta / 2)`` (:func:`grow_obstacles`; both 0: the obstacles as given).
+    piece_weights : numpy.ndarray
+        ``(V, K, G)`` posterior weight of each grid point's piece (``G = P`` when
+        ``additive``, else 1).
+    at_steps : numpy.ndarray
+        ``(Ha,)`` 1-based steps whose set is asked about (the at-horizon question).
+    n_within : int
+        Steps ``1..n_within`` of the within-horizon question (0: not asked).
+    at, within : numpy.ndarray
+        ``(V, Ha, O)`` and ``(V, n_within, O)`` outputs.
+    counters : numpy.ndarray
+        ``(3,)`` int64, incremented: vehicle-obstacle pairs near any step's union
+        box, step-obstacle pairs near it, set-obstacle pairs given the exact test.
+
+    Notes
+    -----
+    Per grid point and obstacle the steps are scanned in order; after the first
+    meeting step only the at-steps are still tested (the within answer is known
+    from then on).  Pruning skips only pairs the box certificate rejects anyway
+    (an obstacle apart from a union box, with the largest tolerance of its sets,
+    is apart from each set's box with its own tolerance: ``fl(a + t)`` and
+    ``fl(c a b)`` are monotone); nothing is pruned by weight.  Sums run over grid
+    points in ascending order from 0.0 (pieces in test order for ``at``,
+    ascending for ``within``), so one vehicle's answer does not depend on the
+    others.
+    """
+    n_h = at_steps.shape[0]
+    last = n_within
+    for hi in range(n_h):
+        last = max(last, at_steps[hi])
+    groups = p_count if additive else 1
+    is_at = np.zeros(last, dtype=np.bool_)
+    at_index = np.full(last, -1, dtype=np.int64)
+    for hi in range(n_h):
+        is_at[at_steps[hi] - 1] = True
+        at_index[at_steps[hi] - 1] = hi
+    n_o = world.shape[0]
+    near = np.zeros((last, n_o, groups), dtype=np.bool_)
+    any_near = np.zeros(n_o, dtype=np.bool_)
+    box = np.empty((1, 4))
+    first = np.empty(groups, dtype=np.int64)
+    for j in range(rows.shape[0]):
+        v = rows[j]
+        if grow[v] > 0.0 or sine[v] > 0.0:
+            obstacles = grow_obstacles(world, x0[v], y0[v], grow[v], sine[v])
+        else:
+            obstacles = world
+        ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(obstacles, x0[v], y0[v], cs[v], sn[v])
+        lo, hi_cell = c0[v], c1[v]
+        for o in range(n_o):
+            any_near[o] = False
+            for hh in range(n_h):
+                at[v, hh, o] = 0.0
+            for n in range(n_within):
+                within[v, n, o] = 0.0
+        # near[step, o, g]: obstacle o not apart from the union box of group g's sets (over the cells)
+        for step in range(last):
+            if not is_at[step] and step >= n_within:
+                continue
+            for g in range(groups):
+                p_lo = g if additive else 0
+                p_hi = g + 1 if additive else p_count
+                box[0, 0] = box[0, 1] = np.inf
+                box[0, 2] = box[0, 3] = -np.inf
+                us = 0.0
+                un = 0.0
+                for cell in range(lo, hi_cell + 1):
+                    for piece in range(p_lo, p_hi):
+                        box[0, 0] = min(box[0, 0], ubox[cell, step, piece, 0])
+                        box[0, 1] = min(box[0, 1], ubox[cell, step, piece, 1])
+                        box[0, 2] = max(box[0, 2], ubox[cell, step, piece, 2])
+                        box[0, 3] = max(box[0, 3], ubox[cell, step, piece, 3])
+                        us = max(us, uscale[cell, step, piece])
+                        un = max(un, unscale[cell, step, piece])
+                for o in range(n_o):
+                    tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
+                    near[step, o, g] = not boxes_apart(box, 0, ob_bbox, o, tol)
+                    if near[step, o, g]:
+                        any_near[o] = True
+                        counters[1] += 1
+        for o in range(n_o):
+            if any_near[o]:
+                counters[0] += 1
+        for k in range(k_count):
+            for o in range(n_o):
+                if not any_near[o]:
+                    continue
+                first[:] = -1
+                for step in range(last):
+                    step_near = False
+                    for g in range(groups):
+                        step_near = step_near or near[step, o, g]
+                    if not step_near:
+                        continue
+                    outer_apart = False
+                    some_needed = False
+                    for g in range(groups):
+                        some_needed = some_needed or is_at[step] or (first[g] < 0 and step < n_within)
+                    if not some_needed:
+                        continue
+                    for g_index in range(groups):
+                        # nested pieces (piece 1 holds piece 0): test the outer one first; if it is apart, so
+                        # is the inner one (a subset), which is then skipped; the outer one is tested whenever
+                        # any piece is still asked about, since it decides whether the inner ones are tested
+                        g = groups - 1 - g_index if nested else g_index
+                        needed = is_at[step] or (first[g] < 0 and step < n_within)
+                        if not needed and not (nested and g == groups - 1):
+                            continue
+                        if nested and g < groups - 1 and outer_apart:
+                            continue
+                        if not near[step, o, g]:
+                            if nested and g == groups - 1:
+                                outer_apart = True
+                            continue
+                        meets = False
+                        p_lo = g if additive else 0
+                        p_hi = g + 1 if additive else p_count
+                        for cell in range(lo, hi_cell + 1):
+                            for piece in range(p_lo, p_hi):
+                                r = (step * k_count + k) * p_count + piece
+                                tol = TIE4 * max(scale[cell, r], ob_scale[o]) * max(nscale[cell, r], ob_nscale[o])
+                                if not boxes_apart(bbox[cell], r, ob_bbox, o, tol):
+                                    counters[2] += 1
+                                    if pair_meets(verts[cell], normals[cell], offsets[cell], bbox[cell], r,
+                                                  ob, on, oo, o, tol):
+                                        meets = True
+                                        break
+                            if meets:
+                                break
+                        if nested and g == groups - 1 and not meets:
+                            outer_apart = True
+                        if meets:
+                            if first[g] < 0:
+                                first[g] = step
+                            if is_at[step]:
+                                at[v, at_index[step], o] += piece_weights[v, k, g]
+                for g in range(groups):
+                    if first[g] >= 0:
+                        for n in range(first[g], n_within):
+                            within[v, n, o] += piece_weights[v, k, g]

@@ -24,8 +24,8 @@ import numpy as np
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import Prediction, PredictionStatus
-from premonitor.table.kernels import prepare_sets, table_bounds, table_hits
-from premonitor.table.noise import cell_range_bounds, grow_obstacles, heading_error, step_unions
+from premonitor.table.kernels import batch_bounds, prepare_sets, step_unions, table_hits
+from premonitor.table.noise import heading_error
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -133,26 +133,19 @@ class TablePredictor:
         # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
         self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
+        #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
+        self.counters = np.zeros(3, dtype=np.int64)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
+        """Kernel arrays of the speed cell holding ``speed``, or of sets computed online; None if neither."""
         edges = self._edges
         if edges[0] <= speed <= edges[-1]:
             return self._by_cell[self.table.speed_cell(speed)], None
         if not self.online_fallback or not (0.0 <= speed <= self.max_online_speed):
             return None
-        from premonitor.reachability import ReachConfig, compute_reach_sets
-        spec = self.table.spec
-        k = len(self.grid_points)
-        sets = compute_reach_sets(self.forward_model, np.full(k, speed), np.full(k, speed + spec.speed_cell),
-                                  self.grid_points, steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
-                                  config=ReachConfig(max_generators=spec.max_generators))
-        n, _, p = self._shape
-        verts = np.ascontiguousarray(sets.vertices.transpose(1, 0, 2, 3, 4).reshape(n * k * p, *sets.vertices.shape[-2:]))
-        low, high = _position_hull(self.forward_model, sets.hull_low, sets.hull_high)              # (K, N, 2)
-        low = np.repeat(low.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
-        high = np.repeat(high.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
-        return _set_arrays(verts, low, high), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
+        arrays, _ = self._online_arrays(speed, speed + self.table.spec.speed_cell)
+        return tuple(a[0] for a in arrays), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
 
     def hits(self, origin, heading, speed: float, obstacles: ObstacleSet, steps: int):
         """``(steps, K, O)`` bool: grid point's set at each step meets each obstacle; or None if not covered."""
@@ -169,39 +162,171 @@ class TablePredictor:
     def predict(self, state: np.ndarray, grid_points: np.ndarray, weights: np.ndarray,
                 obstacles: ObstacleSet, horizon_steps: tuple[int, ...],
                 measurement_sigma: tuple[float | None, float | None] | None = None) -> Prediction:
-        """Collision-probability upper bounds from the table (see module docstring).
+        """Collision-probability upper bounds from the table for one vehicle (:meth:`predict_batch` of one).
 
         ``measurement_sigma = (sigma_position, sigma_velocity)`` of this measurement
         (m, m/s; None entries take the predictor's defaults); used when ``noise_k > 0``.
         """
-        if self.noise_k > 0 or self.manoeuvre_probability > 0:
-            return self._predict_noisy(state, grid_points, weights, obstacles, horizon_steps, measurement_sigma)
+        horizon_steps = tuple(int(n) for n in horizon_steps)
         if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
             return Prediction.unknown(horizon_steps, len(obstacles), "filter grid differs from the table's grid")
         if max(horizon_steps) > self.steps:
             return Prediction.unknown(horizon_steps, len(obstacles),
                                       f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
-        state = np.asarray(state, dtype=float)
-        if not np.isfinite(state).all():
-            return Prediction.unknown(horizon_steps, len(obstacles), "non-finite state")
-        origin, heading, speed = self.forward_model.model.pose(state)
-        arrays = self._cell_arrays(float(speed))
-        if arrays is None:
-            return Prediction.unknown(horizon_steps, len(obstacles),
-                                      f"speed {float(speed):.2f} m/s outside the table "
-                                      f"[{self.table.speed_edges[0]:g}, {self.table.speed_edges[-1]:g}] m/s")
-        sets, detail = arrays
-        n, k, p = self._shape
-        at = np.empty((len(horizon_steps), len(obstacles)))
-        within = np.empty_like(at)
-        heading = float(heading)
-        table_bounds(*sets, k, p, obstacles.vertices, float(origin[0]), float(origin[1]), math.cos(heading),
-                     math.sin(heading), np.ascontiguousarray(weights, dtype=float),
-                     np.array(horizon_steps, dtype=np.int64), at, within)
-        status = PredictionStatus.OK if detail is None else PredictionStatus.ONLINE_FALLBACK
-        return Prediction(tuple(horizon_steps), at, within, status, detail or "")
+        at_steps = tuple(sorted(set(horizon_steps)))
+        sigma = None
+        if measurement_sigma is not None:
+            sigma = tuple(np.array([np.nan if v is None else float(v)]) for v in measurement_sigma)
+        out = self.predict_batch(np.asarray(state, dtype=float)[None], np.asarray(weights, dtype=float)[None],
+                                 obstacles, at_steps, max(horizon_steps), sigma)
+        code = int(out.status[0])
+        if code == P_UNKNOWN:
+            return Prediction.unknown(horizon_steps, len(obstacles), out.detail[0])
+        at = out.at[0][[at_steps.index(n) for n in horizon_steps]]
+        within = out.within[0][[n - 1 for n in horizon_steps]]
+        status = PredictionStatus.OK if code == P_OK else PredictionStatus.ONLINE_FALLBACK
+        return Prediction(horizon_steps, at, within, status, out.detail[0])
 
-    # ------------------------------------------------------------------ noise-aware, mode-weighted
+    # ------------------------------------------------------------------ the batch
+    def predict_batch(self, states: np.ndarray, weights: np.ndarray, obstacles: ObstacleSet,
+                      at_steps: tuple[int, ...], n_within: int,
+                      measurement_sigma: tuple[np.ndarray, np.ndarray] | None = None,
+                      rows: np.ndarray | None = None) -> "BatchPrediction":
+        """Collision-probability upper bounds for ``V`` vehicles in one kernel call.
+
+        Parameters
+        ----------
+        states : numpy.ndarray
+            ``(V, n_state)`` measured states (model coordinates).
+        weights : numpy.ndarray
+            ``(V, K)`` posterior weights on the table's grid.
+        obstacles : ObstacleSet
+        at_steps : tuple of int
+            Ascending 1-based steps of the at-horizon question.
+        n_within : int
+            Steps ``1..n_within`` of the within-horizon question (per step; 0: not asked).
+        measurement_sigma : tuple of numpy.ndarray, optional
+            ``(sigma_position, sigma_velocity)``, each ``(V,)`` (NaN: the predictor's default).
+        rows : numpy.ndarray, optional
+            Vehicles to answer (default: all); the others are ``P_IDLE``.
+
+        Returns
+        -------
+        BatchPrediction
+        """
+        v = states.shape[0]
+        at_steps = tuple(int(n) for n in at_steps)
+        n_o = len(obstacles)
+        rows = np.arange(v) if rows is None else np.asarray(rows, dtype=np.int64)
+        status = np.full(v, P_IDLE, dtype=np.int8)
+        detail = [""] * v
+        at = np.full((v, len(at_steps), n_o), np.nan)
+        within = np.full((v, int(n_within), n_o), np.nan)
+        longest = max(at_steps + (int(n_within),))
+        if longest > self.steps:
+            why = f"horizon of {longest} steps beyond the table's {self.steps}"
+            status[rows] = P_UNKNOWN
+            for r in rows.tolist():
+                detail[r] = why
+            return BatchPrediction(at, within, status, detail)
+        if len(rows) == 0:
+            return BatchPrediction(at, within, status, detail)
+        s = states[rows]
+        finite = np.isfinite(s).all(axis=1)
+        origin, heading, speed = self.forward_model.model.pose(s)
+        origin = origin.tolist()
+        heading = heading.tolist()
+        speed = speed.tolist()
+        noisy = self.noise_k > 0
+        if noisy and measurement_sigma is not None:
+            sp_all = np.asarray(measurement_sigma[0], dtype=float)[rows].tolist()
+            sv_all = np.asarray(measurement_sigma[1], dtype=float)[rows].tolist()
+        x0 = np.zeros(v)
+        y0 = np.zeros(v)
+        cs = np.zeros(v)
+        sn = np.zeros(v)
+        grow = np.zeros(v)
+        sine = np.zeros(v)
+        c0 = np.zeros(v, dtype=np.int64)
+        c1 = np.zeros(v, dtype=np.int64)
+        go = []
+        online = []
+        edges = self._edges
+        k_noise, box, verr = float(self.noise_k), self.position_box, self.velocity_error
+        for j, r in enumerate(rows.tolist()):
+            if not finite[j]:
+                status[r], detail[r] = P_UNKNOWN, "non-finite state"
+                continue
+            sp_r = speed[j]
+            low = high = sp_r
+            if noisy:
+                sp_m = self.sigma_position if measurement_sigma is None or sp_all[j] != sp_all[j] else sp_all[j]
+                sv_m = self.sigma_velocity if measurement_sigma is None or sv_all[j] != sv_all[j] else sv_all[j]
+                if not (math.isfinite(sp_m) and math.isfinite(sv_m) and sp_m >= 0 and sv_m >= 0):
+                    status[r], detail[r] = P_UNKNOWN, "non-finite or negative measurement standard deviation"
+                    continue
+                grow[r] = max(k_noise * sp_m - box, 0.0)
+                error = k_noise * sv_m
+                if error > verr:
+                    delta = heading_error(error, sp_r)
+                    if delta is None:
+                        status[r], detail[r] = P_UNKNOWN, (
+                            f"velocity error {error:.2f} m/s ({k_noise:g} sigma) not below the speed "
+                            f"{sp_r:.2f} m/s: heading unknown")
+                        continue
+                    sine[r] = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
+                    low, high = sp_r - (error - verr), sp_r + (error - verr)
+            x0[r], y0[r] = origin[j]
+            cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
+            if edges[0] <= low and high <= edges[-1]:
+                c0[r], c1[r] = self.table.speed_cell(low), self.table.speed_cell(high)
+                status[r] = P_OK
+                go.append(r)
+                continue
+            ranged = noisy and (low != high or grow[r] > 0 or sine[r] > 0)
+            if ranged:
+                lo_online, hi_online = max(low, 0.0), (high if high > low else high + self.table.spec.speed_cell)
+                allowed = 0.0 <= sp_r and hi_online <= self.max_online_speed
+                what = f"speeds [{low:.2f}, {high:.2f}] m/s"
+            else:
+                lo_online, hi_online = sp_r, sp_r + self.table.spec.speed_cell
+                allowed = 0.0 <= sp_r <= self.max_online_speed
+                what = f"speed {sp_r:.2f} m/s"
+            if not self.online_fallback or not allowed:
+                status[r], detail[r] = P_UNKNOWN, f"{what} outside the table [{edges[0]:g}, {edges[-1]:g}] m/s"
+                continue
+            status[r], detail[r] = P_FALLBACK, f"{what} outside the table: reach sets computed online"
+            online.append((r, lo_online, hi_online))
+        world = np.ascontiguousarray(obstacles.vertices, dtype=float) if n_o else np.zeros((0, 3, 2))
+        piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
+        q = float(self.manoeuvre_probability)
+        _, k, p = self._shape
+        steps = np.array(at_steps, dtype=np.int64)
+        if go and n_o:
+            batch_bounds(*self.set_arrays, *self._unions, k, p, q > 0, q > 0 and self._nested, world,
+                         np.array(go, dtype=np.int64), c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
+                         int(n_within), at, within, self.counters)
+        for r, lo_online, hi_online in online:
+            arrays, unions = self._online_arrays(lo_online, hi_online)
+            zero = np.zeros(v, dtype=np.int64)
+            if n_o:
+                batch_bounds(*arrays, *unions, k, p, q > 0, q > 0 and self._nested, world,
+                             np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
+                             steps, int(n_within), at, within, self.counters)
+        if not n_o:
+            done = [r for r in rows.tolist() if status[r] in (P_OK, P_FALLBACK)]
+            at[done] = 0.0
+            within[done] = 0.0
+        return BatchPrediction(at, within, status, detail)
+
+    def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
+        """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
+        q = float(self.manoeuvre_probability)
+        if q > 0:
+            return np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=2))
+        return np.ascontiguousarray(weights[:, :, None])
+
+    # ------------------------------------------------------------------ online sets
     def _online_arrays(self, speed_low: float, speed_high: float):
         """Kernel arrays ``(1, R, ...)`` and unions of sets computed online for one speed interval."""
         from premonitor.reachability import ReachConfig, compute_reach_sets
@@ -225,66 +350,32 @@ class TablePredictor:
         one = tuple(a[None] for a in _set_arrays(verts, low, high))
         return one, step_unions(one[3], one[4], one[5], n, k * p, p)
 
-    def _predict_noisy(self, state, grid_points, weights, obstacles, horizon_steps, measurement_sigma):
-        unknown = lambda why: Prediction.unknown(horizon_steps, len(obstacles), why)  # noqa: E731
-        if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
-            return unknown("filter grid differs from the table's grid")
-        if max(horizon_steps) > self.steps:
-            return unknown(f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
-        state = np.asarray(state, dtype=float)
-        if not np.isfinite(state).all():
-            return unknown("non-finite state")
-        sp, sv = measurement_sigma if measurement_sigma is not None else (None, None)
-        sp = self.sigma_position if sp is None else float(sp)
-        sv = self.sigma_velocity if sv is None else float(sv)
-        if not (math.isfinite(sp) and math.isfinite(sv) and sp >= 0 and sv >= 0):
-            return unknown("non-finite or negative measurement standard deviation")
-        origin, heading, speed = self.forward_model.model.pose(state)
-        speed = float(speed)
-        grow = max(self.noise_k * sp - self.position_box, 0.0)
-        error = self.noise_k * sv
-        low = high = speed
-        sine = 0.0
-        if error > self.velocity_error:
-            delta = heading_error(error, speed)
-            if delta is None:
-                return unknown(f"velocity error {error:.2f} m/s ({self.noise_k:g} sigma) not below the speed "
-                               f"{speed:.2f} m/s: heading unknown")
-            sine = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
-            low, high = speed - (error - self.velocity_error), speed + (error - self.velocity_error)
-        edges = self._edges
-        detail = ""
-        status = PredictionStatus.OK
-        if edges[0] <= low and high <= edges[-1]:
-            arrays, unions = self.set_arrays, self._unions
-            c0, c1 = self.table.speed_cell(low), self.table.speed_cell(high)
-        else:
-            lo_online = max(low, 0.0)
-            hi_online = high if high > low else high + self.table.spec.speed_cell
-            if not self.online_fallback or not (0.0 <= speed and hi_online <= self.max_online_speed):
-                return unknown(f"speeds [{low:.2f}, {high:.2f}] m/s outside the table "
-                               f"[{edges[0]:g}, {edges[-1]:g}] m/s")
-            arrays, unions = self._online_arrays(lo_online, hi_online)
-            c0 = c1 = 0
-            status = PredictionStatus.ONLINE_FALLBACK
-            detail = f"speeds [{low:.2f}, {high:.2f}] m/s outside the table: reach sets computed online"
-        x0, y0 = float(origin[0]), float(origin[1])
-        world = obstacles.vertices
-        if grow > 0 or sine > 0:
-            world = grow_obstacles(np.ascontiguousarray(world, dtype=float), x0, y0, grow, sine)
-        weights = np.ascontiguousarray(weights, dtype=float)
-        q = float(self.manoeuvre_probability)
-        n, k, p = self._shape
-        if q > 0:
-            piece_weights = np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=1))
-        else:
-            piece_weights = np.ascontiguousarray(weights[:, None])
-        at = np.empty((len(horizon_steps), len(obstacles)))
-        within = np.empty_like(at)
-        cell_range_bounds(*arrays, *unions, int(c0), int(c1), k, p, world, x0, y0, math.cos(float(heading)),
-                          math.sin(float(heading)), piece_weights, q > 0, q > 0 and self._nested,
-                          np.array(horizon_steps, dtype=np.int64), at, within)
-        return Prediction(tuple(horizon_steps), at, within, status, detail)
+
+#: Status codes of :attr:`BatchPrediction.status` (``P_IDLE``: not asked).
+P_OK, P_FALLBACK, P_UNKNOWN, P_IDLE = range(4)
+
+
+@dataclass(frozen=True)
+class BatchPrediction:
+    """Bounds of a batch of vehicles (:meth:`TablePredictor.predict_batch`).
+
+    Attributes
+    ----------
+    at : numpy.ndarray
+        ``(V, Ha, O)`` at-horizon bounds at the asked steps (NaN where no answer).
+    within : numpy.ndarray
+        ``(V, N, O)`` within-horizon bounds at steps ``1..N`` (NaN where no answer).
+    status : numpy.ndarray
+        ``(V,)`` int8 codes ``P_OK``, ``P_FALLBACK`` (sets computed online),
+        ``P_UNKNOWN``, ``P_IDLE``.
+    detail : list of str
+        Per vehicle, why a fallback or UNKNOWN happened.
+    """
+
+    at: np.ndarray
+    within: np.ndarray
+    status: np.ndarray
+    detail: list
 
 
 def load_table_predictor(path, expect_model: str | None = None, h: float | None = None,
