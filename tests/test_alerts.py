@@ -229,8 +229,25 @@ def test_fleet_alert_levels_equal_single_monitors(table):
     fleet.remove([0])
     fleet.add(["new"])
     assert not fleet._alerts.level[fleet.slot("new")].any()
-    with pytest.raises(ValueError, match="fleet"):
-        FleetMonitor(table, obstacles, FleetConfig(horizons=(2.0, 6.0), alerts=AlertConfig(horizons=(4.0, 2.0))))
+    # alert horizons need not be fleet horizons (the fleet answers every step, as the single monitor), for
+    # either question
+    for question in ("within", "at"):
+        config = FleetConfig(horizons=(2.0, 6.0), alerts=AlertConfig(horizons=(4.0, 2.0), question=question))
+        fleet = FleetMonitor(table, obstacles, config, vehicles=v)
+        singles = [single_monitor(table, obstacles, config) for _ in range(v)]
+        shown = 0
+        for i in range(ticks):
+            row = {k: a[i] for k, a in data.items()}
+            tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+            for j, m in enumerate(singles):
+                r = m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j], row["sp"][j],
+                             row["sv"][j])
+                f = tick.tick_result(j)
+                np.testing.assert_array_equal(f.alert, r.alert)
+                if r.time_to_violation is not None:
+                    np.testing.assert_array_equal(f.time_to_violation, r.time_to_violation)
+                shown += int(np.count_nonzero(r.alert == 2))
+        assert shown > 0, question                       # the 4 s (corrective) level is used
 
 
 @pytest.mark.parametrize("options, words", [

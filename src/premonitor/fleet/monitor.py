@@ -1,35 +1,31 @@
-"""The :class:`FleetMonitor`: V vehicles per tick with array operations.
+"""The :class:`FleetMonitor`: V vehicles per tick, on the same batch code as the single monitor.
 
 Per tick, for all vehicles at once:
 
-1. the grid filter (:class:`~premonitor.estimation.grid.GridBayesFilter`
-   semantics, vectorised): non-finite measurement or noise -> SKIPPED; first
-   measurement -> RESET; timestamp not after the anchor -> SKIPPED; gap longer
-   than ``max_gap`` -> RESET; otherwise the CT step of every vehicle's anchor
-   for every grid point in one ``(V, K)`` call of
-   :meth:`premonitor.models.CoordinatedTurn.step`, chi-square, mismatch test
-   (-> MODEL_MISMATCH, reset to ``p0``), log-domain Bayes with ``logsumexp``
-   along the grid, epsilon mix;
-2. the reach-table lookup: speed cell per vehicle; a speed outside the table
-   -> UNKNOWN (the fleet never computes reach sets online, unlike
-   :class:`~premonitor.table.TablePredictor` with ``online_fallback=True``);
-3. one numba call (:func:`premonitor.fleet.kernels.fleet_predict`) looping over
-   vehicles x stored sets x obstacles with the single monitor's exact test.
+1. plausibility (the single monitor's limits), then the batch grid filter
+   (:class:`~premonitor.estimation.grid.BatchGridFilter`, the one filter
+   implementation; :class:`~premonitor.estimation.grid.GridBayesFilter` is a
+   batch of one);
+2. the reach-table lookup and intersection test of every vehicle with a
+   prediction in one kernel call (:meth:`~premonitor.table.TablePredictor.predict_batch`,
+   :func:`~premonitor.table.kernels.batch_bounds`, the one lookup kernel):
+   speed-cell ranges, obstacles grown by the measurement error
+   (``noise_k > 0``), mode pieces weighted by ``q`` (fixed-wing tables), and,
+   with ``online_fallback=True``, sets computed online for a speed outside the
+   table (one vehicle at a time; rare by design);
+3. alert levels, persistence, hold and the time to violation
+   (:mod:`premonitor.monitor.alerts`, written for ``(V, O)``).
 
 Equivalence with V independent :class:`~premonitor.monitor.Monitor` objects
-built on ``TablePredictor(table, online_fallback=False)`` (see
-:func:`single_monitor`): statuses, reasons, indices, modes, posteriors and
-probabilities/alarms of both questions are bit for bit equal (tested): the
-filter runs the single filter's elementwise numpy operations, the kernel tests
-the single predictor's own set arrays with the single kernel's primitives, and
-the sums run over grid points in ascending order as ``table_bounds`` does.  The
-posterior mean differs in the last bits (the single monitor's is a BLAS dot
-product; the tests allow 1e-12).
+built by :func:`single_monitor`: statuses, reasons, indices, modes, posteriors,
+probabilities, alarms, alert levels and times to violation are bit for bit equal
+(tested), since both run the same code; the posterior mean differs in the last
+bits (the single monitor's is a BLAS dot product; the tests allow 1e-12).
 
-Differences by design: a fleet whose horizons exceed the table, or whose table
-is not a CT table, is refused at construction (the single monitor answers
-UNKNOWN per tick); with ``questions=("at",)`` the within-horizon figures are
-not computed (``probability_within is None``).
+Differences by design: a fleet whose horizons exceed the table is refused at
+construction (the single monitor answers UNKNOWN per tick); with
+``questions=("at",)`` the within-horizon figures and the time to violation are
+not computed (``None``), and only the horizon steps are tested.
 """
 
 from __future__ import annotations
@@ -39,18 +35,17 @@ from dataclasses import dataclass, field
 from typing import Hashable, Sequence
 
 import numpy as np
-from scipy.special import logsumexp
 
-from premonitor.estimation.grid import NONFINITE_RESIDUAL, FilterConfig, GridBayesFilter, InputGrid
+from premonitor.estimation.grid import (EV_GAP, EV_IDLE, EV_MISMATCH, EV_NONFINITE, EV_NOT_LATER, EV_RESIDUAL,
+                                        EV_STARTED, EV_UPDATED, NONFINITE_RESIDUAL, BatchGridFilter, FilterConfig,
+                                        GridBayesFilter, InputGrid)
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.models import CoordinatedTurn
-from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels
+from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.base import Status, TickResult
 from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps, nonphysical_reason
+from premonitor.prediction.base import P_FALLBACK, P_UNKNOWN
 from premonitor.table.predictor import TablePredictor
 from premonitor.table.store import ReachTable
-
-from premonitor.fleet.kernels import fleet_predict
 
 # ---------------------------------------------------------------- status and reason codes
 OK, SKIPPED, RESET, MODEL_MISMATCH, UNKNOWN, IDLE = range(6)
@@ -60,12 +55,17 @@ STATUS_OF_CODE: tuple[Status | None, ...] = (Status.OK, Status.SKIPPED, Status.R
                                              Status.UNKNOWN, None)
 """Code -> :class:`~premonitor.monitor.Status` (``None`` for ``IDLE``)."""
 
-_BLOCK = 2048
-"""Vehicles per block of the vectorised filter update."""
-
 (R_NONE, R_NONFINITE, R_REPEATED, R_EARLIER, R_STARTED, R_GAP, R_MISMATCH, R_SPEED, R_IDLE,
- R_POSITION, R_VELOCITY, R_RESIDUAL, R_NOISE) = range(13)
-"""Reason codes of :attr:`FleetTick.reason_code` (R_POSITION/R_VELOCITY: non-physical, as the single monitor)."""
+ R_POSITION, R_VELOCITY, R_RESIDUAL, R_NOISE, R_PREDICTOR) = range(14)
+"""Reason codes of :attr:`FleetTick.reason_code` (R_POSITION/R_VELOCITY: non-physical, as the single monitor;
+R_PREDICTOR: the predictor's own words, :attr:`FleetTick.detail`, for UNKNOWN and online-fallback ticks;
+R_SPEED is kept for old readers and no longer set: a speed outside the table is R_PREDICTOR)."""
+
+# filter event -> (status, reason) codes
+_STATUS_OF_EVENT = np.array([OK, RESET, SKIPPED, SKIPPED, RESET, MODEL_MISMATCH, SKIPPED, IDLE], dtype=np.int8)
+_REASON_OF_EVENT = np.array([R_NONE, R_STARTED, R_NONFINITE, R_REPEATED, R_GAP, R_MISMATCH, R_RESIDUAL, R_IDLE],
+                            dtype=np.uint8)
+assert (EV_UPDATED, EV_STARTED, EV_NONFINITE, EV_NOT_LATER, EV_GAP, EV_MISMATCH, EV_RESIDUAL, EV_IDLE) == tuple(range(8))
 
 
 @dataclass(frozen=True)
@@ -84,13 +84,27 @@ class FleetConfig:
         Filter settings (see :class:`~premonitor.estimation.grid.FilterConfig`).
     questions : tuple of str
         ``("at",)``: only the position at each horizon (the paper's question;
-        only the horizon steps are tested); ``("at", "within")``: also "any
-        step up to the horizon" (every step up to the largest horizon is tested).
+        only the horizon steps are tested, no time to violation); ``("at",
+        "within")``: also "any step up to the horizon", per step (every step up
+        to the largest horizon), and the time to violation.
     alerts : AlertConfig
-        Alert levels as the single monitor's; the alert horizons must be
-        fleet horizons.  The raw level uses the within-horizon bounds when the
-        fleet answers that question (as the single monitor), else the
-        at-horizon ones; the fleet gives no time to violation.
+        Alert levels as the single monitor's.  The raw level uses the
+        within-horizon bounds when the fleet answers that question (as the
+        single monitor), else the at-horizon ones (then the alert horizons must
+        be fleet horizons).
+    noise_k, manoeuvre_probability : float, optional
+        The table predictor's (:class:`~premonitor.table.TablePredictor`;
+        default: the table spec's).  ``noise_k > 0``: the bounds cover every
+        measurement error within ``noise_k`` sigma, per vehicle and tick.
+    online_fallback : bool
+        Compute reach sets online for a vehicle whose speed (interval) leaves
+        the table (status OK, predictor ``reach:online_fallback``), instead of
+        UNKNOWN (default False: a fleet tick has a bounded cost).
+    filter_noise : str
+        ``"measurement"``, ``"innovation"`` or ``"auto"`` (innovation when
+        the predictor is noise-aware), as :class:`~premonitor.monitor.factory.MonitorSettings`.
+    model_error_position, model_error_velocity : float
+        Model-error floors of the innovation noise (m, m/s).
     """
 
     horizons: tuple[float, ...] = (2.0, 4.0, 6.0)
@@ -102,6 +116,12 @@ class FleetConfig:
     mismatch_chi2: float = 50.0
     questions: tuple[str, ...] = ("at", "within")
     alerts: AlertConfig = field(default_factory=AlertConfig)
+    noise_k: float | None = None
+    manoeuvre_probability: float | None = None
+    online_fallback: bool = False
+    filter_noise: str = "auto"
+    model_error_position: float = 0.0
+    model_error_velocity: float = 0.15
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizons", tuple(float(h) for h in self.horizons))
@@ -110,6 +130,8 @@ class FleetConfig:
         self.filter_config()
         if "at" not in self.questions or not set(self.questions) <= {"at", "within"}:
             raise ValueError(f"questions must be ('at',) or ('at', 'within'), got {self.questions}")
+        if self.filter_noise not in ("auto", "measurement", "innovation"):
+            raise ValueError(f"filter_noise must be auto, measurement or innovation, got {self.filter_noise!r}")
 
     @property
     def within(self) -> bool:
@@ -127,18 +149,35 @@ class FleetConfig:
                             measurement_noise=(self.sigma_position, self.sigma_velocity) * 2,
                             max_gap=self.max_gap, mismatch_chi2=self.mismatch_chi2)
 
+    def predictor(self, table: ReachTable) -> TablePredictor:
+        """The table predictor of these settings (shared by the fleet and :func:`single_monitor`)."""
+        return TablePredictor(table, online_fallback=self.online_fallback, noise_k=self.noise_k,
+                              sigma_position=self.sigma_position, sigma_velocity=self.sigma_velocity,
+                              manoeuvre_probability=self.manoeuvre_probability)
+
+    def innovation(self, predictor: TablePredictor) -> tuple[float, float] | None:
+        """Model-error floors when the filter uses innovation noise, else None."""
+        if self.filter_noise == "innovation" or (self.filter_noise == "auto" and predictor.noise_k > 0):
+            return (self.model_error_position, self.model_error_velocity)
+        return None
+
 
 def single_monitor(table: ReachTable, obstacles: ObstacleSet, config: FleetConfig = FleetConfig(),
                    predictor: TablePredictor | None = None) -> Monitor:
     """The single-vehicle :class:`~premonitor.monitor.Monitor` each fleet vehicle behaves like.
 
-    It uses ``TablePredictor(table, online_fallback=False)`` (pass ``predictor``
-    to share one among many monitors: it holds no per-vehicle state); the fleet
-    never computes reach sets online (a single monitor with the default
-    ``online_fallback=True`` would, for speeds outside the table).
+    It uses ``config.predictor(table)`` (pass ``predictor`` to share one among
+    many monitors: it holds no per-vehicle state) and the same filter noise.
     """
-    predictor = predictor or TablePredictor(table, online_fallback=False)
-    filt = GridBayesFilter(CoordinatedTurn(), InputGrid(table.grid_points), config.filter_config())
+    predictor = predictor or config.predictor(table)
+    grid = InputGrid(table.grid_points)
+    innovation = config.innovation(predictor)
+    if innovation is not None:
+        from premonitor.estimation.noise import InnovationGridFilter
+        from premonitor.models import CoordinatedTurn
+        filt = InnovationGridFilter(CoordinatedTurn(), grid, config.filter_config(), *innovation)
+    else:
+        filt = GridBayesFilter(table.spec.forward_model().model, grid, config.filter_config())
     return Monitor(filt, predictor, obstacles, config.monitor_config())
 
 
@@ -174,7 +213,16 @@ class FleetTick:
     max_gap, mismatch_chi2 : float
         Settings quoted by the reason strings.
     speed_range : tuple of float
-        The table's speed range, quoted by the UNKNOWN reason.
+        The table's speed range.
+    alert, alert_raw : numpy.ndarray or None
+        ``(V, O)`` int8 reported and raw alert levels.
+    time_to_violation : numpy.ndarray or None
+        ``(V, O)`` seconds (NaN: none within the longest horizon, or no
+        prediction); None with ``questions=("at",)``.
+    detail : tuple of str or None
+        Per slot, the predictor's words (UNKNOWN reason, online fallback).
+    fallback : numpy.ndarray or None
+        ``(V,)`` bool: the bounds come from sets computed online.
     """
 
     t: np.ndarray
@@ -197,6 +245,9 @@ class FleetTick:
     speed_range: tuple[float, float]
     alert: np.ndarray | None = None
     alert_raw: np.ndarray | None = None
+    time_to_violation: np.ndarray | None = None
+    detail: tuple[str, ...] | None = None
+    fallback: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -217,13 +268,22 @@ class FleetTick:
 
     def reason(self, i: int) -> str:
         """The reason string the single monitor gives for vehicle slot ``i``."""
+        text = self._reason(i)
+        if self.fallback is not None and self.fallback[i] and int(self.reason_code[i]) != R_PREDICTOR:
+            detail = self.detail[i]
+            return f"{text}; {detail}" if text else detail
+        return text
+
+    def _reason(self, i: int) -> str:
         code = int(self.reason_code[i])
         if code == R_NONE:
             return ""
+        if code == R_PREDICTOR:
+            return self.detail[i] if self.detail is not None else ""
         if code == R_NONFINITE:
             return "non-finite time, measurement or noise"
         if code in (R_REPEATED, R_EARLIER):
-            what = "repeated" if code == R_REPEATED else "earlier"
+            what = "repeated" if float(self.dt[i]) == 0 else "earlier"
             return f"{what} timestamp ({float(self.dt[i]):+.3f} s)"
         if code == R_STARTED:
             return "filter started from its prior"
@@ -267,16 +327,18 @@ class FleetTick:
                           alarm_within=self.alarm_within[i].copy() if within else None,
                           input_mode=(float(self.input_mode[i]),) if has_input else None,
                           input_mean=(float(self.input_mean[i]),) if has_input else None,
-                          predictor="reach:unknown" if code == UNKNOWN else "reach",
+                          predictor=self._predictor_label(i),
                           alert=None if self.alert is None else self.alert[i].copy(),
-                          alert_raw=self.alert_raw[i].copy() if has and self.alert_raw is not None else None)
+                          alert_raw=self.alert_raw[i].copy() if has and self.alert_raw is not None else None,
+                          time_to_violation=(self.time_to_violation[i].copy()
+                                             if has and self.time_to_violation is not None else None))
 
-
-def _union_boxes(bbox: np.ndarray, scale: np.ndarray, nscale: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Union of boxes ``(..., R, 4)`` and largest scales over the ``R`` axis."""
-    union = np.concatenate([bbox[..., :2].min(axis=-2), bbox[..., 2:].max(axis=-2)], axis=-1)
-    return np.ascontiguousarray(union), np.ascontiguousarray(scale.max(axis=-1)), \
-        np.ascontiguousarray(nscale.max(axis=-1))
+    def _predictor_label(self, i: int) -> str:
+        if int(self.status[i]) == UNKNOWN:
+            return "reach:unknown"
+        if self.fallback is not None and self.fallback[i]:
+            return "reach:online_fallback"
+        return "reach"
 
 
 def _as_vector(value, n: int, default: float) -> np.ndarray:
@@ -288,13 +350,15 @@ def _as_vector(value, n: int, default: float) -> np.ndarray:
 
 @dataclass
 class FleetMonitor:
-    """Predictive runtime monitor for a fleet of CT vehicles on one reach table.
+    """Predictive runtime monitor for a fleet of vehicles on one reach table.
 
     Parameters
     ----------
     table : ReachTable
-        A CT reach table (:func:`premonitor.table.precompute` or
-        :func:`premonitor.table.load_table`).
+        A reach table (:func:`premonitor.table.precompute` or
+        :func:`premonitor.table.load_table`): CT or fixed-wing (the fixed-wing
+        tables' two pieces are weighted by the manoeuvre probability, as in the
+        single monitor).
     obstacles : ObstacleSet
         Obstacles shared by all vehicles.
     config : FleetConfig
@@ -318,84 +382,57 @@ class FleetMonitor:
 
     def __post_init__(self) -> None:
         spec = self.table.spec
-        if spec.model != "ct":
-            raise ValueError(f"the fleet monitor needs a CT table, got model {spec.model!r}")
-        self.model = CoordinatedTurn()
+        self.predictor = self.config.predictor(self.table)
+        self.model = self.predictor.forward_model.model
+        if tuple(self.model.state_names) != ("x", "vx", "y", "vy"):
+            raise ValueError(f"the fleet monitor needs a table on the CT state (x, vx, y, vy), got model "
+                             f"{spec.model!r}")
         self.grid = InputGrid(self.table.grid_points)
         self.points = self.grid.points                       # (K, 1)
         self.h_steps = horizon_steps(self.config.horizons, spec.h)
         if max(self.h_steps) > spec.steps:
             raise ValueError(f"horizon of {max(self.h_steps)} steps beyond the table's {spec.steps}")
-        if self.config.within:
-            needed = np.arange(1, max(self.h_steps) + 1)
-        else:
-            needed = np.array(sorted(set(self.h_steps)))
-        self.steps_needed = needed.astype(np.int64)
-        self.at_row = np.array([int(np.searchsorted(needed, n)) for n in self.h_steps], dtype=np.int64)
-        # alert level -> 1 + its horizon's index (0: level unused), for raw_levels on (V, H, O) bounds
+        self.n_within = max(self.h_steps) if self.config.within else 0
+        # alert level -> its step (within) or 1 + its at-step's index (at), 0: level unused
         alert_steps = self.config.alerts.steps(self.config.horizons, spec.h)
-        if not set(int(n) for n in alert_steps if n) <= set(self.h_steps):
-            raise ValueError(f"alert horizons {self.config.alerts.resolved(self.config.horizons)} must be fleet "
-                             f"horizons {self.config.horizons}")
-        self._alert_rows = np.array([self.h_steps.index(int(n)) + 1 if n else 0 for n in alert_steps], np.int64)
-        s_cells, k, n, p = self.table.vertices.shape[:4]
-        self._k, self._p = k, p
-        # the single predictor's own set arrays (rows (step, k, piece) per speed cell), so both test the same sets
-        self.predictor = TablePredictor(self.table, online_fallback=False)
+        use_within = self.config.within and self.config.alerts.question == "within"
+        at_steps = set(self.h_steps)
+        if not use_within:                      # the raw level reads the at-horizon bounds at the alert steps
+            at_steps |= set(int(n) for n in alert_steps if n)
+        self.at_steps = tuple(sorted(at_steps))
+        self._at_rows = np.array([self.at_steps.index(n) for n in self.h_steps], dtype=np.int64)
+        self._within_rows = np.array(self.h_steps, dtype=np.int64) - 1
+        self._use_within = use_within
+        self._alert_rows = alert_steps.copy() if use_within else np.array(
+            [self.at_steps.index(int(n)) + 1 if n else 0 for n in alert_steps], np.int64)
         self.set_arrays = self.predictor.set_arrays
-        bbox, scale, nscale = self.set_arrays[3], self.set_arrays[4], self.set_arrays[5]
-        per_step = (bbox.reshape(s_cells, n, k * p, 4), scale.reshape(s_cells, n, k * p),
-                    nscale.reshape(s_cells, n, k * p))
-        self._step_union = _union_boxes(*per_step)          # (S, N, 4), (S, N), (S, N)
-        idx = needed - 1
-        self._cell_union = _union_boxes(per_step[0][:, idx].reshape(s_cells, -1, 4),
-                                        per_step[1][:, idx].reshape(s_cells, -1),
-                                        per_step[2][:, idx].reshape(s_cells, -1))
-        self._world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
-        if len(self.obstacles) == 0:
-            self._world = np.zeros((0, 3, 2))
-        self.counters = np.zeros(3, dtype=np.int64)
+        self.counters = self.predictor.counters
+        self._limits = self.config.monitor_config()
         if isinstance(self.vehicles, (int, np.integer)):
             ids = list(range(int(self.vehicles)))
         else:
             ids = list(self.vehicles)
         if len(set(ids)) != len(ids):
             raise ValueError("vehicle ids must be unique")
+        self.filter = BatchGridFilter(self.model, self.grid, self.config.filter_config(), vehicles=0,
+                                      innovation=self.config.innovation(self.predictor))
         self.ids: list[Hashable | None] = []
         self._slot: dict[Hashable, int] = {}
-        self._alloc(0)
+        self._active = np.zeros(0, dtype=bool)
+        self._index = np.zeros(0, dtype=np.int64)
+        self._alerts = AlertTracker(self.config.alerts, 0, len(self.obstacles))
         self.add(ids)
 
     # ------------------------------------------------------------------ slots
-    def _alloc(self, v: int) -> None:
-        self._active = np.zeros(v, dtype=bool)
-        self._has_anchor = np.zeros(v, dtype=bool)
-        self._anchor_t = np.full(v, np.nan)
-        self._anchor_state = np.full((v, 4), np.nan)
-        self._posterior = np.tile(self.grid.base, (v, 1))
-        self._prior = np.tile(self.grid.base, (v, 1))
-        self._index = np.zeros(v, dtype=np.int64)
-        self._alerts = AlertTracker(self.config.alerts, v, len(self.obstacles))
-
     def _grow(self, extra: int) -> None:
-        k = len(self.points)
         self._active = np.concatenate([self._active, np.zeros(extra, dtype=bool)])
-        self._has_anchor = np.concatenate([self._has_anchor, np.zeros(extra, dtype=bool)])
-        self._anchor_t = np.concatenate([self._anchor_t, np.full(extra, np.nan)])
-        self._anchor_state = np.concatenate([self._anchor_state, np.full((extra, 4), np.nan)])
-        self._posterior = np.concatenate([self._posterior, np.tile(self.grid.base, (extra, 1))])
-        self._prior = np.concatenate([self._prior, np.tile(self.grid.base, (extra, 1))])
         self._index = np.concatenate([self._index, np.zeros(extra, dtype=np.int64)])
+        self.filter.grow(extra)
         self.ids.extend([None] * extra)
         self._alerts.grow(extra)
-        assert self._posterior.shape[1] == k
 
     def _forget(self, slots: np.ndarray) -> None:
-        self._has_anchor[slots] = False
-        self._anchor_t[slots] = np.nan
-        self._anchor_state[slots] = np.nan
-        self._posterior[slots] = self.grid.base
-        self._prior[slots] = self.grid.base
+        self.filter.reset(slots)
         self._index[slots] = 0
         self._alerts.reset(slots)
 
@@ -441,89 +478,9 @@ class FleetMonitor:
         self._forget(slots)
         return slots
 
-    # ------------------------------------------------------------------ filter
     def posterior(self) -> np.ndarray:
         """``(V, K)`` current posteriors (copy)."""
-        return self._posterior.copy()
-
-    def _filter(self, t, state, sigma, live):
-        """Vectorised :meth:`GridBayesFilter.update`; returns status, reason, dt, min_chi2 per slot."""
-        v = len(t)
-        status = np.full(v, IDLE, dtype=np.int8)
-        reason = np.full(v, R_IDLE, dtype=np.uint8)
-        dt = np.full(v, np.nan)
-        min_chi2 = np.full(v, np.nan)
-        finite = np.isfinite(t) & np.all(np.isfinite(state), axis=1) & np.all(np.isfinite(sigma), axis=1) & \
-            np.all(sigma > 0, axis=1)
-        bad = live & ~finite
-        status[bad], reason[bad] = SKIPPED, R_NONFINITE
-        good = live & finite
-        start = good & ~self._has_anchor
-        status[start], reason[start] = RESET, R_STARTED
-        anchored = good & self._has_anchor
-        with np.errstate(invalid="ignore"):
-            d = t - self._anchor_t
-        dt[anchored] = d[anchored]
-        repeated = anchored & (d == 0)
-        earlier = anchored & (d < 0)
-        status[repeated], reason[repeated] = SKIPPED, R_REPEATED
-        status[earlier], reason[earlier] = SKIPPED, R_EARLIER
-        gap = anchored & (d > self.config.max_gap)
-        status[gap], reason[gap] = RESET, R_GAP
-        cand = np.flatnonzero(anchored & (d > 0) & (d <= self.config.max_gap))
-        restart = start | gap
-        for lo in range(0, cand.size, _BLOCK):      # blocks of vehicles keep the (n, K) temporaries in cache
-            block = cand[lo:lo + _BLOCK]
-            mm, upd, mc, overflow = self._bayes(block, d[block], state[block], sigma[block])
-            min_chi2[block] = mc
-            status[overflow], reason[overflow] = SKIPPED, R_RESIDUAL
-            status[mm], reason[mm] = MODEL_MISMATCH, R_MISMATCH
-            restart[mm] = True
-            self._anchor_t[upd] = t[upd]
-            self._anchor_state[upd] = state[upd]
-            status[upd], reason[upd] = OK, R_NONE
-        rs = np.flatnonzero(restart)
-        if rs.size:
-            self._posterior[rs] = self.grid.base
-            self._prior[rs] = self.grid.base
-            self._anchor_t[rs] = t[rs]
-            self._anchor_state[rs] = state[rs]
-            self._has_anchor[rs] = True
-        return status, reason, dt, min_chi2
-
-    def _bayes(self, rows, dt, state, sigma):
-        """Bayes update of vehicle ``rows`` (anchored, ``0 < dt <= max_gap``).
-
-        Returns (mismatched, updated, min chi2, rows with a non-finite residual: skipped, untouched).
-
-        The CT step of every anchor for every grid point is one broadcast call of
-        the model's step (component form, :meth:`CoordinatedTurn.step_components`);
-        the chi-square adds the four components in order, as ``np.sum`` over the
-        last axis does in the single filter.
-        """
-        anchor = self._anchor_state[rows]
-        comps = tuple(anchor[:, i:i + 1] for i in range(4))                      # (n, 1) each
-        predicted = self.model.step_components(comps, (self.points[None, :, 0],), dt[:, None])   # (n, K) each
-        chi2 = None
-        with np.errstate(over="ignore", invalid="ignore"):
-            for i in range(4):
-                term = ((state[:, i:i + 1] - predicted[i]) / sigma[:, i:i + 1]) ** 2
-                chi2 = term if chi2 is None else chi2 + term
-        allfinite = np.all(np.isfinite(chi2), axis=1)
-        mc = np.where(allfinite, np.min(chi2, axis=1), np.nan)
-        mismatch = allfinite & ~(mc <= self.config.mismatch_chi2)
-        ok = allfinite & ~mismatch
-        upd = rows[ok]
-        if upd.size:
-            with np.errstate(divide="ignore"):
-                log_post = np.log(self._prior[upd]) - 0.5 * chi2[ok]
-            log_post -= logsumexp(log_post, axis=-1, keepdims=True)
-            post = np.exp(log_post)
-            post /= post.sum(axis=-1, keepdims=True)
-            self._posterior[upd] = post
-            eps = self.config.epsilon
-            self._prior[upd] = (1.0 - eps) * post + eps * self.grid.base
-        return rows[mismatch], upd, mc, rows[~allfinite]
+        return self.filter.posterior.copy()
 
     # ------------------------------------------------------------------ tick
     def update(self, t, x, y, vx, vy, sigma_position=None, sigma_velocity=None, mask=None) -> FleetTick:
@@ -559,70 +516,51 @@ class FleetMonitor:
         sigma = self.model.noise_from_track(sp, sv)                        # (V, 4)
         index = np.where(live, self._index, -1)
         self._index[live] += 1
-        limits = self.config.monitor_config()
+        limits = self._limits
         with np.errstate(invalid="ignore", over="ignore"):
             far = (np.abs(x) > limits.max_abs_position) | (np.abs(y) > limits.max_abs_position)
             fast = np.isfinite(vx) & np.isfinite(vy) & ~(np.hypot(vx, vy) <= limits.max_speed)
             loud = (sp > limits.max_abs_position) | (sv > limits.max_speed)
-        status, reason, dt, min_chi2 = self._filter(t, state, sigma, live & ~far & ~fast & ~loud)
+        update = self.filter.update(t, state, sigma, live & ~far & ~fast & ~loud)
+        status = _STATUS_OF_EVENT[update.event]
+        reason = _REASON_OF_EVENT[update.event]
         # garbage never reaches the filter (the single monitor's order: position, velocity, noise)
         status[live & loud], reason[live & loud] = SKIPPED, R_NOISE
         status[live & fast], reason[live & fast] = SKIPPED, R_VELOCITY
         status[live & far], reason[live & far] = SKIPPED, R_POSITION
 
-        has_input = (status == OK) | (status == RESET) | (status == MODEL_MISMATCH)
-        weights = self._posterior
+        rows = np.flatnonzero((status == OK) | (status == RESET) | (status == MODEL_MISMATCH))
+        weights = self.filter.posterior
         mode = np.full(v, np.nan)
         mean = np.full(v, np.nan)
-        rows = np.flatnonzero(has_input)
+        speed = np.full(v, np.nan)
         if rows.size:
             w = weights[rows]
             mode[rows] = self.points[np.argmax(w, axis=1), 0]
             mean[rows] = w @ self.points[:, 0]
-
-        speed = np.full(v, np.nan)
-        cells = np.zeros(v, dtype=np.int64)
-        _, heading, sp_all = self.model.pose(state[rows])
-        speed[rows] = sp_all
-        edges = self.table.speed_edges
-        inside = (edges[0] <= sp_all) & (sp_all <= edges[-1])
-        cells[rows] = np.clip(np.searchsorted(edges, sp_all, side="right") - 1, 0, len(edges) - 2)
-        outside = rows[~inside]
-        status[outside], reason[outside] = UNKNOWN, R_SPEED
-        go = rows[inside]
-        c = np.zeros(v)
-        s = np.zeros(v)
-        # math.cos/sin of each float heading, as the single predictor does (numpy's SIMD cos may differ by an ULP)
-        c[rows] = [math.cos(a) for a in heading.tolist()]
-        s[rows] = [math.sin(a) for a in heading.tolist()]
-
-        n_h, n_o = len(self.h_steps), len(self.obstacles)
-        prob = np.full((v, n_h, n_o), np.nan)
-        within = np.full((v, n_h, n_o), np.nan) if self.config.within else np.empty((0, n_h, n_o))
-        if go.size and n_o:
-            fleet_predict(*self.set_arrays, *self._step_union, *self._cell_union, self._k, self._p,
-                          self.steps_needed, self.at_row, np.asarray(self.h_steps, dtype=np.int64),
-                          self.config.within, self._world, go, cells, np.ascontiguousarray(state[:, 0]),
-                          np.ascontiguousarray(state[:, 2]), c, s,
-                          weights, prob, within if self.config.within else prob, self.counters)
-        elif go.size:
-            prob[go] = 0.0
-            if self.config.within:
-                within[go] = 0.0
+            speed[rows] = np.hypot(state[rows, 1], state[rows, 3])
+        out = self.predictor.predict_batch(state, weights, self.obstacles, self.at_steps, self.n_within, (sp, sv), rows)
+        unknown = rows[out.status[rows] == P_UNKNOWN]
+        fallback = out.status == P_FALLBACK
+        status[unknown], reason[unknown] = UNKNOWN, R_PREDICTOR
+        prob = out.at[:, self._at_rows]
+        within = out.within[:, self._within_rows] if self.config.within else None
         threshold = self.config.threshold
         with np.errstate(invalid="ignore"):
             alarm = prob >= threshold
-            alarm_within = within >= threshold if self.config.within else None
-        use_within = self.config.within and self.config.alerts.question == "within"
-        raw = raw_levels(within if use_within else prob, self._alert_rows, threshold)
+            alarm_within = within >= threshold if within is not None else None
+        raw = raw_levels(out.within if self._use_within else out.at, self._alert_rows, threshold)
+        ttv = time_to_violation(out.within, self.predictor.h, threshold) if self.config.within else None
         predicted = (status == OK) | (status == RESET) | (status == MODEL_MISMATCH)
         alert = self._alerts.update(np.where(live, t, np.nan), raw, predicted)   # IDLE slots untouched
-        return FleetTick(t=t, index=index, status=status, reason_code=reason, dt=dt, min_chi2=min_chi2,
-                         speed=speed, probability=prob, probability_within=within if self.config.within else None,
+        edges = self.table.speed_edges
+        return FleetTick(t=t, index=index, status=status, reason_code=reason, dt=update.dt,
+                         min_chi2=update.min_chi2, speed=speed, probability=prob, probability_within=within,
                          alarm=alarm, alarm_within=alarm_within, input_mode=mode, input_mean=mean,
                          horizons=self.config.horizons, obstacles=tuple(self.obstacles.names),
                          max_gap=self.config.max_gap, mismatch_chi2=self.config.mismatch_chi2,
-                         speed_range=(edges[0], edges[-1]), alert=alert, alert_raw=raw)
+                         speed_range=(float(edges[0]), float(edges[-1])), alert=alert, alert_raw=raw,
+                         time_to_violation=ttv, detail=tuple(out.detail), fallback=fallback)
 
     def replay(self, t, x, y, vx, vy, sigma_position=None, sigma_velocity=None) -> "FleetReplay":
         """Feed ``(T, V)`` arrays tick by tick; returns the stacked results."""

@@ -20,6 +20,7 @@ from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
 from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
+from premonitor.prediction.base import P_OK, P_UNKNOWN
 
 _EVENT_STATUS = {
     FilterEvent.UPDATED: Status.OK,
@@ -124,6 +125,19 @@ class Monitor:
         self._alert_steps = self.config.alerts.steps(self.config.horizons, self.predictor.h)
         self._alerts = AlertTracker(self.config.alerts, 1, len(self.obstacles))
         self._no_raw = np.zeros((1, len(self.obstacles)), np.int8)
+        # a batch predictor (the reach table) answers this vehicle as a batch of one, asked for the at-horizon
+        # question at the horizon steps (and the alert steps, when the alerts read that question) and for the
+        # within-horizon question at every step (the time to violation)
+        grid_points = getattr(self.predictor, "grid_points", None)
+        self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
+            np.array_equal(grid_points, self.filter.grid.points)
+        at_steps = set(self.steps)
+        if self.config.alerts.question == "at":
+            at_steps |= set(int(n) for n in self._alert_steps if n)
+        self._batch_at = tuple(sorted(at_steps))
+        self._batch_rows = np.array([self._batch_at.index(n) for n in self.steps], dtype=np.int64)
+        self._batch_alert = np.array([self._batch_at.index(int(n)) + 1 if n and int(n) in at_steps else 0
+                                      for n in self._alert_steps], dtype=np.int64)     # used for "at" only
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
@@ -138,8 +152,12 @@ class Monitor:
         raw = ttv = None
         if predicted:
             threshold = self.config.threshold
-            bounds = within_steps if self.config.alerts.question == "within" else self._at_steps
-            raw = raw_levels(bounds[None], self._alert_steps, threshold)[0]
+            if self.config.alerts.question == "within":
+                raw = raw_levels(within_steps[None], self._alert_steps, threshold)[0]
+            elif self._at_batch:
+                raw = raw_levels(self._at_steps[None], self._batch_alert, threshold)[0]
+            else:
+                raw = raw_levels(self._at_steps[None], self._alert_steps, threshold)[0]
             ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
         level = self._alerts.update(np.array([result.t]), raw[None] if predicted else self._no_raw,
                                     np.array([predicted]))[0]
@@ -171,6 +189,8 @@ class Monitor:
         points = self.filter.grid.points
         mode = tuple(float(v) for v in points[int(np.argmax(weights))])
         mean = tuple(float(v) for v in weights @ points)
+        if self._batch:
+            return self._predict_batch(base, status, update.reason, state, weights, mode, mean, sp, sv)
         try:
             prediction = predict_for_measurement(self.predictor, state, points, weights, self.obstacles,
                                                  self._all_steps, measurement_sigma=(sp, sv))
@@ -186,16 +206,43 @@ class Monitor:
             return TickResult(status=Status.UNKNOWN, reason=reason, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=mode, input_mean=mean, predictor=label,
                               posterior=weights, **base)
-        reason = update.reason
-        if prediction.detail:
-            reason = f"{reason}; {prediction.detail}" if reason else prediction.detail
+        at = prediction.at_horizon[self._rows]
+        self._at_steps, self._at_batch = prediction.at_horizon, False
+        return self._result(base, status, update.reason, prediction.detail, at, prediction.within_horizon[self._rows],
+                            prediction.within_horizon, mode, mean, label, weights)
+
+    def _predict_batch(self, base, status, filter_reason, state, weights, mode, mean, sp, sv) -> TickResult:
+        """The prediction of a batch predictor, this vehicle a batch of one (see ``__post_init__``)."""
+        name = self.predictor.name
+        try:
+            out = self.predictor.predict_batch(state[None], weights[None], self.obstacles, self._batch_at,
+                                               self._all_steps[-1], (np.array([sp]), np.array([sv])))
+        except Exception as exc:  # a predictor failure must never read as SAFE
+            return TickResult(status=Status.UNKNOWN, reason=f"predictor failed: {exc}", probability=None,
+                              probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
+                              input_mean=mean, predictor=name, posterior=weights, **base)
+        code = int(out.status[0])
+        at_all, within_steps = out.at[0], out.within[0]
+        if code == P_UNKNOWN or not (np.isfinite(at_all).all() and np.isfinite(within_steps).all()):
+            return TickResult(status=Status.UNKNOWN, reason=out.detail[0] or "non-finite prediction",
+                              probability=None, probability_within=None, alarm=None, alarm_within=None,
+                              input_mode=mode, input_mean=mean, predictor=f"{name}:unknown", posterior=weights,
+                              **base)
+        label = name if code == P_OK else f"{name}:online_fallback"
+        self._at_steps, self._at_batch = at_all, True
+        return self._result(base, status, filter_reason, out.detail[0], at_all[self._batch_rows],
+                            within_steps[self._rows], within_steps, mode, mean, label, weights)
+
+    def _result(self, base, status, filter_reason, detail, at, within, within_steps, mode, mean, label,
+                weights) -> TickResult:
+        reason = filter_reason
+        if detail:
+            reason = f"{reason}; {detail}" if reason else detail
         threshold = self.config.threshold
-        at, within = prediction.at_horizon[self._rows], prediction.within_horizon[self._rows]
-        self._at_steps = prediction.at_horizon
         return TickResult(status=status, reason=reason, probability=at, probability_within=within,
                           alarm=at >= threshold, alarm_within=within >= threshold,
                           input_mode=mode, input_mean=mean, predictor=label, posterior=weights,
-                          within_steps=prediction.within_horizon, **base)
+                          within_steps=within_steps, **base)
 
     def _implausible(self, x, y, vx, vy, sigma_position, sigma_velocity) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""

@@ -10,6 +10,11 @@ positions meet each obstacle, for two questions:
 
 The reach-table predictor returns upper bounds (sound sets); the sampling
 predictor returns Monte-Carlo estimates, which can miss collisions.
+
+A *batch* predictor (the reach table) also answers ``V`` vehicles in one call,
+``predict_batch(states, weights, obstacles, at_steps, n_within, measurement_sigma,
+rows) -> BatchPrediction``; the single and the fleet monitor both use it, a
+single vehicle being a batch of one.
 """
 
 from __future__ import annotations
@@ -57,6 +62,33 @@ class Prediction:
     def unknown(cls, horizon_steps: tuple[int, ...], n_obstacles: int, detail: str) -> "Prediction":
         nan = np.full((len(horizon_steps), n_obstacles), np.nan)
         return cls(tuple(horizon_steps), nan, nan.copy(), PredictionStatus.UNKNOWN, detail)
+
+
+#: Status codes of :attr:`BatchPrediction.status` (``P_IDLE``: not asked).
+P_OK, P_FALLBACK, P_UNKNOWN, P_IDLE = range(4)
+
+
+@dataclass(frozen=True)
+class BatchPrediction:
+    """Bounds of a batch of vehicles (a batch predictor such as :meth:`~premonitor.table.TablePredictor.predict_batch`).
+
+    Attributes
+    ----------
+    at : numpy.ndarray
+        ``(V, Ha, O)`` at-horizon bounds at the asked steps (NaN where no answer).
+    within : numpy.ndarray
+        ``(V, N, O)`` within-horizon bounds at steps ``1..N`` (NaN where no answer).
+    status : numpy.ndarray
+        ``(V,)`` int8 codes ``P_OK``, ``P_FALLBACK`` (sets computed online),
+        ``P_UNKNOWN``, ``P_IDLE``.
+    detail : list of str
+        Per vehicle, why a fallback or UNKNOWN happened.
+    """
+
+    at: np.ndarray
+    within: np.ndarray
+    status: np.ndarray
+    detail: list
 
 
 class Predictor(Protocol):

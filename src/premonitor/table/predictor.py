@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.prediction.base import Prediction, PredictionStatus
+from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
 from premonitor.table.kernels import batch_bounds, prepare_sets, step_unions, table_hits
 from premonitor.table.noise import heading_error
 from premonitor.table.store import ReachTable, load_table
@@ -349,33 +349,6 @@ class TablePredictor:
         high = np.repeat(high.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
         one = tuple(a[None] for a in _set_arrays(verts, low, high))
         return one, step_unions(one[3], one[4], one[5], n, k * p, p)
-
-
-#: Status codes of :attr:`BatchPrediction.status` (``P_IDLE``: not asked).
-P_OK, P_FALLBACK, P_UNKNOWN, P_IDLE = range(4)
-
-
-@dataclass(frozen=True)
-class BatchPrediction:
-    """Bounds of a batch of vehicles (:meth:`TablePredictor.predict_batch`).
-
-    Attributes
-    ----------
-    at : numpy.ndarray
-        ``(V, Ha, O)`` at-horizon bounds at the asked steps (NaN where no answer).
-    within : numpy.ndarray
-        ``(V, N, O)`` within-horizon bounds at steps ``1..N`` (NaN where no answer).
-    status : numpy.ndarray
-        ``(V,)`` int8 codes ``P_OK``, ``P_FALLBACK`` (sets computed online),
-        ``P_UNKNOWN``, ``P_IDLE``.
-    detail : list of str
-        Per vehicle, why a fallback or UNKNOWN happened.
-    """
-
-    at: np.ndarray
-    within: np.ndarray
-    status: np.ndarray
-    detail: list
 
 
 def load_table_predictor(path, expect_model: str | None = None, h: float | None = None,
