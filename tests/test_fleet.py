@@ -240,3 +240,60 @@ def test_dask_partitions_equal_one_fleet(table, table_path):
     np.testing.assert_array_equal(split.status, whole.status)
     np.testing.assert_array_equal(split.probability, whole.probability)
     np.testing.assert_array_equal(split.alarm, whole.alarm)
+
+
+@pytest.fixture(scope="module")
+def fixed_wing_table():
+    from premonitor.table import TableSpec
+    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
+                     forward_kind="fixed-wing", noise_k=3.0,
+                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
+                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
+                              ("velocity_disturbance", 0.05)))
+    return precompute(spec, workers=1)
+
+
+@pytest.mark.parametrize("fallback", [False, True])
+def test_noise_aware_mode_weighted_fleet_equals_single_monitors(fixed_wing_table, fallback):
+    """Fixed-wing table (two pieces weighted by q), noise-aware lookup with per-vehicle sigmas, innovation filter
+    noise, time to violation, and (with the fallback) sets computed online: the fleet is the single monitors."""
+    rng = np.random.default_rng(11)
+    obstacles = ObstacleSet(tuple(square(*rng.uniform(-60, 60, 2), rng.uniform(3, 8), f"o{i}") for i in range(6)))
+    data = _scenario(v=10, ticks=14, seed=12)
+    speed = np.hypot(data["vx"], data["vy"])
+    scale = np.clip(speed, 1e-9, None)
+    target = np.linspace(12.5, 17.5, 10)
+    target[9] = 19.5                                  # beyond the table: online fallback or UNKNOWN
+    with np.errstate(invalid="ignore"):               # the scenario's NaN and infinite rows stay so
+        for k in ("vx", "vy"):
+            data[k] = data[k] / scale * target[None, :]
+    data["sv"][:, 2] = 0.3                            # velocity error inside the stored sets
+    data["sv"][:, 3] = 1.0                            # beyond them: speed cells joined, rotation bound
+    data["sp"][:, 4] = 2.5                            # obstacles grown by the position error
+    config = FleetConfig(online_fallback=fallback)
+    fleet = FleetMonitor(fixed_wing_table, obstacles, config, vehicles=10)
+    assert fleet.predictor.noise_k == 3.0 and fleet.predictor.manoeuvre_probability == 0.1
+    assert fleet.filter.innovation is not None        # "auto": noise-aware predictor, innovation noise
+    predictor = config.predictor(fixed_wing_table)
+    singles = [single_monitor(fixed_wing_table, obstacles, config, predictor) for _ in range(10)]
+    labels, fractional, timed = set(), 0, 0
+    for i in range(data["t"].shape[0]):
+        row = {k: a[i] for k, a in data.items()}
+        tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+        results = [m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j],
+                            row["sp"][j], row["sv"][j]) for j, m in enumerate(singles)]
+        _compare(tick, results)
+        for j, r in enumerate(results):
+            f = tick.tick_result(j)
+            labels.add(r.predictor)
+            np.testing.assert_array_equal(f.alert, r.alert)
+            if r.time_to_violation is None:
+                assert f.time_to_violation is None
+            else:
+                np.testing.assert_array_equal(f.time_to_violation, r.time_to_violation)
+                timed += int(np.isfinite(r.time_to_violation).sum())
+            if r.probability is not None:
+                fractional += int(np.sum((r.probability > 0) & (r.probability < 1)))
+                # q-weighted pieces: a bound of 1 - q means the steady set misses, the manoeuvre piece meets
+    assert ("reach:online_fallback" in labels) == fallback and ("reach:unknown" in labels) != fallback
+    assert fractional > 10 and timed > 0
