@@ -75,68 +75,152 @@ def boxes_apart(bbox, r, ob_bbox, o, tol):
             bbox[r, 1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > bbox[r, 3] + tol)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def edge_count(normals, r):
+    """Edges of set ``r``: they stop at the first zero normal (the kernel arrays are compacted)."""
+    n_v = normals.shape[1]
+    for i in range(n_v):
+        if normals[r, i, 0] == 0.0 and normals[r, i, 1] == 0.0:
+            return i
+    return n_v
+
+
+@njit(cache=True, nogil=True)
+def edge_counts(normals):
+    """``(R,)`` :func:`edge_count` of every set of ``normals (R, V, 2)``."""
+    out = np.empty(normals.shape[0], dtype=np.int64)
+    for r in range(normals.shape[0]):
+        out[r] = edge_count(normals, r)
+    return out
+
+
 @njit(cache=True, nogil=True)
 def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     """True unless a polygon or box-corner certificate (module docstring) holds for set ``r`` and obstacle ``o``.
 
-    Called only for pairs whose boxes are not apart (:func:`boxes_apart`).
+    Called only for pairs whose boxes are not apart (:func:`boxes_apart`).  (:func:`meets_rows` of one pair.)
     """
-    n_v = verts.shape[1]
+    edges = np.zeros((1, r + 1), dtype=np.int64)
+    edges[0, r] = edge_count(normals, r)
+    one = np.zeros(1, dtype=np.int64)
+    out = np.zeros(1, dtype=np.bool_)
+    meets_rows(verts.reshape((1,) + verts.shape), normals.reshape((1,) + normals.shape),
+               offsets.reshape((1,) + offsets.shape), bbox.reshape((1,) + bbox.shape), edges, one,
+               np.full(1, r, dtype=np.int64), np.full(1, tol), 1, ob, on, oo, o, out)
+    return out[0]
+
+
+@njit(cache=True, nogil=True)
+def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, on, oo, o, out):
+    """The exact test (:func:`pair_meets`) of the sets ``(cells[j], rows[j])``, ``j < n``, and obstacle ``o``.
+
+    Arrays ``(S, R, ...)`` of all speed cells, ``edges (S, R)`` their edge counts
+    (:func:`edge_counts`); ``out[j]`` is True unless a certificate holds.  The
+    polygon's vertices after its ``max(n_e, 1)`` first are repeats of earlier
+    ones (compacted arrays), so the vertex minima stop there: the same values.
+    One call for many pairs, with the test written inline: a call per pair
+    costs more than most pairs' test.
+    """
     n_w = ob.shape[1]
-    # edges stop at the first zero normal (the kernel arrays are compacted: predictor._set_arrays)
-    n_e = n_v
-    for i in range(n_v):
-        if normals[r, i, 0] == 0.0 and normals[r, i, 1] == 0.0:
-            n_e = i
-            break
-    # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
-    # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
-    # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
-    cx = 0.0
-    cy = 0.0
-    for w in range(n_w):
-        cx += ob[o, w, 0]
-        cy += ob[o, w, 1]
-    cx /= n_w
-    cy /= n_w
-    start = -1
-    for i in range(n_e):
-        if normals[r, i, 0] * cx + normals[r, i, 1] * cy > offsets[r, i]:
-            start = i
-            break
-    if start < 0 and bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
-        return True
-    if start < 0:
-        start = 0
-    for step in range(n_e):
-        i = start + step
-        if i >= n_e:
-            i -= n_e
-        nx = normals[r, i, 0]
-        ny = normals[r, i, 1]
-        lowest = np.inf
+    for j in range(n):
+        c = cells[j]
+        r = rows[j]
+        tol = tols[j]
+        n_e = edges[c, r]
+        n_v = max(n_e, 1)
+        x_lo, y_lo, x_hi, y_hi = bbox[c, r, 0], bbox[c, r, 1], bbox[c, r, 2], bbox[c, r, 3]
+        # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
+        # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
+        # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
+        cx = 0.0
+        cy = 0.0
         for w in range(n_w):
-            value = nx * ob[o, w, 0] + ny * ob[o, w, 1]
-            if value < lowest:
-                lowest = value
-        if lowest > offsets[r, i] + tol:
-            return False
-    for j in range(n_w):
-        nx = on[o, j, 0]
-        ny = on[o, j, 1]
-        limit = oo[o, j] + tol
-        corner = min(nx * bbox[r, 0] + ny * bbox[r, 1], nx * bbox[r, 2] + ny * bbox[r, 1],
-                     nx * bbox[r, 0] + ny * bbox[r, 3], nx * bbox[r, 2] + ny * bbox[r, 3])
-        if corner > limit:
-            return False
-        lowest = np.inf
-        for v in range(n_v):
-            value = nx * verts[r, v, 0] + ny * verts[r, v, 1]
-            if value < lowest:
-                lowest = value
-        if lowest > limit:
-            return False
-    return True
+            cx += ob[o, w, 0]
+            cy += ob[o, w, 1]
+        cx /= n_w
+        cy /= n_w
+        start = -1
+        for i in range(n_e):
+            if normals[c, r, i, 0] * cx + normals[c, r, i, 1] * cy > offsets[c, r, i]:
+                start = i
+                break
+        if start < 0 and x_lo <= cx <= x_hi and y_lo <= cy <= y_hi:
+            out[j] = True
+            continue
+        answer = -1                 # -1 undecided, 0 apart (a certificate), 1 meets
+        if start < 0:
+            start = 0
+        elif n_e > 0:
+            # the likeliest separating edge first; then cheap witnesses of a common point (a vertex of one
+            # inside the other, and inside the box): where one holds no certificate can (each certificate
+            # is a strict inequality beyond the tolerance that the witness contradicts up to rounding), so
+            # the answer is the one the full scan below would give, sooner
+            nx = normals[c, r, start, 0]
+            ny = normals[c, r, start, 1]
+            lowest = np.inf
+            for w in range(n_w):
+                lowest = min(lowest, nx * ob[o, w, 0] + ny * ob[o, w, 1])
+            if lowest > offsets[c, r, start] + tol:
+                answer = 0
+            for w in range(n_w):
+                if answer >= 0:
+                    break
+                px = ob[o, w, 0]
+                py = ob[o, w, 1]
+                if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+                    inside = True
+                    for i in range(n_e):
+                        if normals[c, r, i, 0] * px + normals[c, r, i, 1] * py > offsets[c, r, i]:
+                            inside = False
+                            break
+                    if inside:
+                        answer = 1
+            for q in range(n_v):
+                if answer >= 0:
+                    break
+                px = verts[c, r, q, 0]
+                py = verts[c, r, q, 1]
+                if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+                    inside = True
+                    for w in range(n_w):
+                        if on[o, w, 0] * px + on[o, w, 1] * py > oo[o, w]:
+                            inside = False
+                            break
+                    if inside:
+                        answer = 1
+        if answer >= 0:
+            out[j] = answer == 1
+            continue
+        # the certificates: the polygon's edges (from the likeliest), then the obstacle's edges against the
+        # box's corners and the polygon's vertices
+        for step in range(n_e):
+            i = start + step
+            if i >= n_e:
+                i -= n_e
+            nx = normals[c, r, i, 0]
+            ny = normals[c, r, i, 1]
+            lowest = np.inf
+            for w in range(n_w):
+                lowest = min(lowest, nx * ob[o, w, 0] + ny * ob[o, w, 1])
+            if lowest > offsets[c, r, i] + tol:
+                answer = 0
+                break
+        if answer < 0:
+            for w in range(n_w):
+                nx = on[o, w, 0]
+                ny = on[o, w, 1]
+                limit = oo[o, w] + tol
+                corner = min(nx * x_lo + ny * y_lo, nx * x_hi + ny * y_lo, nx * x_lo + ny * y_hi, nx * x_hi + ny * y_hi)
+                if corner > limit:
+                    answer = 0
+                    break
+                lowest = np.inf
+                for q in range(n_v):
+                    lowest = min(lowest, nx * verts[c, r, q, 0] + ny * verts[c, r, q, 1])
+                if lowest > limit:
+                    answer = 0
+                    break
+        out[j] = answer != 0
 
 
 @njit(cache=True, nogil=True)
@@ -343,7 +427,7 @@ def step_unions(bbox, scale, nscale, steps, per_step, p_count):
 
 
 @njit(cache=True, nogil=True)
-def batch_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, unscale, k_count, p_count,
+def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, k_count, p_count,
                  additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, at_steps,
                  n_within, at, within, counters):
     """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
@@ -354,6 +438,8 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, uns
         The stored sets per speed cell, rows ``(step, k, piece)``: ``(S, R, V, 2)``,
         ``(S, R, V, 2)``, ``(S, R, V)``, ``(S, R, 4)``, ``(S, R)``, ``(S, R)``
         (:attr:`premonitor.table.TablePredictor.set_arrays`).
+    edges : numpy.ndarray
+        ``(S, R)`` edge count of each set (:func:`edge_counts`).
     ubox, uscale, unscale : numpy.ndarray
         Per cell, step and piece, the union box of the grid points' sets and the
         largest tolerance scales (:func:`step_unions`).
@@ -416,7 +502,17 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, uns
     near = np.zeros((last, n_o, groups), dtype=np.bool_)
     any_near = np.zeros(n_o, dtype=np.bool_)
     box = np.empty((1, 4))
-    first = np.empty(groups, dtype=np.int64)
+    first = np.empty((k_count, groups), dtype=np.int64)
+    hit = np.zeros((k_count, groups), dtype=np.bool_)
+    outer_apart = np.zeros(k_count, dtype=np.bool_)
+    most = 1
+    for j in range(rows.shape[0]):
+        most = max(most, c1[rows[j]] - c0[rows[j]] + 1)
+    cand_k = np.empty(k_count * p_count * most, dtype=np.int64)
+    cand_c = np.empty_like(cand_k)
+    cand_r = np.empty_like(cand_k)
+    cand_t = np.empty(k_count * p_count * most)
+    result = np.empty(k_count * p_count * most, dtype=np.bool_)
     for j in range(rows.shape[0]):
         v = rows[j]
         if grow[v] > 0.0 or sine[v] > 0.0:
@@ -459,60 +555,79 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, ubox, uscale, uns
         for o in range(n_o):
             if any_near[o]:
                 counters[0] += 1
-        for k in range(k_count):
-            for o in range(n_o):
-                if not any_near[o]:
+        for o in range(n_o):
+            if not any_near[o]:
+                continue
+            first[:, :] = -1
+            for step in range(last):
+                step_near = False
+                for g in range(groups):
+                    step_near = step_near or near[step, o, g]
+                if not step_near:
                     continue
-                first[:] = -1
-                for step in range(last):
-                    step_near = False
-                    for g in range(groups):
-                        step_near = step_near or near[step, o, g]
-                    if not step_near:
-                        continue
-                    outer_apart = False
-                    some_needed = False
-                    for g in range(groups):
-                        some_needed = some_needed or is_at[step] or (first[g] < 0 and step < n_within)
-                    if not some_needed:
-                        continue
-                    for g_index in range(groups):
-                        # nested pieces (piece 1 holds piece 0): test the outer one first; if it is apart, so
-                        # is the inner one (a subset), which is then skipped; the outer one is tested whenever
-                        # any piece is still asked about, since it decides whether the inner ones are tested
-                        g = groups - 1 - g_index if nested else g_index
-                        needed = is_at[step] or (first[g] < 0 and step < n_within)
-                        if not needed and not (nested and g == groups - 1):
+                outer_apart[:] = False
+                hit[:, :] = False
+                for g_index in range(groups):
+                    # nested pieces (piece 1 holds piece 0): the outer one is tested first; where it is apart, so
+                    # is the inner one (a subset), which is then not tested; the outer one is tested whenever
+                    # any piece is still asked about, since it decides whether the inner ones are tested
+                    g = groups - 1 - g_index if nested else g_index
+                    p_lo = g if additive else 0
+                    p_hi = g + 1 if additive else p_count
+                    m = 0
+                    for k in range(k_count):
+                        needed = is_at[step] or (first[k, g] < 0 and step < n_within)
+                        if nested and g == groups - 1 and not needed:
+                            for g2 in range(groups - 1):
+                                if first[k, g2] < 0 and step < n_within:
+                                    needed = True
+                        if not needed:
                             continue
-                        if nested and g < groups - 1 and outer_apart:
+                        if nested and g < groups - 1 and outer_apart[k]:
                             continue
                         if not near[step, o, g]:
                             if nested and g == groups - 1:
-                                outer_apart = True
+                                outer_apart[k] = True
                             continue
-                        meets = False
-                        p_lo = g if additive else 0
-                        p_hi = g + 1 if additive else p_count
+                        start = m
+                        base = (step * k_count + k) * p_count
                         for cell in range(lo, hi_cell + 1):
                             for piece in range(p_lo, p_hi):
-                                r = (step * k_count + k) * p_count + piece
+                                r = base + piece
                                 tol = TIE4 * max(scale[cell, r], ob_scale[o]) * max(nscale[cell, r], ob_nscale[o])
                                 if not boxes_apart(bbox[cell], r, ob_bbox, o, tol):
-                                    counters[2] += 1
-                                    if pair_meets(verts[cell], normals[cell], offsets[cell], bbox[cell], r,
-                                                  ob, on, oo, o, tol):
-                                        meets = True
-                                        break
-                            if meets:
-                                break
-                        if nested and g == groups - 1 and not meets:
-                            outer_apart = True
+                                    cand_k[m] = k
+                                    cand_c[m] = cell
+                                    cand_r[m] = r
+                                    cand_t[m] = tol
+                                    m += 1
+                        if m == start and nested and g == groups - 1:
+                            outer_apart[k] = True
+                    counters[2] += m
+                    meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, m, ob, on, oo, o,
+                               result)
+                    j = 0
+                    while j < m:                  # a (grid point, group) meets if any of its sets does
+                        k = cand_k[j]
+                        meets = False
+                        while j < m and cand_k[j] == k:
+                            meets = meets or result[j]
+                            j += 1
                         if meets:
-                            if first[g] < 0:
-                                first[g] = step
-                            if is_at[step]:
-                                at[v, at_index[step], o] += piece_weights[v, k, g]
+                            hit[k, g] = True
+                            if first[k, g] < 0:
+                                first[k, g] = step
+                        elif nested and g == groups - 1:
+                            outer_apart[k] = True
+                if is_at[step]:
+                    hi = at_index[step]
+                    for k in range(k_count):       # grid points ascending, groups in test order
+                        for g_index in range(groups):
+                            g = groups - 1 - g_index if nested else g_index
+                            if hit[k, g]:
+                                at[v, hi, o] += piece_weights[v, k, g]
+            for k in range(k_count):
                 for g in range(groups):
-                    if first[g] >= 0:
-                        for n in range(first[g], n_within):
+                    if first[k, g] >= 0:
+                        for n in range(first[k, g], n_within):
                             within[v, n, o] += piece_weights[v, k, g]

@@ -21,11 +21,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
-from premonitor.table.kernels import batch_bounds, prepare_sets, step_unions, table_hits
-from premonitor.table.noise import heading_error
+from premonitor.table.kernels import batch_bounds, edge_counts, prepare_sets, step_unions, table_hits
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -119,6 +119,7 @@ class TablePredictor:
         self.set_arrays = _set_arrays(verts, low, high)   # each (S, R, ...)
         self._by_cell = [tuple(a[cell] for a in self.set_arrays) for cell in range(s)]
         self._edges = [float(e) for e in self.table.speed_edges]
+        self._edges_array = np.ascontiguousarray(self.table.speed_edges, dtype=float)
         if self.noise_k is None:
             self.noise_k = float(spec.noise_k)
         if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
@@ -133,6 +134,7 @@ class TablePredictor:
         # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
         self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
+        self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
         #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
         self.counters = np.zeros(3, dtype=np.int64)
 
@@ -176,7 +178,9 @@ class TablePredictor:
         at_steps = tuple(sorted(set(horizon_steps)))
         sigma = None
         if measurement_sigma is not None:
-            sigma = tuple(np.array([np.nan if v is None else float(v)]) for v in measurement_sigma)
+            sp, sv = measurement_sigma
+            sigma = (np.array([self.sigma_position if sp is None else float(sp)]),
+                     np.array([self.sigma_velocity if sv is None else float(sv)]))
         out = self.predict_batch(np.asarray(state, dtype=float)[None], np.asarray(weights, dtype=float)[None],
                                  obstacles, at_steps, max(horizon_steps), sigma)
         code = int(out.status[0])
@@ -206,7 +210,7 @@ class TablePredictor:
         n_within : int
             Steps ``1..n_within`` of the within-horizon question (per step; 0: not asked).
         measurement_sigma : tuple of numpy.ndarray, optional
-            ``(sigma_position, sigma_velocity)``, each ``(V,)`` (NaN: the predictor's default).
+            ``(sigma_position, sigma_velocity)``, each ``(V,)`` (default: the predictor's).
         rows : numpy.ndarray, optional
             Vehicles to answer (default: all); the others are ``P_IDLE``.
 
@@ -234,83 +238,61 @@ class TablePredictor:
         s = states[rows]
         finite = np.isfinite(s).all(axis=1)
         origin, heading, speed = self.forward_model.model.pose(s)
-        origin = origin.tolist()
-        heading = heading.tolist()
-        speed = speed.tolist()
-        noisy = self.noise_k > 0
-        if noisy and measurement_sigma is not None:
-            sp_all = np.asarray(measurement_sigma[0], dtype=float)[rows].tolist()
-            sv_all = np.asarray(measurement_sigma[1], dtype=float)[rows].tolist()
-        x0 = np.zeros(v)
-        y0 = np.zeros(v)
-        cs = np.zeros(v)
-        sn = np.zeros(v)
-        grow = np.zeros(v)
-        sine = np.zeros(v)
-        c0 = np.zeros(v, dtype=np.int64)
-        c1 = np.zeros(v, dtype=np.int64)
-        go = []
+        if measurement_sigma is None:
+            sp = np.full(len(rows), float(self.sigma_position))
+            sv = np.full(len(rows), float(self.sigma_velocity))
+        else:
+            sp = np.ascontiguousarray(measurement_sigma[0], dtype=float)[rows]
+            sv = np.ascontiguousarray(measurement_sigma[1], dtype=float)[rows]
+        params = np.zeros((6, v))
+        x0, y0, cs, sn, grow, sine = params
+        cells = np.zeros((2, v), dtype=np.int64)
+        c0, c1 = cells
+        why = np.zeros(len(rows), dtype=np.int64)
+        numbers = np.zeros((len(rows), 4))
+        _prepare(rows, finite, np.ascontiguousarray(origin[:, 0]), np.ascontiguousarray(origin[:, 1]),
+                 np.ascontiguousarray(heading), np.ascontiguousarray(speed), sp, sv,
+                 self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
+                 self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
+                 self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
+                 numbers)
+        go = rows[why == _GO]
         online = []
         edges = self._edges
-        k_noise, box, verr = float(self.noise_k), self.position_box, self.velocity_error
-        for j, r in enumerate(rows.tolist()):
-            if not finite[j]:
-                status[r], detail[r] = P_UNKNOWN, "non-finite state"
-                continue
-            sp_r = speed[j]
-            low = high = sp_r
-            if noisy:
-                sp_m = self.sigma_position if measurement_sigma is None or sp_all[j] != sp_all[j] else sp_all[j]
-                sv_m = self.sigma_velocity if measurement_sigma is None or sv_all[j] != sv_all[j] else sv_all[j]
-                if not (math.isfinite(sp_m) and math.isfinite(sv_m) and sp_m >= 0 and sv_m >= 0):
-                    status[r], detail[r] = P_UNKNOWN, "non-finite or negative measurement standard deviation"
-                    continue
-                grow[r] = max(k_noise * sp_m - box, 0.0)
-                error = k_noise * sv_m
-                if error > verr:
-                    delta = heading_error(error, sp_r)
-                    if delta is None:
-                        status[r], detail[r] = P_UNKNOWN, (
-                            f"velocity error {error:.2f} m/s ({k_noise:g} sigma) not below the speed "
-                            f"{sp_r:.2f} m/s: heading unknown")
-                        continue
-                    sine[r] = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
-                    low, high = sp_r - (error - verr), sp_r + (error - verr)
-            x0[r], y0[r] = origin[j]
-            cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
-            if edges[0] <= low and high <= edges[-1]:
-                c0[r], c1[r] = self.table.speed_cell(low), self.table.speed_cell(high)
-                status[r] = P_OK
-                go.append(r)
-                continue
-            ranged = noisy and (low != high or grow[r] > 0 or sine[r] > 0)
-            if ranged:
-                lo_online, hi_online = max(low, 0.0), (high if high > low else high + self.table.spec.speed_cell)
-                allowed = 0.0 <= sp_r and hi_online <= self.max_online_speed
-                what = f"speeds [{low:.2f}, {high:.2f}] m/s"
+        k_noise = float(self.noise_k)
+        for j in np.flatnonzero(why != _GO).tolist():
+            r = int(rows[j])
+            code = int(why[j])
+            a, b, lo_online, hi_online = numbers[j].tolist()
+            if code == _NONFINITE:
+                detail[r] = "non-finite state"
+            elif code == _BAD_SIGMA:
+                detail[r] = "non-finite or negative measurement standard deviation"
+            elif code == _NO_HEADING:
+                detail[r] = (f"velocity error {a:.2f} m/s ({k_noise:g} sigma) not below the speed "
+                             f"{b:.2f} m/s: heading unknown")
             else:
-                lo_online, hi_online = sp_r, sp_r + self.table.spec.speed_cell
-                allowed = 0.0 <= sp_r <= self.max_online_speed
-                what = f"speed {sp_r:.2f} m/s"
-            if not self.online_fallback or not allowed:
-                status[r], detail[r] = P_UNKNOWN, f"{what} outside the table [{edges[0]:g}, {edges[-1]:g}] m/s"
-                continue
-            status[r], detail[r] = P_FALLBACK, f"{what} outside the table: reach sets computed online"
-            online.append((r, lo_online, hi_online))
+                what = f"speeds [{a:.2f}, {b:.2f}] m/s" if code in (_OUT_RANGE, _ONLINE_RANGE) else \
+                    f"speed {a:.2f} m/s"
+                if code in (_OUT, _OUT_RANGE):
+                    detail[r] = f"{what} outside the table [{edges[0]:g}, {edges[-1]:g}] m/s"
+                else:
+                    detail[r] = f"{what} outside the table: reach sets computed online"
+                    online.append((r, lo_online, hi_online))
         world = np.ascontiguousarray(obstacles.vertices, dtype=float) if n_o else np.zeros((0, 3, 2))
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
         q = float(self.manoeuvre_probability)
         _, k, p = self._shape
         steps = np.array(at_steps, dtype=np.int64)
-        if go and n_o:
-            batch_bounds(*self.set_arrays, *self._unions, k, p, q > 0, q > 0 and self._nested, world,
-                         np.array(go, dtype=np.int64), c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
+        if go.size and n_o:
+            batch_bounds(*self.set_arrays, self._edges_of, *self._unions, k, p, q > 0, q > 0 and self._nested, world,
+                         go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
                          int(n_within), at, within, self.counters)
         for r, lo_online, hi_online in online:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
             if n_o:
-                batch_bounds(*arrays, *unions, k, p, q > 0, q > 0 and self._nested, world,
+                batch_bounds(*arrays, edge_counts(arrays[1][0]).reshape(1, -1), *unions, k, p, q > 0, q > 0 and self._nested, world,
                              np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
                              steps, int(n_within), at, within, self.counters)
         if not n_o:
@@ -359,3 +341,71 @@ def load_table_predictor(path, expect_model: str | None = None, h: float | None 
     """
     return TablePredictor(load_table(path, expect_model=expect_model, expect_h=h), online_fallback=online_fallback,
                           **predictor_options)
+
+
+# why codes of _prepare
+_GO, _NONFINITE, _BAD_SIGMA, _NO_HEADING, _OUT, _OUT_RANGE, _ONLINE, _ONLINE_RANGE = range(8)
+
+
+@njit(cache=True, nogil=True)
+def _speed_cell(edges, speed):
+    """:meth:`ReachTable.speed_cell` (the same arithmetic) for a speed inside the table."""
+    n = edges.shape[0]
+    i = min(max(int((speed - edges[0]) / (edges[1] - edges[0])), 0), n - 2)
+    while i > 0 and speed < edges[i]:
+        i -= 1
+    while i < n - 2 and speed > edges[i + 1]:
+        i += 1
+    return i
+
+
+@njit(cache=True, nogil=True)
+def _prepare(rows, finite, ox, oy, heading, speed, sp, sv, noisy, k_noise, box, verr, edges, speed_cell,
+             online_fallback, max_online, x0, y0, cs, sn, grow, sine, c0, c1, status, why, numbers):
+    """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
+
+    ``noisy``: the noise-aware, mode-weighted lookup (``noise_k > 0`` or ``q > 0``): sigmas are checked and a
+    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.
+    """
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        if not finite[j]:
+            status[r], why[j] = P_UNKNOWN, _NONFINITE
+            continue
+        v = speed[j]
+        low = v
+        high = v
+        if noisy:
+            if not (np.isfinite(sp[j]) and np.isfinite(sv[j]) and sp[j] >= 0 and sv[j] >= 0):
+                status[r], why[j] = P_UNKNOWN, _BAD_SIGMA
+                continue
+            grow[r] = max(k_noise * sp[j] - box, 0.0)
+            error = k_noise * sv[j]
+            if error > verr:
+                if not error < v:
+                    status[r], why[j] = P_UNKNOWN, _NO_HEADING
+                    numbers[j, 0], numbers[j, 1] = error, v
+                    continue
+                delta = math.asin(error / v)
+                sine[r] = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
+                low, high = v - (error - verr), v + (error - verr)
+        x0[r], y0[r] = ox[j], oy[j]
+        cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
+        if edges[0] <= low and high <= edges[-1]:
+            c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
+            status[r], why[j] = P_OK, _GO
+            continue
+        ranged = noisy
+        if ranged:
+            lo_online, hi_online = max(low, 0.0), (high if high > low else high + speed_cell)
+            allowed = 0.0 <= v and hi_online <= max_online
+            numbers[j, 0], numbers[j, 1] = low, high
+        else:
+            lo_online, hi_online = v, v + speed_cell
+            allowed = 0.0 <= v <= max_online
+            numbers[j, 0] = v
+        numbers[j, 2], numbers[j, 3] = lo_online, hi_online
+        if not online_fallback or not allowed:
+            status[r], why[j] = P_UNKNOWN, (_OUT_RANGE if ranged else _OUT)
+        else:
+            status[r], why[j] = P_FALLBACK, (_ONLINE_RANGE if ranged else _ONLINE)
