@@ -626,8 +626,16 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                             g = groups - 1 - g_index if nested else g_index
                             if hit[k, g]:
                                 at[v, hi, o] += piece_weights[v, k, g]
+            # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0
+            lowest = last
             for k in range(k_count):
                 for g in range(groups):
-                    if first[k, g] >= 0:
-                        for n in range(first[k, g], n_within):
-                            within[v, n, o] += piece_weights[v, k, g]
+                    if 0 <= first[k, g] < lowest:
+                        lowest = first[k, g]
+            for n in range(lowest, n_within):
+                acc = 0.0
+                for k in range(k_count):
+                    for g in range(groups):
+                        if 0 <= first[k, g] <= n:
+                            acc += piece_weights[v, k, g]
+                within[v, n, o] = acc
