@@ -10,7 +10,7 @@ forward model's input drift stands for).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -128,6 +128,9 @@ class Monitor:
         # a batch predictor (the reach table) answers this vehicle as a batch of one, asked for the at-horizon
         # question at the horizon steps (and the alert steps, when the alerts read that question) and for the
         # within-horizon question at every step (the time to violation)
+        from premonitor.models.ct import CoordinatedTurn
+        self._ct = type(self.filter.model) is CoordinatedTurn
+        self._base = dict(horizons=tuple(self.config.horizons), obstacles=tuple(self.obstacles.names))
         grid_points = getattr(self.predictor, "grid_points", None)
         self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
             np.array_equal(grid_points, self.filter.grid.points)
@@ -161,15 +164,19 @@ class Monitor:
             ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
         level = self._alerts.update(np.array([result.t]), raw[None] if predicted else self._no_raw,
                                     np.array([predicted]))[0]
-        return replace(result, alert=level, alert_raw=raw, time_to_violation=ttv)
+        # the record was made by this tick and nobody holds it yet: its alert fields are filled in place
+        # (``dataclasses.replace`` would build it twice)
+        object.__setattr__(result, "alert", level)
+        object.__setattr__(result, "alert_raw", raw)
+        object.__setattr__(result, "time_to_violation", ttv)
+        return result
 
     def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,
                       sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
         """Filter update and prediction of one measurement (no alert state)."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
-        base = dict(index=index, t=float(t), horizons=tuple(self.config.horizons),
-                    obstacles=tuple(self.obstacles.names))
+        base = dict(index=index, t=float(t), **self._base)
         sp = self.config.sigma_position if sigma_position is None else sigma_position
         sv = self.config.sigma_velocity if sigma_velocity is None else sigma_velocity
         implausible = self._implausible(x, y, vx, vy, sp, sv)
@@ -177,8 +184,13 @@ class Monitor:
             return TickResult(status=Status.SKIPPED, reason=implausible, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
-        state = model.state_from_track(x, y, vx, vy)
-        noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy) else 1.0)
+        if self._ct:                      # the CT conversions (state x, vx, y, vy), without broadcasting
+            state = np.array((x, vx, y, vy), dtype=float)
+            noise = np.array((sp, sv, sp, sv), dtype=float)
+        else:
+            state = model.state_from_track(x, y, vx, vy)
+            noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy)
+                                           else 1.0)
         update = self.filter.update(float(t), state, noise)
         status = _EVENT_STATUS[update.event]
         if status is Status.SKIPPED:

@@ -135,6 +135,9 @@ class TablePredictor:
         self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
+        self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
+        self._steps_arrays: dict[tuple, np.ndarray] = {}
+        self._aranges: dict[int, np.ndarray] = {}
         #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
         self.counters = np.zeros(3, dtype=np.int64)
 
@@ -221,7 +224,8 @@ class TablePredictor:
         v = states.shape[0]
         at_steps = tuple(int(n) for n in at_steps)
         n_o = len(obstacles)
-        rows = np.arange(v) if rows is None else np.asarray(rows, dtype=np.int64)
+        every = rows is None
+        rows = self._arange(v) if every else np.asarray(rows, dtype=np.int64)
         status = np.full(v, P_IDLE, dtype=np.int8)
         detail = [""] * v
         at = np.full((v, len(at_steps), n_o), np.nan)
@@ -235,7 +239,7 @@ class TablePredictor:
             return BatchPrediction(at, within, status, detail)
         if len(rows) == 0:
             return BatchPrediction(at, within, status, detail)
-        s = states[rows]
+        s = states if every else states[rows]
         finite = np.isfinite(s).all(axis=1)
         origin, heading, speed = self.forward_model.model.pose(s)
         if measurement_sigma is None:
@@ -283,10 +287,11 @@ class TablePredictor:
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
         q = float(self.manoeuvre_probability)
         _, k, p = self._shape
-        steps = np.array(at_steps, dtype=np.int64)
+        steps = self._steps_arrays.get(at_steps)
+        if steps is None:
+            steps = self._steps_arrays.setdefault(at_steps, np.array(at_steps, dtype=np.int64))
         if go.size and n_o:
-            batch_bounds(*self.set_arrays, self._edges_of, *self._unions, k, p, q > 0, q > 0 and self._nested, world,
-                         go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
+            batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
                          int(n_within), at, within, self.counters)
         for r, lo_online, hi_online in online:
             arrays, unions = self._online_arrays(lo_online, hi_online)
@@ -300,6 +305,14 @@ class TablePredictor:
             at[done] = 0.0
             within[done] = 0.0
         return BatchPrediction(at, within, status, detail)
+
+    def _arange(self, v: int) -> np.ndarray:
+        out = self._aranges.get(v)
+        if out is None:
+            out = np.arange(v, dtype=np.int64)
+            if len(self._aranges) < 8:
+                self._aranges[v] = out
+        return out
 
     def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
         """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
