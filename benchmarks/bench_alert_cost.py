@@ -2,9 +2,11 @@
 
 Prints, best of 5 passes over the 331 ticks of the bundled flight, one core:
 
-* the table predictor asked for the horizon steps only (5, 10, 15) and for every step 1..15, as
-  the monitor now asks (the per-step within-horizon bounds give ``time_to_violation_s``), and
-  their ratio;
+* the table predictor asked for the horizon steps only (5, 10, 15), for every step 1..15 through
+  ``predict`` (at and within at every step, as the monitor asked before issue 12's batch
+  monitor), and as the monitor now asks it (``predict_batch``, a batch of one: the at-horizon
+  question at the horizon steps, the within-horizon question at every step, which gives
+  ``time_to_violation_s``), and the ratios to the first;
 * the alert step of :class:`~premonitor.monitor.Monitor` (raw levels, time to violation,
   persistence and hold, the result record) per tick.
 
@@ -33,16 +35,25 @@ def main() -> None:
     states = [model.state_from_track(track.x[i], track.y[i], track.vx[i], track.vy[i]) for i in range(len(track))]
     cases = [(i, r.posterior) for i, r in enumerate(results) if r.posterior is not None]
     timing = {}
-    for label, steps in (("horizon steps", tuple(monitor.steps)), ("every step", monitor._all_steps)):
+    import numpy as np
+    sigma = (np.array([settings.sigma_position]), np.array([settings.sigma_velocity]))
+    calls = {
+        "horizon steps": lambda s, w: predictor.predict(s, points, w, obstacles, tuple(monitor.steps)),
+        "every step": lambda s, w: predictor.predict(s, points, w, obstacles, monitor._all_steps),
+        "as the monitor": lambda s, w: predictor.predict_batch(s[None], w[None], obstacles, monitor._batch_at,
+                                                               monitor._all_steps[-1], sigma),
+    }
+    for label, call in calls.items():
         best = float("inf")
         for _ in range(5):
             start = time.perf_counter()
             for i, weights in cases:
-                predictor.predict(states[i], points, weights, obstacles, steps)
+                call(states[i], weights)
             best = min(best, (time.perf_counter() - start) / len(cases))
         timing[label] = best
-        print(f"predict, {label:13s} {steps}: {best * 1e6:7.1f} us per tick")
-    print(f"every step / horizon steps: {timing['every step'] / timing['horizon steps']:.2f}")
+        print(f"predict, {label:14s}: {best * 1e6:7.1f} us per tick")
+    for label in ("every step", "as the monitor"):
+        print(f"{label} / horizon steps: {timing[label] / timing['horizon steps']:.2f}")
     best = float("inf")
     for _ in range(5):
         fresh = build_monitor(obstacles, settings)

@@ -14,10 +14,13 @@ temp dir), horizons 2/4/6 s, 10 obstacles (5 m squares).  Two layouts:
 Vehicles fly constant turns (12-22 m/s, turn rates within +-0.3 rad/s), GPS
 noise 0.5 m / 0.2 m/s, one measurement every 0.4 s.  Throughput is
 vehicle-updates per second of :meth:`FleetMonitor.update` (filter + lookup +
-intersection, everything a tick does) after a warm-up tick; the baseline is a
-Python loop over single :class:`~premonitor.monitor.Monitor` objects with
-``TablePredictor(online_fallback=False)``, timed on all vehicles up to
-``--single-subset`` and on that many vehicles (extrapolated per vehicle) above.
+intersection + alert levels, everything a tick does) after a warm-up tick; the
+baseline is a Python loop over single :class:`~premonitor.monitor.Monitor`
+objects (:func:`~premonitor.fleet.single_monitor`: the same batch code, one
+vehicle per call), timed on all vehicles up to ``--single-subset`` and on that
+many vehicles (extrapolated per vehicle) above.  ``us/upd`` at ``V = 1`` is the
+per-update cost of a batch of one (target <= 100 us); the dense layout at
+``V = 10000`` has the throughput target (>= 100,000 updates/s on one core).
 Memory: the shared set arrays (once per process, whatever V), the persistent
 per-vehicle filter state, and the tracemalloc peak of three ticks (temporaries
 plus the returned :class:`FleetTick`) divided by V.
@@ -43,7 +46,7 @@ import numpy as np  # noqa: E402
 from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor  # noqa: E402
 from premonitor.geometry.obstacles import ObstacleSet, square  # noqa: E402
 from premonitor.models import CoordinatedTurn  # noqa: E402
-from premonitor.table import TablePredictor, TableSpec, load_table, precompute, save_table  # noqa: E402
+from premonitor.table import TableSpec, load_table, precompute, save_table  # noqa: E402
 
 SPEC = TableSpec(speed_min=10.0, speed_max=25.0, speed_cell=0.1, inputs=(("turn_rate", -0.6, 0.6, 41),))
 LAYOUTS = {"sparse": 5000.0, "dense": 200.0}
@@ -99,7 +102,7 @@ def time_fleet(table, obs, config, data, v):
 
 
 def time_single(table, obs, config, data, v):
-    predictor = TablePredictor(table, online_fallback=False)            # stateless: one for all monitors
+    predictor = config.predictor(table)                                  # stateless: one for all monitors
     monitors = [single_monitor(table, obs, config, predictor) for _ in range(v)]
     cols = [[data[k][:, j].tolist() for k in ("t", "x", "y", "vx", "vy")] for j in range(v)]
     for j, m in enumerate(monitors):                         # the same two warm-up ticks
@@ -116,9 +119,10 @@ def time_single(table, obs, config, data, v):
 def memory(table, obs, config, data, v):
     """(shared bytes, per-vehicle state bytes, tick peak bytes) of a fleet of ``v``."""
     fleet = FleetMonitor(table, obs, config, vehicles=v)
-    shared = sum(a.nbytes for a in (*fleet.set_arrays, *fleet._step_union, *fleet._cell_union))
-    state = sum(a.nbytes for a in (fleet._active, fleet._has_anchor, fleet._anchor_t, fleet._anchor_state,
-                                   fleet._posterior, fleet._prior, fleet._index))
+    shared = sum(a.nbytes for a in fleet.predictor._table_args)
+    filt = fleet.filter
+    state = sum(a.nbytes for a in (fleet._active, filt.has_anchor, filt.anchor_t, filt.anchor_state,
+                                   filt.posterior, filt.prior, fleet._index))
     tracemalloc.start()
     for i in range(3):
         tick = fleet.update(*[data[k][i] for k in ("t", "x", "y", "vx", "vy")])
@@ -144,6 +148,7 @@ def main() -> None:
           f"{table.vertices.shape[-2]} vertices per set; horizons 2/4/6 s; 10 obstacles; one core")
     print(f"{'layout':>6} {'questions':>9} {'V':>6} {'ms/tick':>9} {'upd/s':>10} {'us/upd':>8} "
           f"{'single us/upd':>13} {'x single':>8} {'near pairs/veh':>14} {'exact tests/veh':>15}")
+    target = {("dense", 10000): 100_000}
     for layout in args.layouts:
         side = LAYOUTS[layout]
         obs = obstacles(side)
@@ -159,7 +164,9 @@ def main() -> None:
                 note = "" if sub == v else f"  (single: {sub} vehicles, extrapolated)"
                 print(f"{layout:>6} {'+'.join(questions):>9} {v:>6} {per_tick * 1e3:>9.3f} {v / per_tick:>10.0f} "
                       f"{per_tick / v * 1e6:>8.2f} {single * 1e6:>13.1f} {single / (per_tick / v):>8.1f} "
-                      f"{counters[0] / v:>14.2f} {counters[2] / v:>15.1f}{note}")
+                      f"{counters[0] / v:>14.2f} {counters[2] / v:>15.1f}{note}"
+                      + (f"  (target >= {target[layout, v]:,} upd/s)" if (layout, v) in target else "")
+                      + ("  (target <= 100 us/upd)" if v == 1 else ""))
     v = max(args.vehicles)
     shared, state, peak = memory(table, obstacles(LAYOUTS["sparse"]), FleetConfig(),
                                  scenario(v, 3, LAYOUTS["sparse"]), v)

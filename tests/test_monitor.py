@@ -80,3 +80,69 @@ def test_predictor_failures_are_unknown_never_safe(mode, words):
 def test_horizons_must_be_whole_steps():
     with pytest.raises(ValueError, match="whole number"):
         build_monitor(ObstacleSet((square(0, 0, 5, "o"),)), MonitorSettings(horizons=(2.0, 4.1)))
+
+
+# ------------------------------------------------------------------ the batch filter against plain numpy
+def _reference_filter_step(model, points, base, config, prior, anchor_state, t, anchor_t, state, sigma):
+    """The grid filter's Bayes step in plain numpy and scipy (the implementation before the batch filter)."""
+    from scipy.special import logsumexp
+    predicted = model.step(anchor_state[None, :], points, t - anchor_t)
+    residual = state[None, :] - predicted
+    for i in model.angle_components:
+        residual[:, i] = (residual[:, i] + np.pi) % (2.0 * np.pi) - np.pi
+    chi2 = np.sum((residual / sigma) ** 2, axis=-1)
+    if not float(np.min(chi2)) <= config.mismatch_chi2:
+        return None, None
+    log_post = np.log(prior) - 0.5 * chi2
+    log_post -= logsumexp(log_post)
+    posterior = np.exp(log_post)
+    posterior /= posterior.sum()
+    return posterior, (1.0 - config.epsilon) * posterior + config.epsilon * base
+
+
+@pytest.mark.parametrize("model_name", ["ct", "dubins"])
+def test_batch_filter_is_the_plain_numpy_filter_bit_for_bit(model_name):
+    """Compiled CT step and chi-square, numpy logs and exps in scipy's order: the same posteriors, bit for bit,
+    for every vehicle of a batch, whatever the other vehicles do (irregular steps, noise per measurement)."""
+    from premonitor.estimation.grid import EV_UPDATED, BatchGridFilter, FilterConfig, InputGrid
+    from premonitor.models import CoordinatedTurn, Dubins
+    rng = np.random.default_rng(5)
+    if model_name == "ct":
+        model, grid = CoordinatedTurn(), InputGrid.linspace(-0.6, 0.6, 21)
+        config = FilterConfig(epsilon=0.3, measurement_noise=(1.0, 0.5, 1.0, 0.5))
+        state = np.stack([rng.uniform(-50, 50, 6), rng.uniform(8, 20, 6), rng.uniform(-50, 50, 6),
+                          rng.uniform(-5, 5, 6)], axis=1)
+        inputs, noise = rng.uniform(-0.4, 0.4, (6, 1)), np.array([1.0, 0.5, 1.0, 0.5])
+    else:
+        model, grid = Dubins(), InputGrid.cell_centres((-0.5, -0.5), (0.5, 0.5), (5, 5))
+        config = FilterConfig(epsilon=0.3, measurement_noise=(0.05, 0.05, 0.05, 0.02))
+        state = np.stack([rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(0.5, 1.5, 6),
+                          rng.uniform(-3, 3, 6)], axis=1)
+        inputs, noise = rng.uniform(-0.4, 0.4, (6, 2)), np.array([0.05, 0.05, 0.05, 0.02])
+    batch = BatchGridFilter(model, grid, config, vehicles=6)
+    prior = np.tile(grid.base, (6, 1))
+    anchor_t, anchor_state = np.full(6, np.nan), np.full_like(state, np.nan)
+    t = np.zeros(6)
+    compared = 0
+    for tick in range(40):
+        t = t + rng.choice([0.4, 0.4, 0.37, 0.43, 0.1], size=6)
+        state = model.step(state, inputs, 0.4) if model_name == "ct" else np.stack(
+            [model.step(state[i], inputs[i], 0.4) for i in range(6)])
+        z = state + rng.normal(size=state.shape) * noise
+        sigma = noise * rng.uniform(0.8, 1.5, size=(6, 1))
+        out = batch.update(t, z, sigma)
+        for i in range(6):
+            if np.isnan(anchor_t[i]):
+                anchor_t[i], anchor_state[i] = t[i], z[i]
+                continue
+            post, nxt = _reference_filter_step(model, grid.points, grid.base, config, prior[i], anchor_state[i],
+                                               t[i], anchor_t[i], z[i], sigma[i])
+            if post is None:            # mismatch: both restart from p0
+                prior[i], anchor_t[i], anchor_state[i] = grid.base, t[i], z[i]
+                continue
+            assert out.event[i] == EV_UPDATED
+            np.testing.assert_array_equal(batch.posterior[i], post)
+            np.testing.assert_array_equal(batch.prior[i], nxt)
+            prior[i], anchor_t[i], anchor_state[i] = nxt, t[i], z[i]
+            compared += 1
+    assert compared > 150

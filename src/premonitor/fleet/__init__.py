@@ -1,10 +1,10 @@
 """Fleet monitoring: many vehicles per tick with array operations, and how to split a fleet over workers.
 
-:class:`FleetMonitor` advances V vehicles per tick (vectorised grid filter, one
-numba call for the reach-table intersection tests) with the results of V
-single :class:`~premonitor.monitor.Monitor` objects on
-``TablePredictor(table, online_fallback=False)``; :mod:`premonitor.fleet.scaleout`
-partitions vehicles by id over workers.  See ``docs/fleet.md``.
+:class:`FleetMonitor` advances V vehicles per tick on the same batch code as
+the single :class:`~premonitor.monitor.Monitor` (batch grid filter, one lookup
+kernel call for all vehicles, batch alert logic), with the results of V single
+monitors (:func:`single_monitor`); :mod:`premonitor.fleet.scaleout` partitions
+vehicles by id over workers.  See ``docs/fleet.md``.
 """
 
 from premonitor.fleet.monitor import (IDLE, MODEL_MISMATCH, OK, RESET, SKIPPED, STATUS_OF_CODE, UNKNOWN, FleetConfig,

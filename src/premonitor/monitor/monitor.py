@@ -5,6 +5,13 @@ grid filter (:mod:`premonitor.estimation`), then ask the predictor for every
 horizon and obstacle using the posterior weights (paper Section V-B: the
 posterior after the Bayes update, before the epsilon transition, which the
 forward model's input drift stands for).
+
+One vehicle is a batch of one: the filter is a
+:class:`~premonitor.estimation.grid.BatchGridFilter` of one vehicle, a batch
+predictor (the reach table) is asked through ``predict_batch`` with one row
+(at-horizon question at the horizon steps, within-horizon question at every
+step), and the alert logic is :mod:`premonitor.monitor.alerts` over ``(1, O)``;
+:class:`~premonitor.fleet.FleetMonitor` runs the same code for V vehicles.
 """
 
 from __future__ import annotations
