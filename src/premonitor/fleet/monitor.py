@@ -40,7 +40,7 @@ from premonitor.estimation.grid import (EV_GAP, EV_IDLE, EV_MISMATCH, EV_NONFINI
                                         EV_STARTED, EV_UPDATED, NONFINITE_RESIDUAL, BatchGridFilter, FilterConfig,
                                         GridBayesFilter, InputGrid)
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
+from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
 from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps, nonphysical_reason
 from premonitor.prediction.base import P_FALLBACK, P_UNKNOWN
@@ -549,10 +549,10 @@ class FleetMonitor:
         with np.errstate(invalid="ignore"):
             alarm = prob >= threshold
             alarm_within = within >= threshold if within is not None else None
-        raw = raw_levels(out.within if self._use_within else out.at, self._alert_rows, threshold)
-        ttv = time_to_violation(out.within, self.predictor.h, threshold) if self.config.within else None
         predicted = (status == OK) | (status == RESET) | (status == MODEL_MISMATCH)
-        alert = self._alerts.update(np.where(live, t, np.nan), raw, predicted)   # IDLE slots untouched
+        alert, raw, ttv = self._alerts.step(np.where(live, t, np.nan), predicted,    # IDLE slots untouched
+                                            out.within if self._use_within else out.at, self._alert_rows, threshold,
+                                            out.within if self.config.within else None, self.predictor.h)
         edges = self.table.speed_edges
         return FleetTick(t=t, index=index, status=status, reason_code=reason, dt=update.dt,
                          min_chi2=update.min_chi2, speed=speed, probability=prob, probability_within=within,

@@ -265,6 +265,48 @@ class AlertTracker:
         return self.level.copy()
 
 
+    def step(self, t: np.ndarray, predicted: np.ndarray, bounds: np.ndarray, level_steps: np.ndarray,
+             threshold: float, within_steps: np.ndarray | None, h: float):
+        """One tick of the whole alert logic in one compiled call: raw levels, time to violation, levels.
+
+        ``bounds (V, N, O)`` and ``level_steps`` as :func:`raw_levels`; ``within_steps (V, N', O)`` per-step
+        within-horizon bounds for :func:`time_to_violation` (None: not computed).  Returns
+        ``(level (V, O), raw (V, O), time_to_violation (V, O) or None)``; rows not ``predicted`` have raw 0.
+        """
+        n_v, n_o = self.level.shape
+        raw = np.zeros((n_v, n_o), dtype=np.int8)
+        ttv = np.empty((n_v, n_o)) if within_steps is not None else None
+        cfg = self.config
+        _alert_step(np.ascontiguousarray(bounds, dtype=float), level_steps, float(threshold),
+                    np.ascontiguousarray(within_steps, dtype=float) if within_steps is not None else _NO_STEPS,
+                    ttv if ttv is not None else _NO_TTV, float(h), self._history, self._slot, self._last, self.level,
+                    np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(predicted, dtype=np.bool_), raw,
+                    cfg.raise_m, float(cfg.hold_s), cfg.escalate)
+        return self.level.copy(), raw, ttv
+
+
+_NO_STEPS = np.zeros((0, 0, 0))
+_NO_TTV = np.zeros((0, 0))
+
+
+@njit(cache=True, nogil=True)
+def _alert_step(bounds, level_steps, threshold, within_steps, ttv, h, history, slot, last, level, t, predicted, raw,
+                raise_m, hold, escalate):
+    """:meth:`AlertTracker.step`: raw levels of predicted rows, time to violation, then :func:`_advance`."""
+    for v in range(raw.shape[0]):
+        if predicted[v]:
+            for o in range(raw.shape[1]):
+                lvl = 0
+                for lv in range(3):
+                    step = level_steps[lv]
+                    if step > 0 and bounds[v, step - 1, o] >= threshold:
+                        lvl = lv + 1
+                raw[v, o] = lvl
+    if ttv.shape[0] > 0:
+        _time_to_violation(within_steps, h, threshold, ttv)
+    _advance(history, slot, last, level, t, raw, predicted, raise_m, hold, escalate)
+
+
 @njit(cache=True, nogil=True)
 def _advance(history, slot, last, level, t, raw, predicted, raise_m, hold, escalate):
     """One tick of :meth:`AlertTracker.update`, in place (see the module docstring for the rules)."""

@@ -24,7 +24,7 @@ import numpy as np
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import GridBayesFilter
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.monitor.alerts import AlertConfig, AlertTracker, raw_levels, time_to_violation
+from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
@@ -131,7 +131,7 @@ class Monitor:
         self._rows = np.asarray(self.steps) - 1
         self._alert_steps = self.config.alerts.steps(self.config.horizons, self.predictor.h)
         self._alerts = AlertTracker(self.config.alerts, 1, len(self.obstacles))
-        self._no_raw = np.zeros((1, len(self.obstacles)), np.int8)
+        self._no_bounds = np.zeros((1, max(self._all_steps[-1], 1), len(self.obstacles)))
         # a batch predictor (the reach table) answers this vehicle as a batch of one, asked for the at-horizon
         # question at the horizon steps (and the alert steps, when the alerts read that question) and for the
         # within-horizon question at every step (the time to violation)
@@ -159,23 +159,21 @@ class Monitor:
         """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
         within_steps = result.within_steps
         predicted = within_steps is not None and result.probability is not None
-        raw = ttv = None
-        if predicted:
-            threshold = self.config.threshold
-            if self.config.alerts.question == "within":
-                raw = raw_levels(within_steps[None], self._alert_steps, threshold)[0]
-            elif self._at_batch:
-                raw = raw_levels(self._at_steps[None], self._batch_alert, threshold)[0]
-            else:
-                raw = raw_levels(self._at_steps[None], self._alert_steps, threshold)[0]
-            ttv = time_to_violation(within_steps[None], self.predictor.h, threshold)[0]
-        level = self._alerts.update(np.array([result.t]), raw[None] if predicted else self._no_raw,
-                                    np.array([predicted]))[0]
+        if not predicted:
+            bounds, steps, within = self._no_bounds, self._alert_steps, None
+        elif self.config.alerts.question == "within":
+            bounds, steps, within = within_steps[None], self._alert_steps, within_steps[None]
+        elif self._at_batch:
+            bounds, steps, within = self._at_steps[None], self._batch_alert, within_steps[None]
+        else:
+            bounds, steps, within = self._at_steps[None], self._alert_steps, within_steps[None]
+        level, raw, ttv = self._alerts.step(np.array([result.t]), np.array([predicted]), bounds, steps,
+                                            self.config.threshold, within, self.predictor.h)
         # the record was made by this tick and nobody holds it yet: its alert fields are filled in place
         # (``dataclasses.replace`` would build it twice)
-        object.__setattr__(result, "alert", level)
-        object.__setattr__(result, "alert_raw", raw)
-        object.__setattr__(result, "time_to_violation", ttv)
+        object.__setattr__(result, "alert", level[0])
+        object.__setattr__(result, "alert_raw", raw[0] if predicted else None)
+        object.__setattr__(result, "time_to_violation", ttv[0] if predicted else None)
         return result
 
     def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,

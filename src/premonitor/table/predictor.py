@@ -222,7 +222,6 @@ class TablePredictor:
         BatchPrediction
         """
         v = states.shape[0]
-        at_steps = tuple(int(n) for n in at_steps)
         n_o = len(obstacles)
         every = rows is None
         rows = self._arange(v) if every else np.asarray(rows, dtype=np.int64)
@@ -230,7 +229,11 @@ class TablePredictor:
         detail = [""] * v
         at = np.full((v, len(at_steps), n_o), np.nan)
         within = np.full((v, int(n_within), n_o), np.nan)
-        longest = max(at_steps + (int(n_within),))
+        key = at_steps if isinstance(at_steps, tuple) else tuple(int(n) for n in at_steps)
+        steps = self._steps_arrays.get(key)
+        if steps is None:
+            steps = self._steps_arrays.setdefault(key, np.array(key, dtype=np.int64))
+        longest = max(int(steps.max()) if steps.size else 0, int(n_within))
         if longest > self.steps:
             why = f"horizon of {longest} steps beyond the table's {self.steps}"
             status[rows] = P_UNKNOWN
@@ -246,8 +249,10 @@ class TablePredictor:
             sp = np.full(len(rows), float(self.sigma_position))
             sv = np.full(len(rows), float(self.sigma_velocity))
         else:
-            sp = np.ascontiguousarray(measurement_sigma[0], dtype=float)[rows]
-            sv = np.ascontiguousarray(measurement_sigma[1], dtype=float)[rows]
+            sp = np.ascontiguousarray(measurement_sigma[0], dtype=float)
+            sv = np.ascontiguousarray(measurement_sigma[1], dtype=float)
+            if not every:
+                sp, sv = sp[rows], sv[rows]
         params = np.zeros((6, v))
         x0, y0, cs, sn, grow, sine = params
         cells = np.zeros((2, v), dtype=np.int64)
@@ -260,11 +265,12 @@ class TablePredictor:
                  self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
                  self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
                  numbers)
-        go = rows[why == _GO]
+        settled = why == _GO
+        go = rows if settled.all() else rows[settled]
         online = []
         edges = self._edges
         k_noise = float(self.noise_k)
-        for j in np.flatnonzero(why != _GO).tolist():
+        for j in ([] if go.size == rows.size else np.flatnonzero(~settled).tolist()):
             r = int(rows[j])
             code = int(why[j])
             a, b, lo_online, hi_online = numbers[j].tolist()
@@ -287,9 +293,6 @@ class TablePredictor:
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
         q = float(self.manoeuvre_probability)
         _, k, p = self._shape
-        steps = self._steps_arrays.get(at_steps)
-        if steps is None:
-            steps = self._steps_arrays.setdefault(at_steps, np.array(at_steps, dtype=np.int64))
         if go.size and n_o:
             batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
                          int(n_within), at, within, self.counters)
