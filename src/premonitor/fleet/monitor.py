@@ -30,7 +30,6 @@ not computed (``None``), and only the horizon steps are tested.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Hashable, Sequence
 
