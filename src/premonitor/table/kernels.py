@@ -106,12 +106,12 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     out = np.zeros(1, dtype=np.bool_)
     meets_rows(verts.reshape((1,) + verts.shape), normals.reshape((1,) + normals.shape),
                offsets.reshape((1,) + offsets.shape), bbox.reshape((1,) + bbox.shape), edges, one,
-               np.full(1, r, dtype=np.int64), np.full(1, tol), 1, ob, on, oo, o, out)
+               np.full(1, r, dtype=np.int64), np.full(1, tol), one, 1, ob, on, oo, o, out)
     return out[0]
 
 
 @njit(cache=True, nogil=True)
-def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, on, oo, o, out):
+def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, n, ob, on, oo, o, out):
     """The exact test (:func:`pair_meets`) of the sets ``(cells[j], rows[j])``, ``j < n``, and obstacle ``o``.
 
     Arrays ``(S, R, ...)`` of all speed cells, ``edges (S, R)`` their edge counts
@@ -119,10 +119,16 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, o
     polygon's vertices after its ``max(n_e, 1)`` first are repeats of earlier
     ones (compacted arrays), so the vertex minima stop there: the same values.
     One call for many pairs, with the test written inline: a call per pair
-    costs more than most pairs' test.
+    costs more than most pairs' test.  ``groups[j]`` (ascending runs): once a
+    pair of a group meets, the group's later pairs are not tested (``out`` False:
+    only "any pair of the group meets" is asked).
     """
     n_w = ob.shape[1]
+    met = -1
     for j in range(n):
+        if groups[j] == met:
+            out[j] = False
+            continue
         c = cells[j]
         r = rows[j]
         tol = tols[j]
@@ -146,6 +152,7 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, o
                 break
         if start < 0 and x_lo <= cx <= x_hi and y_lo <= cy <= y_hi:
             out[j] = True
+            met = groups[j]
             continue
         answer = -1                 # -1 undecided, 0 apart (a certificate), 1 meets
         if start < 0:
@@ -190,6 +197,8 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, o
                         answer = 1
         if answer >= 0:
             out[j] = answer == 1
+            if answer == 1:
+                met = groups[j]
             continue
         # the certificates: the polygon's edges (from the likeliest), then the obstacle's edges against the
         # box's corners and the polygon's vertices
@@ -221,6 +230,8 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, n, ob, o
                     answer = 0
                     break
         out[j] = answer != 0
+        if out[j]:
+            met = groups[j]
 
 
 @njit(cache=True, nogil=True)
@@ -604,8 +615,8 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                         if m == start and nested and g == groups - 1:
                             outer_apart[k] = True
                     counters[2] += m
-                    meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, m, ob, on, oo, o,
-                               result)
+                    meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on, oo,
+                               o, result)
                     j = 0
                     while j < m:                  # a (grid point, group) meets if any of its sets does
                         k = cand_k[j]
