@@ -12,13 +12,17 @@ only on a separation certificate, each sound on its own:
 
 With ``B`` ignored this is exactly the SAT test of ``P`` and ``O``; with it,
 sets are tighter at long horizons, where the polygon is looser than the hull.
-Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  Loops stop at the
+Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  :func:`batch_bounds` is
+the one lookup kernel: V vehicles (a single monitor is a batch of one), speed-cell
+ranges, obstacles grown for measurement noise, mode pieces, both questions.  Loops stop at the
 first certificate and skip pairs already known to meet.  Obstacles are moved
 into the body frame here, once per obstacle.  The cross-check against the numpy version is in
 ``tests/test_table.py``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -71,68 +75,163 @@ def boxes_apart(bbox, r, ob_bbox, o, tol):
             bbox[r, 1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > bbox[r, 3] + tol)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def edge_count(normals, r):
+    """Edges of set ``r``: they stop at the first zero normal (the kernel arrays are compacted)."""
+    n_v = normals.shape[1]
+    for i in range(n_v):
+        if normals[r, i, 0] == 0.0 and normals[r, i, 1] == 0.0:
+            return i
+    return n_v
+
+
+@njit(cache=True, nogil=True)
+def edge_counts(normals):
+    """``(R,)`` :func:`edge_count` of every set of ``normals (R, V, 2)``."""
+    out = np.empty(normals.shape[0], dtype=np.int64)
+    for r in range(normals.shape[0]):
+        out[r] = edge_count(normals, r)
+    return out
+
+
 @njit(cache=True, nogil=True)
 def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     """True unless a polygon or box-corner certificate (module docstring) holds for set ``r`` and obstacle ``o``.
 
-    Called only for pairs whose boxes are not apart (:func:`boxes_apart`).
+    Called only for pairs whose boxes are not apart (:func:`boxes_apart`).  (:func:`meets_rows` of one pair.)
     """
-    n_v = verts.shape[1]
+    edges = np.zeros((1, r + 1), dtype=np.int64)
+    edges[0, r] = edge_count(normals, r)
+    one = np.zeros(1, dtype=np.int64)
+    out = np.zeros(1, dtype=np.bool_)
+    meets_rows(verts.reshape((1,) + verts.shape), normals.reshape((1,) + normals.shape),
+               offsets.reshape((1,) + offsets.shape), bbox.reshape((1,) + bbox.shape), edges, one,
+               np.full(1, r, dtype=np.int64), np.full(1, tol), one, 1, ob, on, oo, o, out)
+    return out[0]
+
+
+@njit(cache=True, nogil=True)
+def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, n, ob, on, oo, o, out):
+    """The exact test (:func:`pair_meets`) of the sets ``(cells[j], rows[j])``, ``j < n``, and obstacle ``o``.
+
+    Arrays ``(S, R, ...)`` of all speed cells, ``edges (S, R)`` their edge counts
+    (:func:`edge_counts`); ``out[j]`` is True unless a certificate holds.  The
+    polygon's vertices after its ``max(n_e, 1)`` first are repeats of earlier
+    ones (compacted arrays), so the vertex minima stop there: the same values.
+    One call for many pairs, with the test written inline: a call per pair
+    costs more than most pairs' test.  ``groups[j]`` (ascending runs): once a
+    pair of a group meets, the group's later pairs are not tested (``out`` False:
+    only "any pair of the group meets" is asked).
+    """
     n_w = ob.shape[1]
-    # edges stop at the first zero normal (the kernel arrays are compacted: predictor._set_arrays)
-    n_e = n_v
-    for i in range(n_v):
-        if normals[r, i, 0] == 0.0 and normals[r, i, 1] == 0.0:
-            n_e = i
-            break
-    # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
-    # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
-    # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
-    cx = 0.0
-    cy = 0.0
-    for w in range(n_w):
-        cx += ob[o, w, 0]
-        cy += ob[o, w, 1]
-    cx /= n_w
-    cy /= n_w
-    start = -1
-    for i in range(n_e):
-        if normals[r, i, 0] * cx + normals[r, i, 1] * cy > offsets[r, i]:
-            start = i
-            break
-    if start < 0 and bbox[r, 0] <= cx <= bbox[r, 2] and bbox[r, 1] <= cy <= bbox[r, 3]:
-        return True
-    if start < 0:
-        start = 0
-    for step in range(n_e):
-        i = start + step
-        if i >= n_e:
-            i -= n_e
-        nx = normals[r, i, 0]
-        ny = normals[r, i, 1]
-        lowest = np.inf
+    met = -1
+    for j in range(n):
+        if groups[j] == met:
+            out[j] = False
+            continue
+        c = cells[j]
+        r = rows[j]
+        tol = tols[j]
+        n_e = edges[c, r]
+        n_v = max(n_e, 1)
+        x_lo, y_lo, x_hi, y_hi = bbox[c, r, 0], bbox[c, r, 1], bbox[c, r, 2], bbox[c, r, 3]
+        # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
+        # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
+        # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
+        cx = 0.0
+        cy = 0.0
         for w in range(n_w):
-            value = nx * ob[o, w, 0] + ny * ob[o, w, 1]
-            if value < lowest:
-                lowest = value
-        if lowest > offsets[r, i] + tol:
-            return False
-    for j in range(n_w):
-        nx = on[o, j, 0]
-        ny = on[o, j, 1]
-        limit = oo[o, j] + tol
-        corner = min(nx * bbox[r, 0] + ny * bbox[r, 1], nx * bbox[r, 2] + ny * bbox[r, 1],
-                     nx * bbox[r, 0] + ny * bbox[r, 3], nx * bbox[r, 2] + ny * bbox[r, 3])
-        if corner > limit:
-            return False
-        lowest = np.inf
-        for v in range(n_v):
-            value = nx * verts[r, v, 0] + ny * verts[r, v, 1]
-            if value < lowest:
-                lowest = value
-        if lowest > limit:
-            return False
-    return True
+            cx += ob[o, w, 0]
+            cy += ob[o, w, 1]
+        cx /= n_w
+        cy /= n_w
+        start = -1
+        for i in range(n_e):
+            if normals[c, r, i, 0] * cx + normals[c, r, i, 1] * cy > offsets[c, r, i]:
+                start = i
+                break
+        if start < 0 and x_lo <= cx <= x_hi and y_lo <= cy <= y_hi:
+            out[j] = True
+            met = groups[j]
+            continue
+        answer = -1                 # -1 undecided, 0 apart (a certificate), 1 meets
+        if start < 0:
+            start = 0
+        elif n_e > 0:
+            # the likeliest separating edge first; then cheap witnesses of a common point (a vertex of one
+            # inside the other, and inside the box): where one holds no certificate can (each certificate
+            # is a strict inequality beyond the tolerance that the witness contradicts up to rounding), so
+            # the answer is the one the full scan below would give, sooner
+            nx = normals[c, r, start, 0]
+            ny = normals[c, r, start, 1]
+            lowest = np.inf
+            for w in range(n_w):
+                lowest = min(lowest, nx * ob[o, w, 0] + ny * ob[o, w, 1])
+            if lowest > offsets[c, r, start] + tol:
+                answer = 0
+            for w in range(n_w):
+                if answer >= 0:
+                    break
+                px = ob[o, w, 0]
+                py = ob[o, w, 1]
+                if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+                    inside = True
+                    for i in range(n_e):
+                        if normals[c, r, i, 0] * px + normals[c, r, i, 1] * py > offsets[c, r, i]:
+                            inside = False
+                            break
+                    if inside:
+                        answer = 1
+            for q in range(n_v):
+                if answer >= 0:
+                    break
+                px = verts[c, r, q, 0]
+                py = verts[c, r, q, 1]
+                if x_lo <= px <= x_hi and y_lo <= py <= y_hi:
+                    inside = True
+                    for w in range(n_w):
+                        if on[o, w, 0] * px + on[o, w, 1] * py > oo[o, w]:
+                            inside = False
+                            break
+                    if inside:
+                        answer = 1
+        if answer >= 0:
+            out[j] = answer == 1
+            if answer == 1:
+                met = groups[j]
+            continue
+        # the certificates: the polygon's edges (from the likeliest), then the obstacle's edges against the
+        # box's corners and the polygon's vertices
+        for step in range(n_e):
+            i = start + step
+            if i >= n_e:
+                i -= n_e
+            nx = normals[c, r, i, 0]
+            ny = normals[c, r, i, 1]
+            lowest = np.inf
+            for w in range(n_w):
+                lowest = min(lowest, nx * ob[o, w, 0] + ny * ob[o, w, 1])
+            if lowest > offsets[c, r, i] + tol:
+                answer = 0
+                break
+        if answer < 0:
+            for w in range(n_w):
+                nx = on[o, w, 0]
+                ny = on[o, w, 1]
+                limit = oo[o, w] + tol
+                corner = min(nx * x_lo + ny * y_lo, nx * x_hi + ny * y_lo, nx * x_lo + ny * y_hi, nx * x_hi + ny * y_hi)
+                if corner > limit:
+                    answer = 0
+                    break
+                lowest = np.inf
+                for q in range(n_v):
+                    lowest = min(lowest, nx * verts[c, r, q, 0] + ny * verts[c, r, q, 1])
+                if lowest > limit:
+                    answer = 0
+                    break
+        out[j] = answer != 0
+        if out[j]:
+            met = groups[j]
 
 
 @njit(cache=True, nogil=True)
@@ -156,75 +255,6 @@ def table_hits(verts, normals, offsets, bbox, scale, nscale, rows, k_count, p_co
             if not boxes_apart(bbox, r, ob_bbox, o, tol) and pair_meets(verts, normals, offsets, bbox, r,
                                                                           ob, on, oo, o, tol):
                 out[step, k, o] = True
-
-
-@njit(cache=True, nogil=True)
-def table_bounds(verts, normals, offsets, bbox, scale, nscale, k_count, p_count, world, x0, y0, c, s,
-                 weights, horizon_steps, at, within):
-    """Collision bounds straight from the sets: ``at (H, O)`` and ``within (H, O)``.
-
-    For each grid point and obstacle the steps are scanned in order; after the
-    first meeting step only the horizon steps are still tested (the
-    within-horizon answer is known from then on).  Equal to
-    :func:`table_hits` followed by :func:`weighted_bounds`.
-    """
-    ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(world, x0, y0, c, s)
-    n_h = horizon_steps.shape[0]
-    n_o = ob.shape[0]
-    last = horizon_steps.max()
-    at[:, :] = 0.0
-    within[:, :] = 0.0
-    # per step, the union box of all grid points' sets: an obstacle apart from it (with the largest
-    # tolerance of the step) is apart from every set of the step, so those pairs are skipped
-    near = np.zeros((last, n_o), dtype=np.bool_)
-    per_step = k_count * p_count
-    ubox = np.empty((1, 4))
-    for step in range(last):
-        ubox[0, 0] = ubox[0, 1] = np.inf
-        ubox[0, 2] = ubox[0, 3] = -np.inf
-        uscale = 0.0
-        unscale = 0.0
-        for r in range(step * per_step, (step + 1) * per_step):
-            ubox[0, 0] = min(ubox[0, 0], bbox[r, 0])
-            ubox[0, 1] = min(ubox[0, 1], bbox[r, 1])
-            ubox[0, 2] = max(ubox[0, 2], bbox[r, 2])
-            ubox[0, 3] = max(ubox[0, 3], bbox[r, 3])
-            uscale = max(uscale, scale[r])
-            unscale = max(unscale, nscale[r])
-        for o in range(n_o):
-            tol = TIE4 * max(uscale, ob_scale[o]) * max(unscale, ob_nscale[o])
-            near[step, o] = not boxes_apart(ubox, 0, ob_bbox, o, tol)
-    for k in range(k_count):
-        for o in range(n_o):
-            first = -1
-            for step in range(last):
-                if not near[step, o]:
-                    continue
-                needed = first < 0
-                if not needed:
-                    for hi in range(n_h):
-                        if horizon_steps[hi] == step + 1:
-                            needed = True
-                if not needed:
-                    continue
-                meets = False
-                for piece in range(p_count):
-                    r = (step * k_count + k) * p_count + piece
-                    tol = TIE4 * max(scale[r], ob_scale[o]) * max(nscale[r], ob_nscale[o])
-                    if not boxes_apart(bbox, r, ob_bbox, o, tol) and pair_meets(verts, normals, offsets, bbox, r,
-                                                                                  ob, on, oo, o, tol):
-                        meets = True
-                        break
-                if meets:
-                    if first < 0:
-                        first = step
-                    for hi in range(n_h):
-                        if horizon_steps[hi] == step + 1:
-                            at[hi, o] += weights[k]
-            if first >= 0:
-                for hi in range(n_h):
-                    if horizon_steps[hi] > first:
-                        within[hi, o] += weights[k]
 
 
 @njit(cache=True, nogil=True)
@@ -302,3 +332,321 @@ def prepare_sets(verts, count, hull_low, hull_high, use_hull):
         scale[r] = max(big, abs(xmin), abs(ymin), abs(xmax), abs(ymax)) + 1.0
         nscale[r] = nbig + 1.0
     return normals, offsets, bbox, scale, nscale
+
+
+@njit(cache=True, nogil=True)
+def grow_obstacles(world, x0, y0, grow, rotation_sine):
+    """Obstacles ``world (O, Vo, 2)`` grown by squares: ``(O, Vo + 4, 2)`` CCW convex polygons.
+
+    Obstacle ``o`` is grown by the square of half width
+    ``grow + 2 rho_o rotation_sine``, ``rho_o`` the largest distance of the
+    position-grown obstacle from ``(x0, y0)`` (``rotation_sine = sin(delta / 2)``;
+    0 for no rotation).  The result is the convex hull of every vertex moved to
+    the four corners (Andrew's monotone chain), padded by repeating its last
+    vertex, then moved outward by a relative 1e-12 about its vertex mean; the half width is padded
+    for the rounding of the moved vertices.
+    """
+    n_o, n_w = world.shape[0], world.shape[1]
+    n_out = n_w + 4
+    out = np.empty((n_o, n_out, 2))
+    pts = np.empty((4 * n_w, 2))
+    hull = np.empty((8 * n_w + 2, 2))
+    used = 3
+    for o in range(n_o):
+        rho = 0.0
+        big = 0.0
+        for w in range(n_w):
+            rho = max(rho, math.hypot(world[o, w, 0] - x0, world[o, w, 1] - y0))
+            big = max(big, abs(world[o, w, 0]), abs(world[o, w, 1]))
+        g = grow + 2.0 * (rho + grow * math.sqrt(2.0)) * rotation_sine
+        # relative pad for this sum, absolute pad for rounding the moved vertices at this magnitude
+        g = g * (1.0 + 1e-12) + 16.0 * 2.220446049250313e-16 * (big + g) + 1e-300
+        m = 0
+        for w in range(n_w):
+            for sx in (-1.0, 1.0):
+                for sy in (-1.0, 1.0):
+                    pts[m, 0] = world[o, w, 0] + sx * g
+                    pts[m, 1] = world[o, w, 1] + sy * g
+                    m += 1
+        order = np.arange(m)                       # insertion sort by (x, y): m is small
+        for a in range(1, m):
+            i = order[a]
+            b = a - 1
+            while b >= 0 and (pts[order[b], 0] > pts[i, 0] or
+                              (pts[order[b], 0] == pts[i, 0] and pts[order[b], 1] > pts[i, 1])):
+                order[b + 1] = order[b]
+                b -= 1
+            order[b + 1] = i
+        size = 0
+        for pass_ in range(2):
+            start = size
+            for j in range(m):
+                i = order[j] if pass_ == 0 else order[m - 1 - j]
+                while size - start >= 2:
+                    ax = hull[size - 1, 0] - hull[size - 2, 0]
+                    ay = hull[size - 1, 1] - hull[size - 2, 1]
+                    bx = pts[i, 0] - hull[size - 2, 0]
+                    by = pts[i, 1] - hull[size - 2, 1]
+                    if ax * by - ay * bx <= 0.0:
+                        size -= 1
+                    else:
+                        break
+                hull[size, 0] = pts[i, 0]
+                hull[size, 1] = pts[i, 1]
+                size += 1
+            size -= 1                       # last point of each chain starts the other
+        count = min(size, n_out)
+        cx = 0.0
+        cy = 0.0
+        for v in range(count):
+            cx += hull[v, 0]
+            cy += hull[v, 1]
+        cx /= count
+        cy /= count
+        used = max(used, count)
+        for v in range(n_out):
+            src = v if v < count else count - 1
+            out[o, v, 0] = cx + (hull[src, 0] - cx) * (1.0 + 1e-12)
+            out[o, v, 1] = cy + (hull[src, 1] - cy) * (1.0 + 1e-12)
+    return out[:, :used]                   # repeated trailing vertices beyond every hull's count dropped
+
+
+@njit(cache=True, nogil=True)
+def step_unions(bbox, scale, nscale, steps, per_step, p_count):
+    """Per cell, step and piece: the union box of the grid points' sets and the largest tolerance scales.
+
+    Rows are ``(step, k, piece)``; returns ``(S, N, P, 4)``, ``(S, N, P)`` x 2.
+    """
+    n_s = bbox.shape[0]
+    ubox = np.empty((n_s, steps, p_count, 4))
+    us = np.zeros((n_s, steps, p_count))
+    un = np.zeros((n_s, steps, p_count))
+    for c in range(n_s):
+        for step in range(steps):
+            for piece in range(p_count):
+                ubox[c, step, piece, 0] = ubox[c, step, piece, 1] = np.inf
+                ubox[c, step, piece, 2] = ubox[c, step, piece, 3] = -np.inf
+            for r in range(step * per_step, (step + 1) * per_step):
+                piece = r % p_count
+                ubox[c, step, piece, 0] = min(ubox[c, step, piece, 0], bbox[c, r, 0])
+                ubox[c, step, piece, 1] = min(ubox[c, step, piece, 1], bbox[c, r, 1])
+                ubox[c, step, piece, 2] = max(ubox[c, step, piece, 2], bbox[c, r, 2])
+                ubox[c, step, piece, 3] = max(ubox[c, step, piece, 3], bbox[c, r, 3])
+                us[c, step, piece] = max(us[c, step, piece], scale[c, r])
+                un[c, step, piece] = max(un[c, step, piece], nscale[c, r])
+    return ubox, us, un
+
+
+@njit(cache=True, nogil=True)
+def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, k_count, p_count,
+                 additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, at_steps,
+                 n_within, at, within, counters):
+    """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
+
+    Parameters
+    ----------
+    verts, normals, offsets, bbox, scale, nscale : numpy.ndarray
+        The stored sets per speed cell, rows ``(step, k, piece)``: ``(S, R, V, 2)``,
+        ``(S, R, V, 2)``, ``(S, R, V)``, ``(S, R, 4)``, ``(S, R)``, ``(S, R)``
+        (:attr:`premonitor.table.TablePredictor.set_arrays`).
+    edges : numpy.ndarray
+        ``(S, R)`` edge count of each set (:func:`edge_counts`).
+    ubox, uscale, unscale : numpy.ndarray
+        Per cell, step and piece, the union box of the grid points' sets and the
+        largest tolerance scales (:func:`step_unions`).
+    k_count, p_count : int
+        Grid points and pieces per step.
+    additive, nested : bool
+        ``additive``: a grid point adds ``piece_weights[v, k, p]`` for every
+        piece that meets (mode weighting), else its pieces are one set (their
+        union) weighted by ``piece_weights[v, k, 0]``.  ``nested`` (with
+        ``additive``): each piece contains the one before, so a piece is not
+        tested when a larger one is apart.
+    world : numpy.ndarray
+        ``(O, Vo, 2)`` obstacles, world frame.
+    rows : numpy.ndarray
+        ``(n,)`` vehicle rows to answer; the other rows of the outputs are untouched.
+    c0, c1 : numpy.ndarray
+        ``(V,)`` first and last speed cell per vehicle: a (grid point, piece)
+        meets at a step if the set of any cell in ``c0..c1`` does.
+    x0, y0, cs, sn : numpy.ndarray
+        ``(V,)`` body-frame origin and heading cosine and sine.
+    grow, sine : numpy.ndarray
+        ``(V,)`` obstacle growth for the position error and the rotation bound
+        ``sin(delta / 2)`` (:func:`grow_obstacles`; both 0: the obstacles as given).
+    piece_weights : numpy.ndarray
+        ``(V, K, G)`` posterior weight of each grid point's piece (``G = P`` when
+        ``additive``, else 1).
+    at_steps : numpy.ndarray
+        ``(Ha,)`` 1-based steps whose set is asked about (the at-horizon question).
+    n_within : int
+        Steps ``1..n_within`` of the within-horizon question (0: not asked).
+    at, within : numpy.ndarray
+        ``(V, Ha, O)`` and ``(V, n_within, O)`` outputs.
+    counters : numpy.ndarray
+        ``(3,)`` int64, incremented: vehicle-obstacle pairs near any step's union
+        box, step-obstacle pairs near it, set-obstacle pairs given the exact test.
+
+    Notes
+    -----
+    Per grid point and obstacle the steps are scanned in order; after the first
+    meeting step only the at-steps are still tested (the within answer is known
+    from then on).  Pruning skips only pairs the box certificate rejects anyway
+    (an obstacle apart from a union box, with the largest tolerance of its sets,
+    is apart from each set's box with its own tolerance: ``fl(a + t)`` and
+    ``fl(c a b)`` are monotone); nothing is pruned by weight.  Sums run over grid
+    points in ascending order from 0.0 (pieces in test order for ``at``,
+    ascending for ``within``), so one vehicle's answer does not depend on the
+    others.
+    """
+    n_h = at_steps.shape[0]
+    last = n_within
+    for hi in range(n_h):
+        last = max(last, at_steps[hi])
+    groups = p_count if additive else 1
+    is_at = np.zeros(last, dtype=np.bool_)
+    at_index = np.full(last, -1, dtype=np.int64)
+    for hi in range(n_h):
+        is_at[at_steps[hi] - 1] = True
+        at_index[at_steps[hi] - 1] = hi
+    n_o = world.shape[0]
+    near = np.zeros((last, n_o, groups), dtype=np.bool_)
+    any_near = np.zeros(n_o, dtype=np.bool_)
+    box = np.empty((1, 4))
+    first = np.empty((k_count, groups), dtype=np.int64)
+    hit = np.zeros((k_count, groups), dtype=np.bool_)
+    outer_apart = np.zeros(k_count, dtype=np.bool_)
+    most = 1
+    for j in range(rows.shape[0]):
+        most = max(most, c1[rows[j]] - c0[rows[j]] + 1)
+    cand_k = np.empty(k_count * p_count * most, dtype=np.int64)
+    cand_c = np.empty_like(cand_k)
+    cand_r = np.empty_like(cand_k)
+    cand_t = np.empty(k_count * p_count * most)
+    result = np.empty(k_count * p_count * most, dtype=np.bool_)
+    for j in range(rows.shape[0]):
+        v = rows[j]
+        if grow[v] > 0.0 or sine[v] > 0.0:
+            obstacles = grow_obstacles(world, x0[v], y0[v], grow[v], sine[v])
+        else:
+            obstacles = world
+        ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(obstacles, x0[v], y0[v], cs[v], sn[v])
+        lo, hi_cell = c0[v], c1[v]
+        for o in range(n_o):
+            any_near[o] = False
+            for hh in range(n_h):
+                at[v, hh, o] = 0.0
+            for n in range(n_within):
+                within[v, n, o] = 0.0
+        # near[step, o, g]: obstacle o not apart from the union box of group g's sets (over the cells)
+        for step in range(last):
+            if not is_at[step] and step >= n_within:
+                continue
+            for g in range(groups):
+                p_lo = g if additive else 0
+                p_hi = g + 1 if additive else p_count
+                box[0, 0] = box[0, 1] = np.inf
+                box[0, 2] = box[0, 3] = -np.inf
+                us = 0.0
+                un = 0.0
+                for cell in range(lo, hi_cell + 1):
+                    for piece in range(p_lo, p_hi):
+                        box[0, 0] = min(box[0, 0], ubox[cell, step, piece, 0])
+                        box[0, 1] = min(box[0, 1], ubox[cell, step, piece, 1])
+                        box[0, 2] = max(box[0, 2], ubox[cell, step, piece, 2])
+                        box[0, 3] = max(box[0, 3], ubox[cell, step, piece, 3])
+                        us = max(us, uscale[cell, step, piece])
+                        un = max(un, unscale[cell, step, piece])
+                for o in range(n_o):
+                    tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
+                    near[step, o, g] = not boxes_apart(box, 0, ob_bbox, o, tol)
+                    if near[step, o, g]:
+                        any_near[o] = True
+                        counters[1] += 1
+        for o in range(n_o):
+            if any_near[o]:
+                counters[0] += 1
+        for o in range(n_o):
+            if not any_near[o]:
+                continue
+            first[:, :] = -1
+            for step in range(last):
+                step_near = False
+                for g in range(groups):
+                    step_near = step_near or near[step, o, g]
+                if not step_near:
+                    continue
+                outer_apart[:] = False
+                hit[:, :] = False
+                for g_index in range(groups):
+                    # nested pieces (piece 1 holds piece 0): the outer one is tested first; where it is apart, so
+                    # is the inner one (a subset), which is then not tested; the outer one is tested whenever
+                    # any piece is still asked about, since it decides whether the inner ones are tested
+                    g = groups - 1 - g_index if nested else g_index
+                    p_lo = g if additive else 0
+                    p_hi = g + 1 if additive else p_count
+                    m = 0
+                    for k in range(k_count):
+                        needed = is_at[step] or (first[k, g] < 0 and step < n_within)
+                        if nested and g == groups - 1 and not needed:
+                            for g2 in range(groups - 1):
+                                if first[k, g2] < 0 and step < n_within:
+                                    needed = True
+                        if not needed:
+                            continue
+                        if nested and g < groups - 1 and outer_apart[k]:
+                            continue
+                        if not near[step, o, g]:
+                            if nested and g == groups - 1:
+                                outer_apart[k] = True
+                            continue
+                        start = m
+                        base = (step * k_count + k) * p_count
+                        for cell in range(lo, hi_cell + 1):
+                            for piece in range(p_lo, p_hi):
+                                r = base + piece
+                                tol = TIE4 * max(scale[cell, r], ob_scale[o]) * max(nscale[cell, r], ob_nscale[o])
+                                if not boxes_apart(bbox[cell], r, ob_bbox, o, tol):
+                                    cand_k[m] = k
+                                    cand_c[m] = cell
+                                    cand_r[m] = r
+                                    cand_t[m] = tol
+                                    m += 1
+                        if m == start and nested and g == groups - 1:
+                            outer_apart[k] = True
+                    counters[2] += m
+                    meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on, oo,
+                               o, result)
+                    j = 0
+                    while j < m:                  # a (grid point, group) meets if any of its sets does
+                        k = cand_k[j]
+                        meets = False
+                        while j < m and cand_k[j] == k:
+                            meets = meets or result[j]
+                            j += 1
+                        if meets:
+                            hit[k, g] = True
+                            if first[k, g] < 0:
+                                first[k, g] = step
+                        elif nested and g == groups - 1:
+                            outer_apart[k] = True
+                if is_at[step]:
+                    hi = at_index[step]
+                    for k in range(k_count):       # grid points ascending, groups in test order
+                        for g_index in range(groups):
+                            g = groups - 1 - g_index if nested else g_index
+                            if hit[k, g]:
+                                at[v, hi, o] += piece_weights[v, k, g]
+            # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0
+            lowest = last
+            for k in range(k_count):
+                for g in range(groups):
+                    if 0 <= first[k, g] < lowest:
+                        lowest = first[k, g]
+            for n in range(lowest, n_within):
+                acc = 0.0
+                for k in range(k_count):
+                    for g in range(groups):
+                        if 0 <= first[k, g] <= n:
+                            acc += piece_weights[v, k, g]
+                within[v, n, o] = acc

@@ -21,11 +21,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
-from premonitor.prediction.base import Prediction, PredictionStatus
-from premonitor.table.kernels import prepare_sets, table_bounds, table_hits
-from premonitor.table.noise import cell_range_bounds, grow_obstacles, heading_error, step_unions
+from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
+from premonitor.table.kernels import batch_bounds, edge_counts, prepare_sets, step_unions, table_hits
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -119,6 +119,7 @@ class TablePredictor:
         self.set_arrays = _set_arrays(verts, low, high)   # each (S, R, ...)
         self._by_cell = [tuple(a[cell] for a in self.set_arrays) for cell in range(s)]
         self._edges = [float(e) for e in self.table.speed_edges]
+        self._edges_array = np.ascontiguousarray(self.table.speed_edges, dtype=float)
         if self.noise_k is None:
             self.noise_k = float(spec.noise_k)
         if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
@@ -133,26 +134,23 @@ class TablePredictor:
         # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
         self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
+        self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
+        self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
+        self._steps_arrays: dict[tuple, np.ndarray] = {}
+        self._aranges: dict[int, np.ndarray] = {}
+        #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
+        self.counters = np.zeros(3, dtype=np.int64)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
+        """Kernel arrays of the speed cell holding ``speed``, or of sets computed online; None if neither."""
         edges = self._edges
         if edges[0] <= speed <= edges[-1]:
             return self._by_cell[self.table.speed_cell(speed)], None
         if not self.online_fallback or not (0.0 <= speed <= self.max_online_speed):
             return None
-        from premonitor.reachability import ReachConfig, compute_reach_sets
-        spec = self.table.spec
-        k = len(self.grid_points)
-        sets = compute_reach_sets(self.forward_model, np.full(k, speed), np.full(k, speed + spec.speed_cell),
-                                  self.grid_points, steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
-                                  config=ReachConfig(max_generators=spec.max_generators))
-        n, _, p = self._shape
-        verts = np.ascontiguousarray(sets.vertices.transpose(1, 0, 2, 3, 4).reshape(n * k * p, *sets.vertices.shape[-2:]))
-        low, high = _position_hull(self.forward_model, sets.hull_low, sets.hull_high)              # (K, N, 2)
-        low = np.repeat(low.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
-        high = np.repeat(high.transpose(1, 0, 2)[:, :, None], p, axis=2).reshape(n * k * p, 2)
-        return _set_arrays(verts, low, high), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
+        arrays, _ = self._online_arrays(speed, speed + self.table.spec.speed_cell)
+        return tuple(a[0] for a in arrays), f"speed {speed:.2f} m/s outside the table: reach sets computed online"
 
     def hits(self, origin, heading, speed: float, obstacles: ObstacleSet, steps: int):
         """``(steps, K, O)`` bool: grid point's set at each step meets each obstacle; or None if not covered."""
@@ -169,39 +167,164 @@ class TablePredictor:
     def predict(self, state: np.ndarray, grid_points: np.ndarray, weights: np.ndarray,
                 obstacles: ObstacleSet, horizon_steps: tuple[int, ...],
                 measurement_sigma: tuple[float | None, float | None] | None = None) -> Prediction:
-        """Collision-probability upper bounds from the table (see module docstring).
+        """Collision-probability upper bounds from the table for one vehicle (:meth:`predict_batch` of one).
 
         ``measurement_sigma = (sigma_position, sigma_velocity)`` of this measurement
         (m, m/s; None entries take the predictor's defaults); used when ``noise_k > 0``.
         """
-        if self.noise_k > 0 or self.manoeuvre_probability > 0:
-            return self._predict_noisy(state, grid_points, weights, obstacles, horizon_steps, measurement_sigma)
+        horizon_steps = tuple(int(n) for n in horizon_steps)
         if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
             return Prediction.unknown(horizon_steps, len(obstacles), "filter grid differs from the table's grid")
         if max(horizon_steps) > self.steps:
             return Prediction.unknown(horizon_steps, len(obstacles),
                                       f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
-        state = np.asarray(state, dtype=float)
-        if not np.isfinite(state).all():
-            return Prediction.unknown(horizon_steps, len(obstacles), "non-finite state")
-        origin, heading, speed = self.forward_model.model.pose(state)
-        arrays = self._cell_arrays(float(speed))
-        if arrays is None:
-            return Prediction.unknown(horizon_steps, len(obstacles),
-                                      f"speed {float(speed):.2f} m/s outside the table "
-                                      f"[{self.table.speed_edges[0]:g}, {self.table.speed_edges[-1]:g}] m/s")
-        sets, detail = arrays
-        n, k, p = self._shape
-        at = np.empty((len(horizon_steps), len(obstacles)))
-        within = np.empty_like(at)
-        heading = float(heading)
-        table_bounds(*sets, k, p, obstacles.vertices, float(origin[0]), float(origin[1]), math.cos(heading),
-                     math.sin(heading), np.ascontiguousarray(weights, dtype=float),
-                     np.array(horizon_steps, dtype=np.int64), at, within)
-        status = PredictionStatus.OK if detail is None else PredictionStatus.ONLINE_FALLBACK
-        return Prediction(tuple(horizon_steps), at, within, status, detail or "")
+        at_steps = tuple(sorted(set(horizon_steps)))
+        sigma = None
+        if measurement_sigma is not None:
+            sp, sv = measurement_sigma
+            sigma = (np.array([self.sigma_position if sp is None else float(sp)]),
+                     np.array([self.sigma_velocity if sv is None else float(sv)]))
+        out = self.predict_batch(np.asarray(state, dtype=float)[None], np.asarray(weights, dtype=float)[None],
+                                 obstacles, at_steps, max(horizon_steps), sigma)
+        code = int(out.status[0])
+        if code == P_UNKNOWN:
+            return Prediction.unknown(horizon_steps, len(obstacles), out.detail[0])
+        at = out.at[0][[at_steps.index(n) for n in horizon_steps]]
+        within = out.within[0][[n - 1 for n in horizon_steps]]
+        status = PredictionStatus.OK if code == P_OK else PredictionStatus.ONLINE_FALLBACK
+        return Prediction(horizon_steps, at, within, status, out.detail[0])
 
-    # ------------------------------------------------------------------ noise-aware, mode-weighted
+    # ------------------------------------------------------------------ the batch
+    def predict_batch(self, states: np.ndarray, weights: np.ndarray, obstacles: ObstacleSet,
+                      at_steps: tuple[int, ...], n_within: int,
+                      measurement_sigma: tuple[np.ndarray, np.ndarray] | None = None,
+                      rows: np.ndarray | None = None) -> "BatchPrediction":
+        """Collision-probability upper bounds for ``V`` vehicles in one kernel call.
+
+        Parameters
+        ----------
+        states : numpy.ndarray
+            ``(V, n_state)`` measured states (model coordinates).
+        weights : numpy.ndarray
+            ``(V, K)`` posterior weights on the table's grid.
+        obstacles : ObstacleSet
+        at_steps : tuple of int
+            Ascending 1-based steps of the at-horizon question.
+        n_within : int
+            Steps ``1..n_within`` of the within-horizon question (per step; 0: not asked).
+        measurement_sigma : tuple of numpy.ndarray, optional
+            ``(sigma_position, sigma_velocity)``, each ``(V,)`` (default: the predictor's).
+        rows : numpy.ndarray, optional
+            Vehicles to answer (default: all); the others are ``P_IDLE``.
+
+        Returns
+        -------
+        BatchPrediction
+        """
+        v = states.shape[0]
+        n_o = len(obstacles)
+        every = rows is None
+        rows = self._arange(v) if every else np.asarray(rows, dtype=np.int64)
+        status = np.full(v, P_IDLE, dtype=np.int8)
+        detail = [""] * v
+        at = np.full((v, len(at_steps), n_o), np.nan)
+        within = np.full((v, int(n_within), n_o), np.nan)
+        key = at_steps if isinstance(at_steps, tuple) else tuple(int(n) for n in at_steps)
+        steps = self._steps_arrays.get(key)
+        if steps is None:
+            steps = self._steps_arrays.setdefault(key, np.array(key, dtype=np.int64))
+        longest = max(int(steps.max()) if steps.size else 0, int(n_within))
+        if longest > self.steps:
+            why = f"horizon of {longest} steps beyond the table's {self.steps}"
+            status[rows] = P_UNKNOWN
+            for r in rows.tolist():
+                detail[r] = why
+            return BatchPrediction(at, within, status, detail)
+        if len(rows) == 0:
+            return BatchPrediction(at, within, status, detail)
+        s = states if every else states[rows]
+        finite = np.isfinite(s).all(axis=1)
+        origin, heading, speed = self.forward_model.model.pose(s)
+        if measurement_sigma is None:
+            sp = np.full(len(rows), float(self.sigma_position))
+            sv = np.full(len(rows), float(self.sigma_velocity))
+        else:
+            sp = np.ascontiguousarray(measurement_sigma[0], dtype=float)
+            sv = np.ascontiguousarray(measurement_sigma[1], dtype=float)
+            if not every:
+                sp, sv = sp[rows], sv[rows]
+        params = np.zeros((6, v))
+        x0, y0, cs, sn, grow, sine = params
+        cells = np.zeros((2, v), dtype=np.int64)
+        c0, c1 = cells
+        why = np.zeros(len(rows), dtype=np.int64)
+        numbers = np.zeros((len(rows), 4))
+        _prepare(rows, finite, np.ascontiguousarray(origin[:, 0]), np.ascontiguousarray(origin[:, 1]),
+                 np.ascontiguousarray(heading), np.ascontiguousarray(speed), sp, sv,
+                 self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
+                 self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
+                 self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
+                 numbers)
+        settled = why == _GO
+        go = rows if settled.all() else rows[settled]
+        online = []
+        edges = self._edges
+        k_noise = float(self.noise_k)
+        for j in ([] if go.size == rows.size else np.flatnonzero(~settled).tolist()):
+            r = int(rows[j])
+            code = int(why[j])
+            a, b, lo_online, hi_online = numbers[j].tolist()
+            if code == _NONFINITE:
+                detail[r] = "non-finite state"
+            elif code == _BAD_SIGMA:
+                detail[r] = "non-finite or negative measurement standard deviation"
+            elif code == _NO_HEADING:
+                detail[r] = (f"velocity error {a:.2f} m/s ({k_noise:g} sigma) not below the speed "
+                             f"{b:.2f} m/s: heading unknown")
+            else:
+                what = f"speeds [{a:.2f}, {b:.2f}] m/s" if code in (_OUT_RANGE, _ONLINE_RANGE) else \
+                    f"speed {a:.2f} m/s"
+                if code in (_OUT, _OUT_RANGE):
+                    detail[r] = f"{what} outside the table [{edges[0]:g}, {edges[-1]:g}] m/s"
+                else:
+                    detail[r] = f"{what} outside the table: reach sets computed online"
+                    online.append((r, lo_online, hi_online))
+        world = np.ascontiguousarray(obstacles.vertices, dtype=float) if n_o else np.zeros((0, 3, 2))
+        piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
+        q = float(self.manoeuvre_probability)
+        _, k, p = self._shape
+        if go.size and n_o:
+            batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
+                         int(n_within), at, within, self.counters)
+        for r, lo_online, hi_online in online:
+            arrays, unions = self._online_arrays(lo_online, hi_online)
+            zero = np.zeros(v, dtype=np.int64)
+            if n_o:
+                batch_bounds(*arrays, edge_counts(arrays[1][0]).reshape(1, -1), *unions, k, p, q > 0, q > 0 and self._nested, world,
+                             np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
+                             steps, int(n_within), at, within, self.counters)
+        if not n_o:
+            done = [r for r in rows.tolist() if status[r] in (P_OK, P_FALLBACK)]
+            at[done] = 0.0
+            within[done] = 0.0
+        return BatchPrediction(at, within, status, detail)
+
+    def _arange(self, v: int) -> np.ndarray:
+        out = self._aranges.get(v)
+        if out is None:
+            out = np.arange(v, dtype=np.int64)
+            if len(self._aranges) < 8:
+                self._aranges[v] = out
+        return out
+
+    def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
+        """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
+        q = float(self.manoeuvre_probability)
+        if q > 0:
+            return np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=2))
+        return np.ascontiguousarray(weights[:, :, None])
+
+    # ------------------------------------------------------------------ online sets
     def _online_arrays(self, speed_low: float, speed_high: float):
         """Kernel arrays ``(1, R, ...)`` and unions of sets computed online for one speed interval."""
         from premonitor.reachability import ReachConfig, compute_reach_sets
@@ -225,67 +348,6 @@ class TablePredictor:
         one = tuple(a[None] for a in _set_arrays(verts, low, high))
         return one, step_unions(one[3], one[4], one[5], n, k * p, p)
 
-    def _predict_noisy(self, state, grid_points, weights, obstacles, horizon_steps, measurement_sigma):
-        unknown = lambda why: Prediction.unknown(horizon_steps, len(obstacles), why)  # noqa: E731
-        if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
-            return unknown("filter grid differs from the table's grid")
-        if max(horizon_steps) > self.steps:
-            return unknown(f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
-        state = np.asarray(state, dtype=float)
-        if not np.isfinite(state).all():
-            return unknown("non-finite state")
-        sp, sv = measurement_sigma if measurement_sigma is not None else (None, None)
-        sp = self.sigma_position if sp is None else float(sp)
-        sv = self.sigma_velocity if sv is None else float(sv)
-        if not (math.isfinite(sp) and math.isfinite(sv) and sp >= 0 and sv >= 0):
-            return unknown("non-finite or negative measurement standard deviation")
-        origin, heading, speed = self.forward_model.model.pose(state)
-        speed = float(speed)
-        grow = max(self.noise_k * sp - self.position_box, 0.0)
-        error = self.noise_k * sv
-        low = high = speed
-        sine = 0.0
-        if error > self.velocity_error:
-            delta = heading_error(error, speed)
-            if delta is None:
-                return unknown(f"velocity error {error:.2f} m/s ({self.noise_k:g} sigma) not below the speed "
-                               f"{speed:.2f} m/s: heading unknown")
-            sine = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
-            low, high = speed - (error - self.velocity_error), speed + (error - self.velocity_error)
-        edges = self._edges
-        detail = ""
-        status = PredictionStatus.OK
-        if edges[0] <= low and high <= edges[-1]:
-            arrays, unions = self.set_arrays, self._unions
-            c0, c1 = self.table.speed_cell(low), self.table.speed_cell(high)
-        else:
-            lo_online = max(low, 0.0)
-            hi_online = high if high > low else high + self.table.spec.speed_cell
-            if not self.online_fallback or not (0.0 <= speed and hi_online <= self.max_online_speed):
-                return unknown(f"speeds [{low:.2f}, {high:.2f}] m/s outside the table "
-                               f"[{edges[0]:g}, {edges[-1]:g}] m/s")
-            arrays, unions = self._online_arrays(lo_online, hi_online)
-            c0 = c1 = 0
-            status = PredictionStatus.ONLINE_FALLBACK
-            detail = f"speeds [{low:.2f}, {high:.2f}] m/s outside the table: reach sets computed online"
-        x0, y0 = float(origin[0]), float(origin[1])
-        world = obstacles.vertices
-        if grow > 0 or sine > 0:
-            world = grow_obstacles(np.ascontiguousarray(world, dtype=float), x0, y0, grow, sine)
-        weights = np.ascontiguousarray(weights, dtype=float)
-        q = float(self.manoeuvre_probability)
-        n, k, p = self._shape
-        if q > 0:
-            piece_weights = np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=1))
-        else:
-            piece_weights = np.ascontiguousarray(weights[:, None])
-        at = np.empty((len(horizon_steps), len(obstacles)))
-        within = np.empty_like(at)
-        cell_range_bounds(*arrays, *unions, int(c0), int(c1), k, p, world, x0, y0, math.cos(float(heading)),
-                          math.sin(float(heading)), piece_weights, q > 0, q > 0 and self._nested,
-                          np.array(horizon_steps, dtype=np.int64), at, within)
-        return Prediction(tuple(horizon_steps), at, within, status, detail)
-
 
 def load_table_predictor(path, expect_model: str | None = None, h: float | None = None,
                          online_fallback: bool = True, **predictor_options) -> TablePredictor:
@@ -295,3 +357,71 @@ def load_table_predictor(path, expect_model: str | None = None, h: float | None 
     """
     return TablePredictor(load_table(path, expect_model=expect_model, expect_h=h), online_fallback=online_fallback,
                           **predictor_options)
+
+
+# why codes of _prepare
+_GO, _NONFINITE, _BAD_SIGMA, _NO_HEADING, _OUT, _OUT_RANGE, _ONLINE, _ONLINE_RANGE = range(8)
+
+
+@njit(cache=True, nogil=True)
+def _speed_cell(edges, speed):
+    """:meth:`ReachTable.speed_cell` (the same arithmetic) for a speed inside the table."""
+    n = edges.shape[0]
+    i = min(max(int((speed - edges[0]) / (edges[1] - edges[0])), 0), n - 2)
+    while i > 0 and speed < edges[i]:
+        i -= 1
+    while i < n - 2 and speed > edges[i + 1]:
+        i += 1
+    return i
+
+
+@njit(cache=True, nogil=True)
+def _prepare(rows, finite, ox, oy, heading, speed, sp, sv, noisy, k_noise, box, verr, edges, speed_cell,
+             online_fallback, max_online, x0, y0, cs, sn, grow, sine, c0, c1, status, why, numbers):
+    """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
+
+    ``noisy``: the noise-aware, mode-weighted lookup (``noise_k > 0`` or ``q > 0``): sigmas are checked and a
+    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.
+    """
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        if not finite[j]:
+            status[r], why[j] = P_UNKNOWN, _NONFINITE
+            continue
+        v = speed[j]
+        low = v
+        high = v
+        if noisy:
+            if not (np.isfinite(sp[j]) and np.isfinite(sv[j]) and sp[j] >= 0 and sv[j] >= 0):
+                status[r], why[j] = P_UNKNOWN, _BAD_SIGMA
+                continue
+            grow[r] = max(k_noise * sp[j] - box, 0.0)
+            error = k_noise * sv[j]
+            if error > verr:
+                if not error < v:
+                    status[r], why[j] = P_UNKNOWN, _NO_HEADING
+                    numbers[j, 0], numbers[j, 1] = error, v
+                    continue
+                delta = math.asin(error / v)
+                sine[r] = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
+                low, high = v - (error - verr), v + (error - verr)
+        x0[r], y0[r] = ox[j], oy[j]
+        cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
+        if edges[0] <= low and high <= edges[-1]:
+            c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
+            status[r], why[j] = P_OK, _GO
+            continue
+        ranged = noisy
+        if ranged:
+            lo_online, hi_online = max(low, 0.0), (high if high > low else high + speed_cell)
+            allowed = 0.0 <= v and hi_online <= max_online
+            numbers[j, 0], numbers[j, 1] = low, high
+        else:
+            lo_online, hi_online = v, v + speed_cell
+            allowed = 0.0 <= v <= max_online
+            numbers[j, 0] = v
+        numbers[j, 2], numbers[j, 3] = lo_online, hi_online
+        if not online_fallback or not allowed:
+            status[r], why[j] = P_UNKNOWN, (_OUT_RANGE if ranged else _OUT)
+        else:
+            status[r], why[j] = P_FALLBACK, (_ONLINE_RANGE if ranged else _ONLINE)
