@@ -185,29 +185,6 @@ class BatchUpdate:
 
 
 @njit(cache=True, nogil=True)
-def _ct_chi2(anchor, state, sigma, coef, which, chi2, min_chi2, finite):
-    """CT residual chi-square of rows ``i`` against every grid point (coefficients ``coef[which[i]]``)."""
-    for i in range(anchor.shape[0]):
-        x, vx, y, vy = anchor[i, 0], anchor[i, 1], anchor[i, 2], anchor[i, 3]
-        sn, cs, hs, hv = coef[which[i], 0], coef[which[i], 1], coef[which[i], 2], coef[which[i], 3]
-        low = np.inf
-        ok = True
-        for k in range(chi2.shape[1]):
-            q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
-            q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
-            q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
-            q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
-            value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
-            chi2[i, k] = value
-            if not np.isfinite(value):
-                ok = False
-            elif value < low:
-                low = value
-        finite[i] = ok
-        min_chi2[i] = low if ok else np.nan
-
-
-@njit(cache=True, nogil=True)
 def _classify(t, state, sigma, live, max_gap, base, event, dt, posterior, prior, anchor_t, anchor_state, has_anchor):
     """Events that need no Bayes step (in place; STARTED and GAP restart at once); returns the rows to update."""
     v = t.shape[0]
@@ -274,6 +251,79 @@ def _judge(rows, mc, ok, mismatch_chi2, t, state, base, event, min_chi2, posteri
 
 
 @njit(cache=True, nogil=True)
+def _ct_front(t, state, sigma, live, max_gap, mismatch_chi2, base, coef, which, event, dt, min_chi2, posterior, prior,
+              anchor_t, anchor_state, has_anchor, chi2):
+    """The CT filter up to Bayes rule in one call: :func:`_classify`, the CT residuals and :func:`_judge` fused.
+
+    ``coef[which[i]]`` are the step coefficients of row ``i``'s ``dt`` (computed by the caller for every row
+    that can reach the Bayes step; -1 elsewhere).  The chi-squares of the rows to update are written to
+    ``chi2[:n]`` in row order; returns those rows.  The same arithmetic in the same order as the three
+    kernels, so the results are theirs bit for bit.
+    """
+    v = t.shape[0]
+    rows = np.empty(v, dtype=np.int64)
+    n = 0
+    for i in range(v):
+        dt[i] = np.nan
+        if not live[i]:
+            event[i] = EV_IDLE
+            continue
+        ok = np.isfinite(t[i])
+        for j in range(state.shape[1]):
+            if not (np.isfinite(state[i, j]) and np.isfinite(sigma[i, j]) and sigma[i, j] > 0):
+                ok = False
+        if not ok:
+            event[i] = EV_NONFINITE
+            continue
+        if has_anchor[i]:
+            d = t[i] - anchor_t[i]
+            dt[i] = d
+            if d <= 0:
+                event[i] = EV_NOT_LATER
+                continue
+            if d <= max_gap:
+                w = which[i]
+                x, vx, y, vy = anchor_state[i, 0], anchor_state[i, 1], anchor_state[i, 2], anchor_state[i, 3]
+                sn, cs, hs, hv = coef[w, 0], coef[w, 1], coef[w, 2], coef[w, 3]
+                low = np.inf
+                finite = True
+                for k in range(chi2.shape[1]):
+                    q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
+                    q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
+                    q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
+                    q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
+                    value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+                    chi2[n, k] = value
+                    if not np.isfinite(value):
+                        finite = False
+                    elif value < low:
+                        low = value
+                mc = low if finite else np.nan
+                min_chi2[i] = mc
+                if not finite:
+                    event[i] = EV_RESIDUAL
+                    continue
+                if mc <= mismatch_chi2:
+                    event[i] = EV_UPDATED
+                    rows[n] = i
+                    n += 1
+                    continue
+                event[i] = EV_MISMATCH           # restart from p0 with this measurement as the anchor
+            else:
+                event[i] = EV_GAP
+        else:
+            event[i] = EV_STARTED
+        for k in range(base.shape[0]):
+            posterior[i, k] = base[k]
+            prior[i, k] = base[k]
+        anchor_t[i] = t[i]
+        for j in range(state.shape[1]):
+            anchor_state[i, j] = state[i, j]
+        has_anchor[i] = True
+    return rows[:n]
+
+
+@njit(cache=True, nogil=True)
 def _anchor(rows, t, state, event, anchor_t, anchor_state):
     for i in rows:
         event[i] = EV_UPDATED
@@ -326,14 +376,21 @@ def _normalise(log_post, log1p_s, log_m, a_max):
 
 
 @njit(cache=True, nogil=True)
-def _store(rows, post, total, eps, base, posterior, prior):
-    """``posterior[rows] = post / total``; ``prior[rows] = (1 - eps) posterior + eps base``."""
+def _store(rows, post, total, eps, base, posterior, prior, t, state, event, anchor_t, anchor_state):
+    """``posterior[rows] = post / total``; ``prior[rows] = (1 - eps) posterior + eps base``; the measurements
+    of ``rows`` become their anchors (:func:`_anchor`)."""
     for j in range(rows.shape[0]):
         r = rows[j]
         for k in range(post.shape[1]):
             p = post[j, k] / total[j]
             posterior[r, k] = p
             prior[r, k] = (1.0 - eps) * p + eps * base[k]
+    _anchor(rows, t, state, event, anchor_t, anchor_state)
+
+
+_NO_COEF = np.zeros((1, 4, 1))
+_ZERO_ROW = np.zeros(1, dtype=np.int64)
+_MINUS_ROW = np.full(1, -1, dtype=np.int64)
 
 
 class BatchGridFilter:
@@ -447,19 +504,45 @@ class BatchGridFilter:
         event = np.empty(v, dtype=np.int8)
         dt = np.empty(v)
         min_chi2 = np.full(v, np.nan)
+        if self._ct:
+            coef, which = self._front_coefficients(t, live)
+            chi2 = np.empty((v, len(self.grid)))
+            rows = _ct_front(t, state, sigma, live, float(self.config.max_gap), float(self.config.mismatch_chi2),
+                             self.grid.base, coef, which, event, dt, min_chi2, self.posterior, self.prior,
+                             self.anchor_t, self.anchor_state, self.has_anchor, chi2)
+            if rows.size:
+                self._bayes(rows, chi2[:rows.size], t, state, event)
+            return BatchUpdate(event, dt, min_chi2)
         rows = _classify(t, state, sigma, live, float(self.config.max_gap), self.grid.base, event, dt,
                          self.posterior, self.prior, self.anchor_t, self.anchor_state, self.has_anchor)
         if rows.size:
-            if self._ct:
-                chi2, mc, ok = self._ct_chi2(rows, dt[rows], state[rows], sigma[rows])
-            else:
-                chi2, mc, ok = self._generic_chi2(rows, dt[rows], state[rows], sigma[rows])
+            chi2, mc, ok = self._generic_chi2(rows, dt[rows], state[rows], sigma[rows])
             upd = _judge(rows, mc, ok, float(self.config.mismatch_chi2), t, state, self.grid.base, event, min_chi2,
                          self.posterior, self.prior, self.anchor_t, self.anchor_state)
             if upd.size:
-                self._bayes(rows[upd], chi2[upd] if upd.size < rows.size else chi2)
-                _anchor(rows[upd], t, state, event, self.anchor_t, self.anchor_state)
+                self._bayes(rows[upd], chi2[upd] if upd.size < rows.size else chi2, t, state, event)
         return BatchUpdate(event, dt, min_chi2)
+
+    def _front_coefficients(self, t, live):
+        """CT step coefficients for every row that can reach the Bayes step (:func:`_ct_front`): ``(U, 4, K)``
+        and each row's index (-1 for the others)."""
+        v = t.shape[0]
+        max_gap = float(self.config.max_gap)
+        if v == 1:                          # a batch of one: Python floats, the same subtraction as the kernel
+            d = float(t[0]) - float(self.anchor_t[0])
+            if bool(live[0]) and bool(self.has_anchor[0]) and 0.0 < d <= max_gap:
+                coef, _ = self._coefficients(np.array([d]))
+                return coef, _ZERO_ROW
+            return _NO_COEF, _MINUS_ROW
+        with np.errstate(invalid="ignore"):
+            d = t - self.anchor_t
+            use = live & self.has_anchor & (d > 0.0) & (d <= max_gap)
+        which = np.full(v, -1, dtype=np.int64)
+        if not use.any():
+            return _NO_COEF, which
+        coef, index = self._coefficients(d[use])
+        which[use] = index
+        return coef, which
 
     def _innovation_sigma(self, t, sigma, live):
         from premonitor.estimation.noise import innovation_sigmas
@@ -502,16 +585,6 @@ class BatchGridFilter:
             self._coef.clear()
         self._coef[key] = coef
 
-    def _ct_chi2(self, rows, dt, state, sigma):
-        coef, which = self._coefficients(dt)
-        n, k = len(rows), len(self.grid)
-        chi2 = np.empty((n, k))
-        mc = np.empty(n)
-        ok = np.empty(n, dtype=np.bool_)
-        _ct_chi2(np.ascontiguousarray(self.anchor_state[rows]), np.ascontiguousarray(state),
-                 np.ascontiguousarray(sigma), coef, which, chi2, mc, ok)
-        return chi2, mc, ok
-
     def _generic_chi2(self, rows, dt, state, sigma):
         """Any model: numpy, one vehicle at a time (the step need not broadcast over vehicles)."""
         n, k = len(rows), len(self.grid)
@@ -530,11 +603,11 @@ class BatchGridFilter:
                 mc[j] = float(np.min(chi2[j]))
         return chi2, mc, ok
 
-    def _bayes(self, rows, chi2) -> np.ndarray:
+    def _bayes(self, rows, chi2, t, state, event) -> np.ndarray:
         """Bayes rule and the epsilon mix for ``rows``; returns the rows updated (all, unless the normaliser
         was not finite, which cannot happen for a prior with a positive entry and finite chi-squares)."""
         n, k = chi2.shape
-        prior = self.prior[rows]
+        prior = self.prior if n == self.prior.shape[0] else self.prior[rows]      # rows ascending: all of them
         if _has_zero(prior):
             with np.errstate(divide="ignore"):
                 log_prior = np.log(prior)
@@ -552,8 +625,8 @@ class BatchGridFilter:
             log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
             log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
         post = np.exp(log_post)
-        _store(rows.astype(np.int64), post, post.sum(axis=-1), float(self.config.epsilon), self.grid.base,
-               self.posterior, self.prior)
+        _store(rows.astype(np.int64, copy=False), post, post.sum(axis=-1), float(self.config.epsilon),
+               self.grid.base, self.posterior, self.prior, t, state, event, self.anchor_t, self.anchor_state)
         return rows
 
 
