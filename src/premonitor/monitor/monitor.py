@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from premonitor.estimation.base import FilterEvent
-from premonitor.estimation.grid import GridBayesFilter
+from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
@@ -37,6 +37,8 @@ _EVENT_STATUS = {
     FilterEvent.SKIPPED_NONFINITE: Status.SKIPPED,
     FilterEvent.SKIPPED_NOT_LATER: Status.SKIPPED,
 }
+#: batch filter event code -> status (EV_IDLE, which a batch of one with a measurement never has: None)
+_STATUS_OF_CODE = tuple(None if e is None else _EVENT_STATUS[e] for e in EVENT_OF_CODE)
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,9 @@ class Monitor:
         # within-horizon question at every step (the time to violation)
         from premonitor.models.ct import CoordinatedTurn
         self._ct = type(self.filter.model) is CoordinatedTurn
+        # the plain filter is asked as its batch of one (GridBayesFilter.update's record is not needed here)
+        self._plain = type(self.filter) is GridBayesFilter
+        self._t1 = np.empty(1)
         self._base = dict(horizons=tuple(self.config.horizons), obstacles=tuple(self.obstacles.names))
         grid_points = getattr(self.predictor, "grid_points", None)
         self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
@@ -196,18 +201,20 @@ class Monitor:
             state = model.state_from_track(x, y, vx, vy)
             noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy)
                                            else 1.0)
-        update = self.filter.update(float(t), state, noise)
-        status = _EVENT_STATUS[update.event]
+        if self._plain:                   # the batch of one directly (no per-measurement record)
+            status, filter_reason, weights = self._filter_batch(float(t), state, noise)
+        else:
+            update = self.filter.update(float(t), state, noise)
+            status, filter_reason, weights = _EVENT_STATUS[update.event], update.reason, update.posterior
         if status is Status.SKIPPED:
-            return TickResult(status=status, reason=update.reason, probability=None, probability_within=None,
+            return TickResult(status=status, reason=filter_reason, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
-        weights = update.posterior
         points = self.filter.grid.points
-        mode = tuple(float(v) for v in points[int(np.argmax(weights))])
-        mean = tuple(float(v) for v in weights @ points)
+        mode = tuple(points[int(np.argmax(weights))].tolist())
+        mean = tuple((weights @ points).tolist())
         if self._batch:
-            return self._predict_batch(base, status, update.reason, state, weights, mode, mean, sp, sv)
+            return self._predict_batch(base, status, filter_reason, state, weights, mode, mean, sp, sv)
         try:
             prediction = predict_for_measurement(self.predictor, state, points, weights, self.obstacles,
                                                  self._all_steps, measurement_sigma=(sp, sv))
@@ -225,8 +232,18 @@ class Monitor:
                               posterior=weights, **base)
         at = prediction.at_horizon[self._rows]
         self._at_steps, self._at_batch = prediction.at_horizon, False
-        return self._result(base, status, update.reason, prediction.detail, at, prediction.within_horizon[self._rows],
+        return self._result(base, status, filter_reason, prediction.detail, at, prediction.within_horizon[self._rows],
                             prediction.within_horizon, mode, mean, label, weights)
+
+    def _filter_batch(self, t: float, state: np.ndarray, noise: np.ndarray):
+        """:meth:`GridBayesFilter.update` of the plain filter, without its record: ``(status, reason, posterior)``."""
+        batch = self.filter.batch
+        self._t1[0] = t
+        out = batch.update(self._t1, state[None], noise[None])
+        code = int(out.event[0])
+        reason = "" if code == EV_UPDATED else event_reason(code, float(out.dt[0]), float(out.min_chi2[0]),
+                                                            batch.config)
+        return _STATUS_OF_CODE[code], reason, batch.posterior[0].copy()
 
     def _predict_batch(self, base, status, filter_reason, state, weights, mode, mean, sp, sv) -> TickResult:
         """The prediction of a batch predictor, this vehicle a batch of one (see ``__post_init__``)."""

@@ -136,7 +136,7 @@ class TablePredictor:
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
         self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
-        self._steps_arrays: dict[tuple, np.ndarray] = {}
+        self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
         self._aranges: dict[int, np.ndarray] = {}
         #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
         self.counters = np.zeros(3, dtype=np.int64)
@@ -225,15 +225,21 @@ class TablePredictor:
         n_o = len(obstacles)
         every = rows is None
         rows = self._arange(v) if every else np.asarray(rows, dtype=np.int64)
-        status = np.full(v, P_IDLE, dtype=np.int8)
+        status = np.empty(v, dtype=np.int8)
+        status.fill(P_IDLE)
         detail = [""] * v
-        at = np.full((v, len(at_steps), n_o), np.nan)
-        within = np.full((v, int(n_within), n_o), np.nan)
+        n_within = int(n_within)
+        at = np.empty((v, len(at_steps), n_o))
+        at.fill(np.nan)
+        within = np.empty((v, n_within, n_o))
+        within.fill(np.nan)
         key = at_steps if isinstance(at_steps, tuple) else tuple(int(n) for n in at_steps)
-        steps = self._steps_arrays.get(key)
-        if steps is None:
-            steps = self._steps_arrays.setdefault(key, np.array(key, dtype=np.int64))
-        longest = max(int(steps.max()) if steps.size else 0, int(n_within))
+        cached = self._steps_arrays.get(key)
+        if cached is None:
+            array = np.array(key, dtype=np.int64)
+            cached = self._steps_arrays.setdefault(key, (array, int(array.max()) if array.size else 0))
+        steps, longest_at = cached
+        longest = max(longest_at, n_within)
         if longest > self.steps:
             why = f"horizon of {longest} steps beyond the table's {self.steps}"
             status[rows] = P_UNKNOWN
@@ -243,7 +249,6 @@ class TablePredictor:
         if len(rows) == 0:
             return BatchPrediction(at, within, status, detail)
         s = states if every else states[rows]
-        finite = np.isfinite(s).all(axis=1)
         origin, heading, speed = self.forward_model.model.pose(s)
         if measurement_sigma is None:
             sp = np.full(len(rows), float(self.sigma_position))
@@ -259,8 +264,8 @@ class TablePredictor:
         c0, c1 = cells
         why = np.zeros(len(rows), dtype=np.int64)
         numbers = np.zeros((len(rows), 4))
-        _prepare(rows, finite, np.ascontiguousarray(origin[:, 0]), np.ascontiguousarray(origin[:, 1]),
-                 np.ascontiguousarray(heading), np.ascontiguousarray(speed), sp, sv,
+        _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
+                 np.ascontiguousarray(speed), sp, sv,
                  self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
                  self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
                  self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
@@ -376,7 +381,7 @@ def _speed_cell(edges, speed):
 
 
 @njit(cache=True, nogil=True)
-def _prepare(rows, finite, ox, oy, heading, speed, sp, sv, noisy, k_noise, box, verr, edges, speed_cell,
+def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, edges, speed_cell,
              online_fallback, max_online, x0, y0, cs, sn, grow, sine, c0, c1, status, why, numbers):
     """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
 
@@ -385,7 +390,11 @@ def _prepare(rows, finite, ox, oy, heading, speed, sp, sv, noisy, k_noise, box, 
     """
     for j in range(rows.shape[0]):
         r = rows[j]
-        if not finite[j]:
+        finite = True
+        for c in range(s.shape[1]):
+            if not np.isfinite(s[j, c]):
+                finite = False
+        if not finite:
             status[r], why[j] = P_UNKNOWN, _NONFINITE
             continue
         v = speed[j]
@@ -405,7 +414,7 @@ def _prepare(rows, finite, ox, oy, heading, speed, sp, sv, noisy, k_noise, box, 
                 delta = math.asin(error / v)
                 sine[r] = math.sin(min(0.5 * delta * (1 + 1e-12) + 1e-15, 0.5 * math.pi))
                 low, high = v - (error - verr), v + (error - verr)
-        x0[r], y0[r] = ox[j], oy[j]
+        x0[r], y0[r] = origin[j, 0], origin[j, 1]
         cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
         if edges[0] <= low and high <= edges[-1]:
             c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
