@@ -437,6 +437,7 @@ class BatchGridFilter:
         self._ct = isinstance(model, CoordinatedTurn)
         self._omega = np.ascontiguousarray(grid.points[:, 0]) if self._ct else None
         self._coef: dict[float, np.ndarray] = {}
+        self._coef1: dict[float, np.ndarray] = {}          # (1, 4, K) of one dt, for a batch of one
         n = len(model.state_names)
         k = len(grid)
         self.posterior = np.empty((0, k))
@@ -531,7 +532,12 @@ class BatchGridFilter:
         if v == 1:                          # a batch of one: Python floats, the same subtraction as the kernel
             d = float(t[0]) - float(self.anchor_t[0])
             if bool(live[0]) and bool(self.has_anchor[0]) and 0.0 < d <= max_gap:
-                coef, _ = self._coefficients(np.array([d]))
+                coef = self._coef1.get(d)
+                if coef is None:
+                    coef, _ = self._coefficients(np.array([d]))
+                    if len(self._coef1) >= self._COEF_CACHE:
+                        self._coef1.clear()
+                    self._coef1[d] = coef
                 return coef, _ZERO_ROW
             return _NO_COEF, _MINUS_ROW
         with np.errstate(invalid="ignore"):

@@ -142,6 +142,7 @@ class Monitor:
         # the plain filter is asked as its batch of one (GridBayesFilter.update's record is not needed here)
         self._plain = type(self.filter) is GridBayesFilter
         self._t1 = np.empty(1)
+        self._live1 = np.ones(1, dtype=np.bool_)
         self._base = dict(horizons=tuple(self.config.horizons), obstacles=tuple(self.obstacles.names))
         grid_points = getattr(self.predictor, "grid_points", None)
         self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
@@ -239,7 +240,7 @@ class Monitor:
         """:meth:`GridBayesFilter.update` of the plain filter, without its record: ``(status, reason, posterior)``."""
         batch = self.filter.batch
         self._t1[0] = t
-        out = batch.update(self._t1, state[None], noise[None])
+        out = batch.update(self._t1, state[None], noise[None], self._live1)
         code = int(out.event[0])
         reason = "" if code == EV_UPDATED else event_reason(code, float(out.dt[0]), float(out.min_chi2[0]),
                                                             batch.config)
