@@ -12,7 +12,8 @@ best of ``--repeat`` passes, in the same run:
 * ``sampling``: 100 simulations per grid point (the paper's baseline);
 
 then the ratio sampling / reach per tick (target >= 50x) and the reach monitor's time per
-update (target <= 0.1 ms).  Table loading is not timed (done once before).
+update (target <= 0.1 ms), wall clock and CPU time (the thread's; on a shared, loaded machine the wall
+clock also counts time the process waited for the core), and the load average.  Table loading is not timed (done once before).
 """
 
 from __future__ import annotations
@@ -32,16 +33,18 @@ from premonitor.table import TablePredictor, load_table  # noqa: E402
 from premonitor.table.cache import cached_preset_table  # noqa: E402
 
 
-def per_tick(make, track, repeat: int) -> float:
-    """Best seconds per tick of ``make().replay(track)`` over ``repeat`` passes (one warm-up first)."""
+def per_tick(make, track, repeat: int) -> tuple[float, float]:
+    """Best seconds per tick of ``make().replay(track)`` over ``repeat`` passes (one warm-up first): wall
+    clock, and this thread's CPU time (which time spent descheduled on a loaded machine does not inflate)."""
     make().replay(track)
-    best = float("inf")
+    best = cpu = float("inf")
     for _ in range(repeat):
         monitor = make()
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         monitor.replay(track)
         best = min(best, (time.perf_counter() - start) / len(track))
-    return best
+        cpu = min(cpu, (time.thread_time() - start_cpu) / len(track))
+    return best, cpu
 
 
 def main() -> None:
@@ -60,9 +63,12 @@ def main() -> None:
     sampling = per_tick(lambda: build_monitor(obstacles, MonitorSettings(method="sampling")), track, args.repeat)
     print(f"replay of the bundled flight ({len(track)} ticks, {len(obstacles)} obstacles, horizons 2/4/6 s, "
           f"alerts on, one core, best of {args.repeat}):")
-    print(f"  reach ({args.table_preset}): {reach * 1e3:.4f} ms per update (target <= 0.1 ms)")
-    print(f"  sampling (100 per grid point): {sampling * 1e3:.3f} ms per update")
-    print(f"  ratio sampling / reach per tick: {sampling / reach:.1f}x (target >= 50x)")
+    print(f"  reach ({args.table_preset}): {reach[0] * 1e3:.4f} ms per update (target <= 0.1 ms); "
+          f"CPU time {reach[1] * 1e3:.4f} ms")
+    print(f"  sampling (100 per grid point): {sampling[0] * 1e3:.3f} ms per update; CPU time {sampling[1] * 1e3:.3f} ms")
+    print(f"  ratio sampling / reach per tick: {sampling[0] / reach[0]:.1f}x (target >= 50x); "
+          f"CPU time {sampling[1] / reach[1]:.1f}x")
+    print(f"  load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":
