@@ -136,8 +136,8 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, 
         n_v = max(n_e, 1)
         x_lo, y_lo, x_hi, y_hi = bbox[c, r, 0], bbox[c, r, 1], bbox[c, r, 2], bbox[c, r, 3]
         # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
-        # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the first
-        # edge it lies beyond is the likeliest separating edge, so the edge scan starts there
+        # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the edge it
+        # lies farthest beyond is the likeliest separating edge, so the edge scan starts there
         cx = 0.0
         cy = 0.0
         for w in range(n_w):
@@ -145,11 +145,18 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, 
             cy += ob[o, w, 1]
         cx /= n_w
         cy /= n_w
+        # the edge the point lies farthest beyond (distance over the normal's 1-norm), the likeliest to separate
         start = -1
+        farthest = 0.0
         for i in range(n_e):
-            if normals[c, r, i, 0] * cx + normals[c, r, i, 1] * cy > offsets[c, r, i]:
-                start = i
-                break
+            nx = normals[c, r, i, 0]
+            ny = normals[c, r, i, 1]
+            beyond = nx * cx + ny * cy - offsets[c, r, i]
+            if beyond > 0.0:
+                beyond /= abs(nx) + abs(ny)
+                if start < 0 or beyond > farthest:
+                    start = i
+                    farthest = beyond
         if start < 0 and x_lo <= cx <= x_hi and y_lo <= cy <= y_hi:
             out[j] = True
             met = groups[j]
