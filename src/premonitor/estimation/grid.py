@@ -283,6 +283,8 @@ def _ct_front(t, state, sigma, live, max_gap, mismatch_chi2, base, coef, which, 
                 continue
             if d <= max_gap:
                 w = which[i]
+                if w < 0:
+                    raise ValueError("no step coefficients for a row to update")
                 x, vx, y, vy = anchor_state[i, 0], anchor_state[i, 1], anchor_state[i, 2], anchor_state[i, 3]
                 sn, cs, hs, hv = coef[w, 0], coef[w, 1], coef[w, 2], coef[w, 3]
                 low = np.inf
