@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from premonitor.models.ct import CTForwardModel
-from premonitor.reachability.heading import drift_position_support, sup_abs_cos_sin, sup_cos
+from premonitor.reachability.heading import drift_position_support, split_drift_position_support, sup_abs_cos_sin, sup_cos
 
 __all__ = ["CTHeadingForwardModel", "sup_cos", "sup_abs_cos_sin"]
 
@@ -62,6 +62,7 @@ class CTHeadingForwardModel(CTForwardModel):
     drift_program: bool = True
     alpha_cells: int = 8192
     rows_per_drift: int = 16
+    split_program: bool = True
 
     def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
@@ -96,7 +97,19 @@ class CTHeadingForwardModel(CTForwardModel):
         program = drift_position_support(step, low, high, np.asarray(inputs, dtype=float)[:, 0], directions, self.h,
                                          p.turn_rate_drift, p.velocity_disturbance, self.alpha_cells,
                                          self.rows_per_drift)
-        return np.minimum(sector, program)
+        return np.minimum(np.minimum(sector, program), self._split(step, low, high, inputs, directions))
+
+    def _split(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+               directions: np.ndarray) -> np.ndarray:
+        """The program split by the turn rate 5 steps before the end, which couples the initial velocity's and
+        the disturbances' terms (:func:`premonitor.reachability.heading.split_drift_position_support`);
+        ``inf`` without ``split_program``."""
+        p = self.parameters
+        omega0 = np.asarray(inputs, dtype=float)[:, 0]
+        if not self.split_program:
+            return np.full((len(omega0), len(directions)), np.inf)
+        return split_drift_position_support(step, low, high, omega0, directions, self.h, p.turn_rate_drift,
+                                            p.velocity_disturbance)
 
     def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                        directions: np.ndarray) -> np.ndarray:
@@ -272,7 +285,8 @@ class CTHeadingForwardModel(CTForwardModel):
             return sector
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        return [np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h, p.turn_rate_drift,
-                                                             p.velocity_disturbance, self.alpha_cells,
-                                                             self.rows_per_drift))
+        return [np.minimum(np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h,
+                                                                        p.turn_rate_drift, p.velocity_disturbance,
+                                                                        self.alpha_cells, self.rows_per_drift)),
+                           self._split(k, low, high, inputs, directions))
                 for k in range(steps)]

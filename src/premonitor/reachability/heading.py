@@ -308,3 +308,219 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     total = total + 1e-9 * scale
     return np.where(inside[:, None] & np.isfinite(total), total, np.inf)
 
+
+
+def _layer(prev: np.ndarray, reward: np.ndarray, start: np.ndarray, span: int, K: int, lo: int, hi: int,
+           fill: float) -> np.ndarray:
+    """One step of the cell program for rows ``lo .. hi - 1`` (others ``fill``); successor rows beyond the
+    table count as ``+inf``.  Same arithmetic and rounding pad as :func:`_run_dp`."""
+    n_rows, M = prev.shape
+    cur = np.full_like(prev, fill)
+    lo, hi = max(lo, 0), min(hi, n_rows)
+    if hi <= lo:
+        return cur
+    n_b = hi - lo
+    src = np.full((n_b + 2 * K, M), np.inf)
+    a, b = lo - K, hi + K
+    src[max(a, 0) - a: min(b, n_rows) - a] = prev[max(a, 0):min(b, n_rows)]
+    best = _row_window_max(src, K)[K:K + n_b]
+    e = np.concatenate([best, best, best[:, :span]], axis=1)
+    win = e[:, : 2 * M].copy()
+    for t in range(1, span):
+        np.maximum(win, e[:, t:t + 2 * M], out=win)
+    for k in range(lo, hi):
+        np.add(reward[k], win[k - lo, start[k]:start[k] + M], out=cur[k])
+    band = cur[lo:hi]
+    band += 1e-13 + 1e-15 * np.abs(np.where(np.isfinite(band), band, 0.0))
+    return cur
+
+
+class SplitTurnDriftSupport:
+    """The program of :class:`TurnDriftSupport` split by the turn rate ``split_layers`` steps before the end.
+
+    For each group ``g`` of ``group_rows`` consecutive turn-rate rows (the groups cover every row),
+    ``column(g, r)[j, k]`` bounds ``sup Phi_r(alpha, Omega)`` over the paths from ``(alpha, Omega)``
+    (``alpha`` within ``1e-9`` of ``angles[j]``, ``Omega`` in row ``k``) whose turn rate ``r - split_layers``
+    steps later lies in group ``g`` (``-inf``: no such path), for ``r > split_layers``; ``full`` holds the
+    unsplit columns, as :attr:`TurnDriftSupport.columns`.  Layer ``split_layers`` is the unsplit program
+    with the rows outside the group set to ``-inf``; the later layers follow the same cell recursion (a path
+    of the class passes only through cells whose values bound the class), so by induction every value is an
+    upper bound over its class, and the classes of one start cover all its paths.
+    """
+
+    def __init__(self, h: float, drift: float, omega_max: float, layers: int, angles, split_layers: int,
+                 group_rows: int, alpha_cells: int = 2048, rows_per_drift: int = 4,
+                 omega_query: float | None = None) -> None:
+        omega_query = omega_max if omega_query is None else float(omega_query)
+        if not (h > 0 and drift > 0 and omega_max >= 0 and 1 <= split_layers < layers and group_rows >= 1):
+            raise ValueError("need h > 0, drift > 0, omega_max >= 0, 1 <= split_layers < layers, group_rows >= 1")
+        if h * (omega_max + drift) >= math.pi:
+            raise ValueError("a step's turn must stay below pi")
+        K = int(rows_per_drift)
+        dO = float(np.nextafter(drift / K, np.inf))
+        while Fraction(dO) * K < Fraction(float(drift)):
+            dO = float(np.nextafter(dO, np.inf))
+        self.h, self.drift, self.layers, self.split_layers, self.K, self.dO = float(h), float(drift), int(layers), \
+            int(split_layers), K, dO
+        half_rows = int(math.ceil(omega_max / dO)) + 1
+        self.k0, n_rows, M = half_rows, 2 * half_rows, int(alpha_cells)
+        dA = _TWO_PI / M
+        self.angles = np.mod(np.asarray(angles, dtype=float).ravel(), _TWO_PI)
+        o_lo, o_hi = _rows(n_rows, half_rows, dO)
+        self.omega_low, self.omega_high = o_lo, o_hi
+        q_lo, q_hi = _query_cells(self.angles, dA, M)
+        reward = _reward(h, M, o_lo, o_hi)
+        s_lo = np.floor(h * o_lo / dA - 1e-7).astype(np.int64)
+        s_hi = 1 + np.floor(h * o_hi / dA + 1e-7).astype(np.int64)
+        span = int((s_hi - s_lo).max()) + 1
+        start = np.mod(s_lo, M)
+
+        def at(cur):
+            return np.maximum(cur[:, q_lo], cur[:, q_hi]).T
+
+        full = np.zeros((self.layers + 1, len(q_lo), n_rows))
+        cur = reward
+        full[1] = at(cur)
+        for r in range(2, self.layers + 1):
+            cur = _layer(cur, reward, start, span, K, 0, n_rows, np.inf)
+            full[r] = at(cur)
+            if r == self.split_layers:
+                split = cur
+        if self.split_layers == 1:
+            split = reward
+        self.full = full
+        G = int(group_rows)
+        self.group_starts = np.arange(0, n_rows, G)
+        self.group_ends = np.minimum(self.group_starts + G, n_rows)
+        reach_all = (self.layers - self.split_layers) * K
+        # group g's values are -inf outside rows [g0 - reach, g1 + reach): only that band is stored
+        self.band_starts = np.maximum(self.group_starts - reach_all, 0)
+        self.band_ends = np.minimum(self.group_ends + reach_all, n_rows)
+        self._bands = []
+        # groups no path from |Omega| <= omega_query reaches within layers - split_layers steps are not computed
+        # (their columns are +inf: no bound, never unsound)
+        limit = omega_query + (self.layers - self.split_layers + 1) * drift
+        self.computed = (o_hi[self.group_starts] >= -limit) & (o_lo[self.group_ends - 1] <= limit)
+        for g0, g1, b0, b1, c in zip(self.group_starts, self.group_ends, self.band_starts, self.band_ends,
+                                     self.computed):
+            if not c:
+                self._bands.append(None)
+                continue
+            cur = np.full_like(split, -np.inf)
+            cur[g0:g1] = split[g0:g1]
+            band = np.empty((self.layers - self.split_layers + 1, len(q_lo), b1 - b0))
+            band[0] = at(cur)[:, b0:b1]
+            for r in range(self.split_layers + 1, self.layers + 1):
+                reach = (r - self.split_layers) * K
+                cur = _layer(cur, reward, start, span, K, g0 - reach, g1 + reach, -np.inf)
+                band[r - self.split_layers] = at(cur)[:, b0:b1]
+            self._bands.append(band)
+
+    def column(self, group: int, r: int) -> np.ndarray:
+        """``(n_angles, n_rows)``: the bounds over the paths of class ``group`` after ``r >= split_layers`` steps."""
+        if not self.split_layers <= r <= self.layers:
+            raise ValueError("r must be in split_layers .. layers")
+        if not self.computed[group]:
+            return np.full((len(self.angles), self.full.shape[2]), np.inf)
+        out = np.full((len(self.angles), self.full.shape[2]), -np.inf)
+        out[:, self.band_starts[group]:self.band_ends[group]] = self._bands[group][r - self.split_layers]
+        return out
+
+    def rows(self, omega_low, omega_high):
+        """As :meth:`TurnDriftSupport.rows`."""
+        n = self.full.shape[2]
+        k_lo = np.floor(np.asarray(omega_low, dtype=float) / self.dO - 1e-7).astype(np.int64) + self.k0
+        k_hi = np.floor(np.asarray(omega_high, dtype=float) / self.dO + 1e-7).astype(np.int64) + self.k0
+        return np.clip(k_lo, -1, n), np.clip(k_hi, -1, n)
+
+
+@lru_cache(maxsize=4)
+def _cached_split(h, drift, omega_max, layers, angles, split_layers, group_rows, alpha_cells, rows_per_drift):
+    return SplitTurnDriftSupport(h, drift, omega_max, layers, np.frombuffer(angles), split_layers, group_rows,
+                                 alpha_cells, rows_per_drift, omega_query=omega_max - 17 * drift)
+
+
+def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0: np.ndarray,
+                                 directions: np.ndarray, h: float, drift: float, velocity_disturbance: float,
+                                 split_layers: int = 5, group_rows: int = 4, alpha_cells: int = 2048,
+                                 rows_per_drift: int = 4) -> np.ndarray:
+    """:func:`drift_position_support` with the terms coupled through the turn rate at one time.
+
+    With ``n = step + 1 > split_layers`` steps, the turn sequences are split into classes by the group
+    of rows holding ``Omega_t``, ``t = n - split_layers``.  Within a class every term is bounded by its
+    supremum over the class (:class:`SplitTurnDriftSupport`): the initial velocity's and the disturbances
+    ``w_j``, ``j < t`` (their paths pass time ``t``), by the split columns; ``w_j``, ``j >= t``, by the
+    unsplit columns over the rows within ``(j - t) drift`` of the group.  The bound is the largest class
+    sum (a sup of sums is at most the largest class's sum of sups), padded like
+    :func:`drift_position_support`; ``inf`` where ``n <= split_layers`` or beyond the table.
+    """
+    n = int(step) + 1
+    d = np.asarray(directions, dtype=float)
+    B = len(np.asarray(omega0).ravel())
+    if n <= split_layers:
+        return np.full((B, len(d)), np.inf)
+    theta = np.arctan2(d[:, 1], d[:, 0])
+    D = len(theta)
+    offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
+    angles = np.ascontiguousarray((offsets[None, :] - theta[:, None]).ravel())
+    omega0 = np.asarray(omega0, dtype=float).ravel()
+    W = float(velocity_disturbance)
+    omega_max = math.ceil((float(np.max(np.abs(omega0))) + 17 * drift) / 0.05 + 1e-9) * 0.05
+    layers = max(16, n)
+    s = _cached_split(float(h), float(drift), float(omega_max), layers, angles.tobytes(), int(split_layers),
+                      int(group_rows), int(alpha_cells), int(rows_per_drift))
+    n_rows = s.full.shape[2]
+    k_lo, k_hi = s.rows(omega0, omega0)
+    inside = (k_lo >= 0) & (k_hi < n_rows) & (low[:, 1] >= 0)
+    k_lo, k_hi = np.clip(k_lo, 0, n_rows - 1), np.clip(k_hi, 0, n_rows - 1)
+    t = n - int(split_layers)
+    K = s.K
+
+    def at(values):   # (n_angles, n_rows) -> (B, D, 7)
+        v = np.maximum(values[:, k_lo], values[:, k_hi])
+        return v.T.reshape(-1, D, 7)
+
+    vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
+    vy_lo, vy_hi = low[:, 3:4], high[:, 3:4]
+    px = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
+    py = np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
+    best = np.full((B, D), -np.inf)
+    g_lo = s.omega_low[s.group_starts] - t * drift - 1e-9        # Omega_0 that can reach group g by time t
+    g_hi = s.omega_high[s.group_ends - 1] + t * drift + 1e-9
+    for g in range(len(s.group_starts)):
+        if not np.any((omega0 >= g_lo[g]) & (omega0 <= g_hi[g])):
+            continue                               # no start reaches the group (the program would give -inf)
+        main = at(s.column(g, n))
+        A, Bp, Bm = main[..., 0], main[..., 1], main[..., 2]
+        in_class = A > -np.inf                     # the class has paths from this start
+        if not in_class.any():
+            continue
+        with np.errstate(invalid="ignore"):        # -inf classes give nan here; they are masked below
+            total = np.maximum(vx_lo * A, vx_hi * A)
+            cand = [np.where(vy >= 0, vy * Bp, -vy * Bm)
+                    for vy in (vy_lo, vy_hi, np.where((vy_lo <= 0) & (vy_hi >= 0), 0.0, vy_lo))]
+            total = total + np.maximum(np.maximum(cand[0], cand[1]), cand[2])
+        fin = lambda x: np.where(np.isfinite(x), np.abs(x), 0.0)   # noqa: E731
+        scale = np.abs(vx_hi) * fin(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (fin(Bp) + fin(Bm))
+        if W > 0:
+            for j in range(1, n):
+                if j < t:                                              # Omega_j within j drift of Omega_0
+                    c = s.column(g, n - j).reshape(D, 7, n_rows)[:, 3:].max(axis=1)          # (D, n_rows)
+                    c = maximum_filter1d(c, size=2 * j * K + 1, axis=1, mode="constant", cval=np.inf)
+                    w = np.maximum(c[:, k_lo], c[:, k_hi]).T                       # (B, D)
+                else:
+                    reach = (j - t) * K
+                    r0, r1 = s.group_starts[g] - reach, s.group_ends[g] + reach   # rows [r0, r1)
+                    c = s.full[n - j]
+                    if r0 < 0 or r1 > n_rows:
+                        w = np.full((B, D), np.inf)
+                    else:
+                        wa = c[:, r0:r1].max(axis=1).reshape(D, 7)[:, 3:].max(axis=1)   # (D,)
+                        w = np.broadcast_to(wa, (B, D))
+                total = total + W * math.sqrt(2.0) * w
+                scale = scale + W * math.sqrt(2.0) * fin(w)
+        total = total + px + py
+        scale = scale + np.abs(px) + np.abs(py) + 1.0
+        total = total + 1e-9 * scale
+        best = np.maximum(best, np.where(in_class, total, -np.inf))
+    return np.where(inside[:, None] & ~np.isnan(best), best, np.inf)
