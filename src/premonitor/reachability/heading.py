@@ -476,9 +476,8 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     t = n - int(split_layers)
     K = s.K
 
-    def at(values):   # (n_angles, n_rows) -> (B, D, 7)
-        v = np.maximum(values[:, k_lo], values[:, k_hi])
-        return v.T.reshape(-1, D, 7)
+    def at(values):   # (m, n_rows) -> (B, m), the larger of the two rows of each omega0 (either bounds it)
+        return np.maximum(values[:, k_lo], values[:, k_hi]).T
 
     vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
     vy_lo, vy_hi = low[:, 3:4], high[:, 3:4]
@@ -490,8 +489,8 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     for g in range(len(s.group_starts)):
         if not np.any((omega0 >= g_lo[g]) & (omega0 <= g_hi[g])):
             continue                               # no start reaches the group (the program would give -inf)
-        main = at(s.column(g, n))
-        A, Bp, Bm = main[..., 0], main[..., 1], main[..., 2]
+        main, dist, dist_scale = _class_terms(s, g, n, D, W)
+        A, Bp, Bm = at(main[0]), at(main[1]), at(main[2])
         in_class = A > -np.inf                     # the class has paths from this start
         if not in_class.any():
             continue
@@ -500,27 +499,46 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
             cand = [np.where(vy >= 0, vy * Bp, -vy * Bm)
                     for vy in (vy_lo, vy_hi, np.where((vy_lo <= 0) & (vy_hi >= 0), 0.0, vy_lo))]
             total = total + np.maximum(np.maximum(cand[0], cand[1]), cand[2])
-        fin = lambda x: np.where(np.isfinite(x), np.abs(x), 0.0)   # noqa: E731
-        scale = np.abs(vx_hi) * fin(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (fin(Bp) + fin(Bm))
-        if W > 0:
-            for j in range(1, n):
-                if j < t:                                              # Omega_j within j drift of Omega_0
-                    c = s.column(g, n - j).reshape(D, 7, n_rows)[:, 3:].max(axis=1)          # (D, n_rows)
-                    c = maximum_filter1d(c, size=2 * j * K + 1, axis=1, mode="constant", cval=np.inf)
-                    w = np.maximum(c[:, k_lo], c[:, k_hi]).T                       # (B, D)
-                else:
-                    reach = (j - t) * K
-                    r0, r1 = s.group_starts[g] - reach, s.group_ends[g] + reach   # rows [r0, r1)
-                    c = s.full[n - j]
-                    if r0 < 0 or r1 > n_rows:
-                        w = np.full((B, D), np.inf)
-                    else:
-                        wa = c[:, r0:r1].max(axis=1).reshape(D, 7)[:, 3:].max(axis=1)   # (D,)
-                        w = np.broadcast_to(wa, (B, D))
-                total = total + W * math.sqrt(2.0) * w
-                scale = scale + W * math.sqrt(2.0) * fin(w)
-        total = total + px + py
-        scale = scale + np.abs(px) + np.abs(py) + 1.0
-        total = total + 1e-9 * scale
+            scale = np.abs(vx_hi) * _fin(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (_fin(Bp) + _fin(Bm))
+            total = total + at(dist) + px + py
+            scale = scale + at(dist_scale) + np.abs(px) + np.abs(py) + 1.0
+            total = total + 1e-9 * scale
         best = np.maximum(best, np.where(in_class, total, -np.inf))
     return np.where(inside[:, None] & ~np.isnan(best), best, np.inf)
+
+
+def _fin(x: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(x), np.abs(x), 0.0)
+
+
+def _class_terms(s: SplitTurnDriftSupport, g: int, n: int, D: int, W: float):
+    """Class ``g``'s cell-independent parts for ``n`` steps (cached on ``s``): the initial velocity's three
+    columns ``(3, D, n_rows)`` and the disturbances' summed bound ``W sqrt 2 sum_j`` with its magnitude
+    ``(D, n_rows)``, ``w_j``, ``j < t``, over ``Omega_j`` within ``j`` drift of the start row, ``j >= t``
+    over the rows within ``(j - t)`` drift of the group (:func:`split_drift_position_support`)."""
+    cache = s.__dict__.setdefault("_terms", {})
+    key = (g, n, D, W)
+    if key in cache:
+        return cache[key]
+    n_rows = s.full.shape[2]
+    K, t = s.K, n - s.split_layers
+    main = s.column(g, n).reshape(D, 7, n_rows)[:, :3].transpose(1, 0, 2).copy()
+    dist = np.zeros((D, n_rows))
+    dist_scale = np.zeros((D, n_rows))
+    if W > 0:
+        for j in range(1, n):
+            if j < t:
+                c = s.column(g, n - j).reshape(D, 7, n_rows)[:, 3:].max(axis=1)          # (D, n_rows)
+                w = maximum_filter1d(c, size=2 * j * K + 1, axis=1, mode="constant", cval=np.inf)
+            else:
+                reach = (j - t) * K
+                r0, r1 = s.group_starts[g] - reach, s.group_ends[g] + reach   # rows [r0, r1)
+                if r0 < 0 or r1 > n_rows:
+                    w = np.full((D, 1), np.inf)
+                else:
+                    w = s.full[n - j][:, r0:r1].max(axis=1).reshape(D, 7)[:, 3:].max(axis=1)[:, None]
+            with np.errstate(invalid="ignore"):
+                dist = dist + W * math.sqrt(2.0) * w
+            dist_scale = dist_scale + W * math.sqrt(2.0) * _fin(w)
+    cache[key] = (main, dist, dist_scale)
+    return cache[key]
