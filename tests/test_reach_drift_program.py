@@ -10,7 +10,8 @@ import pytest
 from premonitor.models import NUMPY_OPS, CTForwardModel
 from premonitor.models.ctheading import CTHeadingForwardModel
 from premonitor.reachability.extremes import ct_extreme_points, drift_sequences
-from premonitor.reachability.heading import TurnDriftSupport, drift_position_support
+from premonitor.reachability.heading import (SplitTurnDriftSupport, TurnDriftSupport, drift_position_support,
+                                            split_drift_position_support)
 from premonitor.reachability.support import directions
 from test_reach_sim import simulate
 
@@ -130,3 +131,71 @@ def test_batched_hook_matches_the_per_step_bounds():
     for k in (0, 6, 14):
         assert np.array_equal(sector[k], fm.sector_support(k, low, high, u0, dirs))
         assert np.array_equal(batched[k], fm.position_support(k, low, high, u0, dirs))
+
+
+# --- the program split by the turn rate split_layers steps before the end (couples the terms) ---
+
+def _paths(omega0, drifts):
+    """Turn rates ``Omega_0 .. Omega_{r-1}`` of each sequence (``(S, r)``) and its exact path sums at angle 0."""
+    S, r = drifts.shape
+    return omega0[:, None] + DRIFT * np.concatenate([np.zeros((S, 1)), np.cumsum(drifts, axis=1)[:, :-1]], axis=1)
+
+
+def test_split_classes_bound_their_sampled_paths_and_are_close():
+    angles = np.array([0.0, 1.0, -2.5])
+    s = SplitTurnDriftSupport(H, DRIFT, 1.0, 7, angles, split_layers=3, group_rows=3, alpha_cells=1024,
+                              rows_per_drift=4)
+    rng = np.random.default_rng(5)
+    S = 3000
+
+    def group_of(omega):   # the group of the (lower) row holding omega; on a row edge both rows hold it
+        return np.searchsorted(s.group_starts, s.rows(omega, omega)[0], side="right") - 1
+
+    for r in (4, 7):
+        k = rng.integers(s.k0 - 30, s.k0 + 30, S)
+        omega0 = s.omega_low[k] + rng.uniform(0, 1, S) * (s.omega_high[k] - s.omega_low[k])
+        u = rng.uniform(-1, 1, (S, r))
+        u[: S // 2] = np.sign(u[: S // 2])
+        g_of = group_of(_paths(omega0, u)[:, r - 3])      # the class: Omega_t, t = r - split_layers steps on
+        for j, alpha in enumerate(angles):
+            sums = _path_sums(np.full(S, alpha), omega0, u)
+            assert np.all(sums <= s.full[r, j, k])
+            own = np.array([s.column(g, r)[j, kk] for g, kk in zip(g_of, k)])
+            assert np.all(sums <= own), (r, alpha, (sums - own).max())
+        # close: from one start, each well-sampled class's bound is within 0.05 m per step of its best path
+        mid = s.k0 + 5
+        om = np.full(S, 0.5 * (s.omega_low[mid] + s.omega_high[mid]))
+        g_mid = group_of(_paths(om, u)[:, r - 3])
+        sums = _path_sums(np.zeros(S), om, u)
+        checked = 0
+        for g in np.unique(g_mid):
+            if np.sum(g_mid == g) >= 50:
+                assert s.column(g, r)[0, mid] - sums[g_mid == g].max() < 0.05 * r, (r, g)
+                checked += 1
+        assert checked >= 2
+    # a class that no path from the start reaches is -inf (4 steps, split 1 step on: rows within K of the start)
+    far = group_of(np.array([s.omega_low[s.k0 + 20]]))[0]
+    assert s.column(far, 4)[0, s.k0] == -np.inf and s.column(group_of(np.array([s.omega_low[s.k0]]))[0], 4)[0, s.k0] > 0
+
+
+def test_split_position_bound_contains_extremes_and_random_and_is_tighter(reached):
+    dirs, ext = reached
+    fm = CTHeadingForwardModel()
+    low = np.array([fm.initial_box(v, v + 0.1)[0] for v, _ in CELLS])
+    high = np.array([fm.initial_box(v, v + 0.1)[1] for v, _ in CELLS])
+    omega0 = np.array([om for _, om in CELLS])
+    assert np.all(np.isinf(split_drift_position_support(4, low, high, omega0, dirs, H, DRIFT, W)))   # n <= 5
+    for k in (7, 14):
+        bound = split_drift_position_support(k, low, high, omega0, dirs, H, DRIFT, W)
+        assert np.all(np.isfinite(bound))
+        rng = np.random.default_rng(100 + k)
+        pos, _ = simulate(fm, low, high, omega0[:, None], k + 1, H, 2000, rng)
+        for b in range(len(CELLS)):
+            pts = np.concatenate([ext[b][k], pos[k, b]])
+            assert np.all(pts @ dirs.T <= bound[b]), (CELLS[b], k)
+        reach = np.array([(ext[b][k] @ dirs.T).max(axis=0) for b in range(len(CELLS))])
+        extent = reach + np.roll(reach, dirs.shape[0] // 2, axis=1)
+        assert np.any(reach > bound - 0.03 * extent)                   # shrunk by 3 %: fails somewhere
+    # the slow, hard-turning cell (v 2, Omega0 -0.6) at step 15: the coupling takes metres off the unsplit program
+    unsplit = drift_position_support(14, low, high, omega0, dirs, H, DRIFT, W)
+    assert np.max(unsplit[2] - bound[2]) > 2.0
