@@ -8,7 +8,10 @@ sin/cos over the +-1.1 rad heading spread of step 15; these bounds follow it.
 ``position_support`` is the smaller of the sector bound derived below
 (:meth:`CTHeadingForwardModel.sector_support`, steps taken independently) and the dynamic
 program over (heading, turn rate) of :mod:`premonitor.reachability.heading`, which couples
-the steps (``drift_program=False`` leaves the sector bound alone).
+the steps (``drift_program=False`` leaves the sector bound alone), and, with ``split_program``,
+that program split by the turn rate 5 steps before the end
+(:func:`premonitor.reachability.heading.split_drift_position_support`), which couples the initial
+velocity's term with the disturbances' terms.
 
 Derivation (body frame of the measurement, ``R(phi)`` the rotation, ``a_n`` the turn of
 step ``n``, ``psi_n = a_1 + ... + a_n``, ``w_j`` the velocity disturbance added after step
@@ -88,8 +91,9 @@ class CTHeadingForwardModel(CTForwardModel):
     def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                          directions: np.ndarray) -> np.ndarray:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``:
-        the smaller of the heading-sector bound (:meth:`sector_support`) and, with ``drift_program``, the
-        turn-drift dynamic program (:func:`premonitor.reachability.heading.drift_position_support`)."""
+        the smallest of the heading-sector bound (:meth:`sector_support`) and, with ``drift_program``, the
+        turn-drift dynamic program (:func:`premonitor.reachability.heading.drift_position_support`) and, with
+        ``split_program``, its split by the turn rate (:meth:`_split`)."""
         sector = self.sector_support(step, low, high, inputs, directions)
         if not self.drift_program or self.parameters.turn_rate_drift <= 0:
             return sector

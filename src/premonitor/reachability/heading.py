@@ -32,6 +32,10 @@ only: a heading blur of about ``2 dA + h dO`` per step, i.e. at the defaults
 (``alpha_cells`` 8192, 16 rows per drift) ``Phi_15`` is at most about 0.12 m per 1 m/s of
 speed above the exact value (measured: ``benchmarks/bench_reach_tightness.py``).
 
+:class:`SplitTurnDriftSupport` splits the paths by the turn rate a few steps before the end, so
+that :func:`split_drift_position_support` can bound the terms of the CT model's position jointly
+per class (the largest class sum), not each over all paths.
+
 Only the columns (all rows, every layer) at the query angles are kept.  The whole DP costs
 about a second per 8192 x 1000 cells and 15 layers; results are cached per process.
 """
