@@ -199,3 +199,18 @@ def test_split_position_bound_contains_extremes_and_random_and_is_tighter(reache
     # the slow, hard-turning cell (v 2, Omega0 -0.6) at step 15: the coupling takes metres off the unsplit program
     unsplit = drift_position_support(14, low, high, omega0, dirs, H, DRIFT, W)
     assert np.max(unsplit[2] - bound[2]) > 2.0
+
+
+def test_model_cap_is_the_smallest_of_its_bounds():
+    fm = CTHeadingForwardModel()
+    dirs = directions(24)
+    low, high = fm.initial_box(2.0, 2.1)
+    u0 = np.array([[0.54]])
+    cap = fm.position_support(14, low[None], high[None], u0, dirs)
+    bounds = [fm.sector_support(14, low[None], high[None], u0, dirs),
+              drift_position_support(14, low[None], high[None], u0[:, 0], dirs, H, DRIFT, W)]
+    bounds += [split_drift_position_support(14, low[None], high[None], u0[:, 0], dirs, H, DRIFT, W, split_layers=s)
+               for s in fm.split_layers]
+    assert np.array_equal(cap, np.minimum.reduce(bounds))
+    # each split helps somewhere here: no one of them alone gives the cap
+    assert all(np.any(b > cap) for b in bounds[2:])

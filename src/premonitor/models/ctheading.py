@@ -9,7 +9,7 @@ sin/cos over the +-1.1 rad heading spread of step 15; these bounds follow it.
 (:meth:`CTHeadingForwardModel.sector_support`, steps taken independently) and the dynamic
 program over (heading, turn rate) of :mod:`premonitor.reachability.heading`, which couples
 the steps (``drift_program=False`` leaves the sector bound alone), and, with ``split_program``,
-that program split by the turn rate 5 steps before the end
+that program split by the turn rate 3, 5 or 8 steps before the end (the smallest)
 (:func:`premonitor.reachability.heading.split_drift_position_support`), which couples the initial
 velocity's term with the disturbances' terms.
 
@@ -66,6 +66,7 @@ class CTHeadingForwardModel(CTForwardModel):
     alpha_cells: int = 8192
     rows_per_drift: int = 16
     split_program: bool = True
+    split_layers: tuple[int, ...] = (3, 5, 8)
 
     def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
@@ -105,15 +106,18 @@ class CTHeadingForwardModel(CTForwardModel):
 
     def _split(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                directions: np.ndarray) -> np.ndarray:
-        """The program split by the turn rate 5 steps before the end, which couples the initial velocity's and
-        the disturbances' terms (:func:`premonitor.reachability.heading.split_drift_position_support`);
-        ``inf`` without ``split_program``."""
+        """The smallest of the programs split by the turn rate ``split_layers`` steps before the end, which couple
+        the initial velocity's and the disturbances' terms
+        (:func:`premonitor.reachability.heading.split_drift_position_support`); ``inf`` without ``split_program``."""
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        if not self.split_program:
-            return np.full((len(omega0), len(directions)), np.inf)
-        return split_drift_position_support(step, low, high, omega0, directions, self.h, p.turn_rate_drift,
-                                            p.velocity_disturbance)
+        out = np.full((len(omega0), len(directions)), np.inf)
+        if self.split_program:
+            for layers in self.split_layers:
+                out = np.minimum(out, split_drift_position_support(step, low, high, omega0, directions, self.h,
+                                                                   p.turn_rate_drift, p.velocity_disturbance,
+                                                                   split_layers=int(layers)))
+        return out
 
     def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                        directions: np.ndarray) -> np.ndarray:

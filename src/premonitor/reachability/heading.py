@@ -438,7 +438,7 @@ class SplitTurnDriftSupport:
         return np.clip(k_lo, -1, n), np.clip(k_hi, -1, n)
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=6)
 def _cached_split(h, drift, omega_max, layers, angles, split_layers, group_rows, alpha_cells, rows_per_drift):
     return SplitTurnDriftSupport(h, drift, omega_max, layers, np.frombuffer(angles), split_layers, group_rows,
                                  alpha_cells, rows_per_drift, omega_query=omega_max - 17 * drift)
