@@ -470,7 +470,7 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     omega0 = np.asarray(omega0, dtype=float).ravel()
     W = float(velocity_disturbance)
     omega_max = math.ceil((float(np.max(np.abs(omega0))) + 17 * drift) / 0.05 + 1e-9) * 0.05
-    layers = max(16, n)
+    layers = max(15, n)
     s = _cached_split(float(h), float(drift), float(omega_max), layers, angles.tobytes(), int(split_layers),
                       int(group_rows), int(alpha_cells), int(rows_per_drift))
     n_rows = s.full.shape[2]
