@@ -8,7 +8,10 @@ sin/cos over the +-1.1 rad heading spread of step 15; these bounds follow it.
 ``position_support`` is the smaller of the sector bound derived below
 (:meth:`CTHeadingForwardModel.sector_support`, steps taken independently) and the dynamic
 program over (heading, turn rate) of :mod:`premonitor.reachability.heading`, which couples
-the steps (``drift_program=False`` leaves the sector bound alone).
+the steps (``drift_program=False`` leaves the sector bound alone), and, with ``split_program``,
+that program split by the turn rate 3, 5 or 8 steps before the end (the smallest)
+(:func:`premonitor.reachability.heading.split_drift_position_support`), which couples the initial
+velocity's term with the disturbances' terms.
 
 Derivation (body frame of the measurement, ``R(phi)`` the rotation, ``a_n`` the turn of
 step ``n``, ``psi_n = a_1 + ... + a_n``, ``w_j`` the velocity disturbance added after step
@@ -44,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from premonitor.models.ct import CTForwardModel
-from premonitor.reachability.heading import drift_position_support, sup_abs_cos_sin, sup_cos
+from premonitor.reachability.heading import drift_position_support, split_drift_position_support, sup_abs_cos_sin, sup_cos
 
 __all__ = ["CTHeadingForwardModel", "sup_cos", "sup_abs_cos_sin"]
 
@@ -62,6 +65,8 @@ class CTHeadingForwardModel(CTForwardModel):
     drift_program: bool = True
     alpha_cells: int = 8192
     rows_per_drift: int = 16
+    split_program: bool = True
+    split_layers: tuple[int, ...] = (3, 5, 8)
 
     def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
@@ -87,8 +92,9 @@ class CTHeadingForwardModel(CTForwardModel):
     def position_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                          directions: np.ndarray) -> np.ndarray:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``:
-        the smaller of the heading-sector bound (:meth:`sector_support`) and, with ``drift_program``, the
-        turn-drift dynamic program (:func:`premonitor.reachability.heading.drift_position_support`)."""
+        the smallest of the heading-sector bound (:meth:`sector_support`) and, with ``drift_program``, the
+        turn-drift dynamic program (:func:`premonitor.reachability.heading.drift_position_support`) and, with
+        ``split_program``, its split by the turn rate (:meth:`_split`)."""
         sector = self.sector_support(step, low, high, inputs, directions)
         if not self.drift_program or self.parameters.turn_rate_drift <= 0:
             return sector
@@ -96,7 +102,22 @@ class CTHeadingForwardModel(CTForwardModel):
         program = drift_position_support(step, low, high, np.asarray(inputs, dtype=float)[:, 0], directions, self.h,
                                          p.turn_rate_drift, p.velocity_disturbance, self.alpha_cells,
                                          self.rows_per_drift)
-        return np.minimum(sector, program)
+        return np.minimum(np.minimum(sector, program), self._split(step, low, high, inputs, directions))
+
+    def _split(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+               directions: np.ndarray) -> np.ndarray:
+        """The smallest of the programs split by the turn rate ``split_layers`` steps before the end, which couple
+        the initial velocity's and the disturbances' terms
+        (:func:`premonitor.reachability.heading.split_drift_position_support`); ``inf`` without ``split_program``."""
+        p = self.parameters
+        omega0 = np.asarray(inputs, dtype=float)[:, 0]
+        out = np.full((len(omega0), len(directions)), np.inf)
+        if self.split_program:
+            for layers in self.split_layers:
+                out = np.minimum(out, split_drift_position_support(step, low, high, omega0, directions, self.h,
+                                                                   p.turn_rate_drift, p.velocity_disturbance,
+                                                                   split_layers=int(layers)))
+        return out
 
     def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                        directions: np.ndarray) -> np.ndarray:
@@ -272,7 +293,8 @@ class CTHeadingForwardModel(CTForwardModel):
             return sector
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        return [np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h, p.turn_rate_drift,
-                                                             p.velocity_disturbance, self.alpha_cells,
-                                                             self.rows_per_drift))
+        return [np.minimum(np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h,
+                                                                        p.turn_rate_drift, p.velocity_disturbance,
+                                                                        self.alpha_cells, self.rows_per_drift)),
+                           self._split(k, low, high, inputs, directions))
                 for k in range(steps)]
