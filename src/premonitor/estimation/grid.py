@@ -185,49 +185,60 @@ class BatchUpdate:
 
 
 @njit(cache=True, nogil=True)
+def _row_event(i, t, state, sigma, live, max_gap, dt, anchor_t, has_anchor):
+    """Row ``i``'s event before any Bayes step (writes ``dt[i]``); EV_UPDATED is provisional."""
+    dt[i] = np.nan
+    if not live[i]:
+        return EV_IDLE
+    ok = np.isfinite(t[i])
+    for j in range(state.shape[1]):
+        if not (np.isfinite(state[i, j]) and np.isfinite(sigma[i, j]) and sigma[i, j] > 0):
+            ok = False
+    if not ok:
+        return EV_NONFINITE
+    if not has_anchor[i]:
+        return EV_STARTED
+    d = t[i] - anchor_t[i]
+    dt[i] = d
+    if d <= 0:
+        return EV_NOT_LATER
+    if d <= max_gap:
+        return EV_UPDATED
+    return EV_GAP
+
+
+@njit(cache=True, nogil=True)
+def _restart_row(i, t, state, base, posterior, prior, anchor_t, anchor_state, has_anchor):
+    """Row ``i`` restarts from ``base`` with this measurement as its anchor."""
+    for k in range(base.shape[0]):
+        posterior[i, k] = base[k]
+        prior[i, k] = base[k]
+    anchor_t[i] = t[i]
+    for j in range(state.shape[1]):
+        anchor_state[i, j] = state[i, j]
+    has_anchor[i] = True
+
+
+@njit(cache=True, nogil=True)
 def _classify(t, state, sigma, live, max_gap, base, event, dt, posterior, prior, anchor_t, anchor_state, has_anchor):
     """Events that need no Bayes step (in place; STARTED and GAP restart at once); returns the rows to update."""
     v = t.shape[0]
     rows = np.empty(v, dtype=np.int64)
     n = 0
     for i in range(v):
-        dt[i] = np.nan
-        if not live[i]:
-            event[i] = EV_IDLE
-            continue
-        ok = np.isfinite(t[i])
-        for j in range(state.shape[1]):
-            if not (np.isfinite(state[i, j]) and np.isfinite(sigma[i, j]) and sigma[i, j] > 0):
-                ok = False
-        if not ok:
-            event[i] = EV_NONFINITE
-            continue
-        if has_anchor[i]:
-            d = t[i] - anchor_t[i]
-            dt[i] = d
-            if d <= 0:
-                event[i] = EV_NOT_LATER
-                continue
-            if d <= max_gap:
-                event[i] = EV_UPDATED            # provisional: a Bayes step decides
-                rows[n] = i
-                n += 1
-                continue
-            event[i] = EV_GAP
-        else:
-            event[i] = EV_STARTED
-        for k in range(base.shape[0]):
-            posterior[i, k] = base[k]
-            prior[i, k] = base[k]
-        anchor_t[i] = t[i]
-        for j in range(state.shape[1]):
-            anchor_state[i, j] = state[i, j]
-        has_anchor[i] = True
+        code = _row_event(i, t, state, sigma, live, max_gap, dt, anchor_t, has_anchor)
+        event[i] = code
+        if code == EV_UPDATED:               # provisional: a Bayes step decides
+            rows[n] = i
+            n += 1
+        elif code == EV_STARTED or code == EV_GAP:
+            _restart_row(i, t, state, base, posterior, prior, anchor_t, anchor_state, has_anchor)
     return rows[:n]
 
 
 @njit(cache=True, nogil=True)
-def _judge(rows, mc, ok, mismatch_chi2, t, state, base, event, min_chi2, posterior, prior, anchor_t, anchor_state):
+def _judge(rows, mc, ok, mismatch_chi2, t, state, base, event, min_chi2, posterior, prior, anchor_t, anchor_state,
+           has_anchor):
     """Overflow (skipped) and model mismatch (restart) among ``rows``; returns the indices into ``rows`` to update."""
     keep = np.empty(rows.shape[0], dtype=np.int64)
     n = 0
@@ -238,12 +249,7 @@ def _judge(rows, mc, ok, mismatch_chi2, t, state, base, event, min_chi2, posteri
             event[i] = EV_RESIDUAL
         elif not mc[j] <= mismatch_chi2:
             event[i] = EV_MISMATCH
-            for k in range(base.shape[0]):
-                posterior[i, k] = base[k]
-                prior[i, k] = base[k]
-            anchor_t[i] = t[i]
-            for c in range(state.shape[1]):
-                anchor_state[i, c] = state[i, c]
+            _restart_row(i, t, state, base, posterior, prior, anchor_t, anchor_state, has_anchor)
         else:
             keep[n] = j
             n += 1
@@ -264,64 +270,41 @@ def _ct_front(t, state, sigma, live, max_gap, mismatch_chi2, base, coef, which, 
     rows = np.empty(v, dtype=np.int64)
     n = 0
     for i in range(v):
-        dt[i] = np.nan
-        if not live[i]:
-            event[i] = EV_IDLE
-            continue
-        ok = np.isfinite(t[i])
-        for j in range(state.shape[1]):
-            if not (np.isfinite(state[i, j]) and np.isfinite(sigma[i, j]) and sigma[i, j] > 0):
-                ok = False
-        if not ok:
-            event[i] = EV_NONFINITE
-            continue
-        if has_anchor[i]:
-            d = t[i] - anchor_t[i]
-            dt[i] = d
-            if d <= 0:
-                event[i] = EV_NOT_LATER
+        code = _row_event(i, t, state, sigma, live, max_gap, dt, anchor_t, has_anchor)
+        event[i] = code
+        if code == EV_UPDATED:
+            w = which[i]
+            if w < 0:
+                raise ValueError("no step coefficients for a row to update")
+            x, vx, y, vy = anchor_state[i, 0], anchor_state[i, 1], anchor_state[i, 2], anchor_state[i, 3]
+            sn, cs, hs, hv = coef[w, 0], coef[w, 1], coef[w, 2], coef[w, 3]
+            low = np.inf
+            finite = True
+            for k in range(chi2.shape[1]):
+                q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
+                q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
+                q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
+                q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
+                value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
+                chi2[n, k] = value
+                if not np.isfinite(value):
+                    finite = False
+                elif value < low:
+                    low = value
+            mc = low if finite else np.nan
+            min_chi2[i] = mc
+            if not finite:
+                event[i] = EV_RESIDUAL
                 continue
-            if d <= max_gap:
-                w = which[i]
-                if w < 0:
-                    raise ValueError("no step coefficients for a row to update")
-                x, vx, y, vy = anchor_state[i, 0], anchor_state[i, 1], anchor_state[i, 2], anchor_state[i, 3]
-                sn, cs, hs, hv = coef[w, 0], coef[w, 1], coef[w, 2], coef[w, 3]
-                low = np.inf
-                finite = True
-                for k in range(chi2.shape[1]):
-                    q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
-                    q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
-                    q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
-                    q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
-                    value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
-                    chi2[n, k] = value
-                    if not np.isfinite(value):
-                        finite = False
-                    elif value < low:
-                        low = value
-                mc = low if finite else np.nan
-                min_chi2[i] = mc
-                if not finite:
-                    event[i] = EV_RESIDUAL
-                    continue
-                if mc <= mismatch_chi2:
-                    event[i] = EV_UPDATED
-                    rows[n] = i
-                    n += 1
-                    continue
-                event[i] = EV_MISMATCH           # restart from p0 with this measurement as the anchor
-            else:
-                event[i] = EV_GAP
-        else:
-            event[i] = EV_STARTED
-        for k in range(base.shape[0]):
-            posterior[i, k] = base[k]
-            prior[i, k] = base[k]
-        anchor_t[i] = t[i]
-        for j in range(state.shape[1]):
-            anchor_state[i, j] = state[i, j]
-        has_anchor[i] = True
+            if mc <= mismatch_chi2:
+                event[i] = EV_UPDATED
+                rows[n] = i
+                n += 1
+                continue
+            event[i] = EV_MISMATCH           # restart from p0 with this measurement as the anchor
+            _restart_row(i, t, state, base, posterior, prior, anchor_t, anchor_state, has_anchor)
+        elif code == EV_STARTED or code == EV_GAP:
+            _restart_row(i, t, state, base, posterior, prior, anchor_t, anchor_state, has_anchor)
     return rows[:n]
 
 
@@ -521,7 +504,7 @@ class BatchGridFilter:
         if rows.size:
             chi2, mc, ok = self._generic_chi2(rows, dt[rows], state[rows], sigma[rows])
             upd = _judge(rows, mc, ok, float(self.config.mismatch_chi2), t, state, self.grid.base, event, min_chi2,
-                         self.posterior, self.prior, self.anchor_t, self.anchor_state)
+                         self.posterior, self.prior, self.anchor_t, self.anchor_state, self.has_anchor)
             if upd.size:
                 self._bayes(rows[upd], chi2[upd] if upd.size < rows.size else chi2, t, state, event)
         return BatchUpdate(event, dt, min_chi2)
