@@ -35,7 +35,6 @@ for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MK
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
-import hashlib  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
@@ -47,15 +46,15 @@ from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor  # noqa: 
 from premonitor.geometry.obstacles import ObstacleSet, square  # noqa: E402
 from premonitor.models import CoordinatedTurn  # noqa: E402
 from premonitor.table import TableSpec, load_table, precompute, save_table  # noqa: E402
+from premonitor.table.cache import table_digest  # noqa: E402
 
 SPEC = TableSpec(speed_min=10.0, speed_max=25.0, speed_cell=0.1, inputs=(("turn_rate", -0.6, 0.6, 41),))
 LAYOUTS = {"sparse": 5000.0, "dense": 200.0}
 
 
 def bench_table(workers: int = 2, spec: TableSpec = SPEC):
-    """The benchmark table, built once and cached in the temp dir."""
-    digest = hashlib.sha256(spec.to_json().encode()).hexdigest()[:16]
-    path = Path(tempfile.gettempdir()) / f"premonitor-bench-fleet-{digest}.npz"
+    """The benchmark table, built once and cached in the temp dir (keyed on the spec and the engine's source)."""
+    path = Path(tempfile.gettempdir()) / f"premonitor-bench-fleet-{table_digest(spec)}.npz"
     if not path.exists():
         t = time.perf_counter()
         save_table(precompute(spec, workers=workers), path)

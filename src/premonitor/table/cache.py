@@ -50,11 +50,15 @@ def _engine_digest() -> bytes:
     return digest.digest()
 
 
+def table_digest(spec) -> str:
+    """A short hash of ``spec`` and of :func:`table_sources`: equal digests mean equal tables."""
+    return hashlib.sha256(spec.to_json().encode() + _engine_digest()).hexdigest()[:16]
+
+
 def cached_preset_table(name: str = "paper-ct", workers: int | None = None, log=print) -> Path:
     """Path of the built-in table ``name``, building and caching it if needed."""
     spec = preset(name)
-    digest = hashlib.sha256(spec.to_json().encode() + _engine_digest()).hexdigest()[:16]
-    path = cache_dir() / f"{name}-{digest}.npz"
+    path = cache_dir() / f"{name}-{table_digest(spec)}.npz"
     if path.exists():
         try:
             load_table(path)
