@@ -200,6 +200,17 @@ def test_batch_tracker_matches_the_rules_written_out(m, n, hold, escalate):
             assert got[:, v, o].tolist() == want
 
 
+def _fleet_and_singles(fleet, singles, data):
+    """Feed ``data`` tick by tick to ``fleet`` and to one single monitor per vehicle; yield (fleet's, single's)."""
+    for i in range(data["t"].shape[0]):
+        row = {k: a[i] for k, a in data.items()}
+        tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+        for j, m in enumerate(singles):
+            r = m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j], row["sp"][j],
+                         row["sv"][j])
+            yield tick.tick_result(j), r
+
+
 def test_fleet_alert_levels_equal_single_monitors(table):
     """The fleet's alert levels are the single monitors' (within question, same persistence)."""
     from premonitor.fleet import FleetConfig, FleetMonitor, single_monitor
@@ -207,23 +218,17 @@ def test_fleet_alert_levels_equal_single_monitors(table):
     obstacles = _fleet_obstacles(rng)
     config = FleetConfig()
     data = _scenario()
-    ticks, v = data["t"].shape
+    v = data["t"].shape[1]
     fleet = FleetMonitor(table, obstacles, config, vehicles=v)
     singles = [single_monitor(table, obstacles, config) for _ in range(v)]
     raised = 0
-    for i in range(ticks):
-        row = {k: a[i] for k, a in data.items()}
-        tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
-        for j, m in enumerate(singles):
-            r = m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j], row["sp"][j],
-                         row["sv"][j])
-            f = tick.tick_result(j)
-            np.testing.assert_array_equal(f.alert, r.alert)
-            if r.alert_raw is None:
-                assert f.alert_raw is None
-            else:
-                np.testing.assert_array_equal(f.alert_raw, r.alert_raw)
-            raised += int(np.count_nonzero(r.alert))
+    for f, r in _fleet_and_singles(fleet, singles, data):
+        np.testing.assert_array_equal(f.alert, r.alert)
+        if r.alert_raw is None:
+            assert f.alert_raw is None
+        else:
+            np.testing.assert_array_equal(f.alert_raw, r.alert_raw)
+        raised += int(np.count_nonzero(r.alert))
     assert raised > 20
     # a removed and re-added vehicle starts with no alert
     fleet.remove([0])
@@ -236,17 +241,11 @@ def test_fleet_alert_levels_equal_single_monitors(table):
         fleet = FleetMonitor(table, obstacles, config, vehicles=v)
         singles = [single_monitor(table, obstacles, config) for _ in range(v)]
         shown = 0
-        for i in range(ticks):
-            row = {k: a[i] for k, a in data.items()}
-            tick = fleet.update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
-            for j, m in enumerate(singles):
-                r = m.update(row["t"][j], row["x"][j], row["y"][j], row["vx"][j], row["vy"][j], row["sp"][j],
-                             row["sv"][j])
-                f = tick.tick_result(j)
-                np.testing.assert_array_equal(f.alert, r.alert)
-                if r.time_to_violation is not None:
-                    np.testing.assert_array_equal(f.time_to_violation, r.time_to_violation)
-                shown += int(np.count_nonzero(r.alert == 2))
+        for f, r in _fleet_and_singles(fleet, singles, data):
+            np.testing.assert_array_equal(f.alert, r.alert)
+            if r.time_to_violation is not None:
+                np.testing.assert_array_equal(f.time_to_violation, r.time_to_violation)
+            shown += int(np.count_nonzero(r.alert == 2))
         assert shown > 0, question                       # the 4 s (corrective) level is used
 
 

@@ -165,15 +165,21 @@ def raw_levels(bound_steps: np.ndarray, level_steps: np.ndarray, threshold: floa
 
 
 @njit(cache=True, nogil=True)
+def _raw_levels_of(bound_steps, v, level_steps, threshold, out):
+    """Row ``v``'s raw level per obstacle: the last of the three level steps whose bound reaches theta."""
+    for o in range(bound_steps.shape[2]):
+        level = 0
+        for lv in range(3):
+            step = level_steps[lv]
+            if step > 0 and bound_steps[v, step - 1, o] >= threshold:
+                level = lv + 1
+        out[v, o] = level
+
+
+@njit(cache=True, nogil=True)
 def _raw_levels(bound_steps, level_steps, threshold, out):
     for v in range(bound_steps.shape[0]):
-        for o in range(bound_steps.shape[2]):
-            level = 0
-            for lv in range(3):
-                step = level_steps[lv]
-                if step > 0 and bound_steps[v, step - 1, o] >= threshold:
-                    level = lv + 1
-            out[v, o] = level
+        _raw_levels_of(bound_steps, v, level_steps, threshold, out)
 
 
 def time_to_violation(within_steps: np.ndarray, h: float, threshold: float) -> np.ndarray:
@@ -295,13 +301,7 @@ def _alert_step(bounds, level_steps, threshold, within_steps, ttv, h, history, s
     """:meth:`AlertTracker.step`: raw levels of predicted rows, time to violation, then :func:`_advance`."""
     for v in range(raw.shape[0]):
         if predicted[v]:
-            for o in range(raw.shape[1]):
-                lvl = 0
-                for lv in range(3):
-                    step = level_steps[lv]
-                    if step > 0 and bounds[v, step - 1, o] >= threshold:
-                        lvl = lv + 1
-                raw[v, o] = lvl
+            _raw_levels_of(bounds, v, level_steps, threshold, raw)
     if ttv.shape[0] > 0:
         _time_to_violation(within_steps, h, threshold, ttv)
     _advance(history, slot, last, level, t, raw, predicted, raise_m, hold, escalate)
