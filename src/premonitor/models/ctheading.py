@@ -67,6 +67,9 @@ class CTHeadingForwardModel(CTForwardModel):
     rows_per_drift: int = 16
     split_program: bool = True
     split_layers: tuple[int, ...] = (3, 5, 8)
+    support_candidates: int = 96
+    fine_steps: int = 8
+    coarse_directions: int = 24
 
     def turn_interval(self, step: int, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Turn ``a`` (rad) of step ``step`` (0-based): ``h (Omega_0 +- step drift)``, rounded outward."""
@@ -105,18 +108,18 @@ class CTHeadingForwardModel(CTForwardModel):
         return np.minimum(np.minimum(sector, program), self._split(step, low, high, inputs, directions))
 
     def _split(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
-               directions: np.ndarray) -> np.ndarray:
+               directions: np.ndarray, subset: np.ndarray | None = None) -> np.ndarray:
         """The smallest of the programs split by the turn rate ``split_layers`` steps before the end, which couple
         the initial velocity's and the disturbances' terms
         (:func:`premonitor.reachability.heading.split_drift_position_support`); ``inf`` without ``split_program``."""
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        out = np.full((len(omega0), len(directions)), np.inf)
+        out = np.full((len(omega0), len(directions) if subset is None else len(subset)), np.inf)
         if self.split_program:
             for layers in self.split_layers:
                 out = np.minimum(out, split_drift_position_support(step, low, high, omega0, directions, self.h,
                                                                    p.turn_rate_drift, p.velocity_disturbance,
-                                                                   split_layers=int(layers)))
+                                                                   split_layers=int(layers), subset=subset))
         return out
 
     def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
@@ -287,14 +290,41 @@ class CTHeadingForwardModel(CTForwardModel):
 
     def position_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                                directions: np.ndarray) -> list[np.ndarray]:
-        """:meth:`position_support` for steps ``0 .. steps - 1`` (the engine's batched hook)."""
-        sector = self.sector_support_steps(steps, low, high, inputs, directions)
+        """:meth:`position_support` for steps ``0 .. steps - 1`` (the engine's batched hook).
+
+        With more than ``coarse_directions`` directions (a multiple of it), steps from ``fine_steps`` on are
+        bounded only in every ``D / coarse_directions``-th direction (the others ``inf``: no cap, the Taylor
+        models bound them): the sets are thin at short horizons, where the per-set polygons need the finer
+        directions (``support_candidates``), and the later bounds cost ``O(steps^2)`` per direction.
+        """
+        d = np.asarray(directions, dtype=float)
+        D = len(d)
+        C = int(self.coarse_directions)
+        fine = int(steps)
+        if C >= 4 and D > C and D % C == 0 and self.fine_steps < steps:
+            fine = max(int(self.fine_steps), 0)
+        subset = np.arange(0, D, D // C) if fine < steps else None
+        out = self._bounds(fine, low, high, inputs, d, None) if fine else []
+        if subset is not None:
+            coarse = self._bounds(steps, low, high, inputs, d, subset)
+            for k in range(fine, steps):
+                full = np.full((low.shape[0], D), np.inf)
+                full[:, subset] = coarse[k]
+                out.append(full)
+        return out
+
+    def _bounds(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray, d: np.ndarray,
+                subset: np.ndarray | None) -> list[np.ndarray]:
+        """The smallest of the sector, program and split-program bounds, steps ``0 .. steps - 1``, in the directions
+        ``d[subset]`` (all without ``subset``); the programs are built for all of ``d`` (one per process)."""
+        sector = self.sector_support_steps(steps, low, high, inputs, d if subset is None else d[subset])
         if not self.drift_program or self.parameters.turn_rate_drift <= 0:
             return sector
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        return [np.minimum(np.minimum(sector[k], drift_position_support(k, low, high, omega0, directions, self.h,
+        return [np.minimum(np.minimum(sector[k], drift_position_support(k, low, high, omega0, d, self.h,
                                                                         p.turn_rate_drift, p.velocity_disturbance,
-                                                                        self.alpha_cells, self.rows_per_drift)),
-                           self._split(k, low, high, inputs, directions))
+                                                                        self.alpha_cells, self.rows_per_drift,
+                                                                        subset=subset)),
+                           self._split(k, low, high, inputs, d, subset))
                 for k in range(steps)]

@@ -36,7 +36,7 @@ import scipy.sparse as sp
 
 from premonitor.reachability.interval import INTERVAL_OPS, IntervalArray
 from premonitor.reachability.taylor import TM_OPS, U, TaylorModelArray, pad_up, structure
-from premonitor.reachability.support import halfplane_polygon, tm_support
+from premonitor.reachability.support import halfplane_polygon, reduced_halfplane_polygon, tm_support
 from premonitor.reachability.zonotope import polygon_area, reduce_generators, zonotope_vertices
 
 
@@ -258,7 +258,7 @@ def _polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int) -> n
 
 def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int, box_lo: np.ndarray,
                   box_hi: np.ndarray, D: int = 24, radius: np.ndarray | None = None,
-                  cap: np.ndarray | None = None) -> np.ndarray:
+                  cap: np.ndarray | None = None, candidates: int = 0) -> np.ndarray:
     """The smaller (in area) of two sound polygons of the range of ``(x, y)``.
 
     1. :func:`_polygon` (zonotope of the linear part plus a box);
@@ -269,18 +269,27 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
        its edge check passed.  With ``radius`` (B,), a sound bound on ``|(x, y)|``,
        every ``h_i`` is also capped by ``radius`` (the disc's support function); with
        ``cap`` (B, D), sound bounds on ``d_i . (x, y)``, by those.
+       With ``candidates`` > ``D`` (a multiple of 4), the half-planes are those of ``candidates``
+       evenly spaced directions (``cap`` then has that many columns) and each set keeps its own ``<= V``
+       of them (:func:`~premonitor.reachability.support.reduced_halfplane_polygon`).
     """
     zono = _polygon(x, y, max_generators)
     V = zono.shape[1]
     D = min(D, V - V % 4)
     if D < 8:
         return zono
+    adaptive = candidates > D
+    if adaptive:
+        D = candidates
     h = tm_support(x, y, D)
     if radius is not None:   # unit directions: |d| <= 1 + a few ulp
         h = np.minimum(h, (radius * (1 + 1e-12))[:, None])
     if cap is not None and cap.shape[1] == h.shape[1]:
         h = np.minimum(h, cap)
-    sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
+    if adaptive:
+        sup, ok = reduced_halfplane_polygon(h, box_lo, box_hi, V)
+    else:
+        sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
     take = ok & (polygon_area(sup) <= polygon_area(zono))
     return np.where(take[:, None, None], sup, zono)
 
@@ -358,6 +367,12 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
     # optional hook: sound bounds on d . position for the support directions (axes first in each quarter)
     supporter = getattr(forward_model, "position_support", None)
     D_cap = cfg.support_directions if cfg.support_directions else 4
+    # optional attribute: the number of candidate directions each set chooses its polygon's lines from
+    candidates = int(getattr(forward_model, "support_candidates", 0) or 0) if cfg.support_directions else 0
+    if candidates and (candidates % 4 or candidates <= min(cfg.support_directions, V - V % 4)):
+        candidates = 0
+    if candidates:
+        D_cap = candidates
     caps = None
     if supporter is not None:
         from premonitor.reachability.support import directions as _directions
@@ -430,6 +445,8 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
                 extra["radius"] = radius[k]
             if caps is not None:
                 extra["cap"] = caps[k]
+            if candidates:
+                extra["candidates"] = candidates
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
                                            cfg.support_directions, **extra)
         if radius is not None:

@@ -216,9 +216,10 @@ class TurnDriftSupport:
         k_hi = np.floor(np.asarray(omega_high, dtype=float) / self.dO + 1e-7).astype(np.int64) + self.k0
         return np.clip(k_lo, -1, n), np.clip(k_hi, -1, n)
 
-    def window_max(self, r: int, half_width: int) -> np.ndarray:
-        """``(n_angles, n_rows)``: the largest ``columns[r]`` over rows ``k - half_width .. k + half_width``."""
-        c = self.columns[r]
+    def window_max(self, r: int, half_width: int, angles=slice(None)) -> np.ndarray:
+        """``(n_angles, n_rows)``: the largest ``columns[r]`` over rows ``k - half_width .. k + half_width``
+        (at the angles ``angles`` indexes, all by default)."""
+        c = self.columns[r][angles]
         if half_width <= 0:
             return c
         return maximum_filter1d(c, size=2 * half_width + 1, axis=1, mode="constant", cval=np.inf)
@@ -245,7 +246,8 @@ def _key(h, drift, omega_max, layers, angles, alpha_cells, rows_per_drift) -> tu
 
 def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0: np.ndarray,
                            directions: np.ndarray, h: float, drift: float, velocity_disturbance: float,
-                           alpha_cells: int = 8192, rows_per_drift: int = 16) -> np.ndarray:
+                           alpha_cells: int = 8192, rows_per_drift: int = 16,
+                           subset: np.ndarray | None = None) -> np.ndarray:
     """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based) of Ex. 5.1's CT model.
 
     The model: position ``p``, velocity ``v`` (fixed frame), turn rate ``Omega``; each step
@@ -266,14 +268,20 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     over the turn sequences (each term's own heading path stays coupled over time, which the
     sector bound of :mod:`premonitor.models.ctheading` does not; the terms are decoupled from
     each other), and ``vx``, ``vy`` at the box's ends.  The sum is padded by ``1e-9`` of its
-    magnitude.
+    magnitude.  With ``subset`` (indices into ``directions``), only those directions are bounded
+    (``(B, len(subset))``), from the program built for all of ``directions`` (one program per process).
     """
     n = int(step) + 1
     d = np.asarray(directions, dtype=float)
     theta = np.arctan2(d[:, 1], d[:, 0])
-    D = len(theta)
     offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
     angles = (offsets[None, :] - theta[:, None]).ravel()             # (D * 7,)
+    sel = slice(None)
+    if subset is not None:
+        subset = np.asarray(subset, dtype=np.int64)
+        sel = (subset[:, None] * 7 + np.arange(7)[None]).ravel()
+        d = d[subset]
+    D = len(d)
     omega0 = np.asarray(omega0, dtype=float).ravel()
     W = float(velocity_disturbance)
     key = _key(h, drift, float(np.max(np.abs(omega0))) + (max(n, 16) + 1) * drift, n, angles, alpha_cells,
@@ -288,7 +296,7 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
         v = np.maximum(values[:, k_lo], values[:, k_hi])           # (n_angles, B)
         return v.T.reshape(-1, D, 7)
 
-    main = at(tds.columns[n])
+    main = at(tds.columns[n][sel])
     A, Bp, Bm = main[..., 0], main[..., 1], main[..., 2]
     vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
     total = np.maximum(vx_lo * A, vx_hi * A)                          # vx in [vx_lo, vx_hi], vx_lo >= 0
@@ -302,7 +310,7 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     scale = np.abs(vx_hi) * np.abs(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (np.abs(Bp) + np.abs(Bm))
     if W > 0:
         for j in range(1, n):
-            w = at(tds.window_max(n - j, j * tds.K))[..., 3:].max(axis=2)   # (B, D)
+            w = at(tds.window_max(n - j, j * tds.K, sel))[..., 3:].max(axis=2)   # (B, D)
             total = total + W * math.sqrt(2.0) * w
             scale = scale + W * math.sqrt(2.0) * np.abs(w)
     px = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
@@ -447,7 +455,7 @@ def _cached_split(h, drift, omega_max, layers, angles, split_layers, group_rows,
 def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0: np.ndarray,
                                  directions: np.ndarray, h: float, drift: float, velocity_disturbance: float,
                                  split_layers: int = 5, group_rows: int = 4, alpha_cells: int = 2048,
-                                 rows_per_drift: int = 4) -> np.ndarray:
+                                 rows_per_drift: int = 4, subset: np.ndarray | None = None) -> np.ndarray:
     """:func:`drift_position_support` with the terms coupled through the turn rate at one time.
 
     With ``n = step + 1 > split_layers`` steps, the turn sequences are split into classes by the group
@@ -456,13 +464,15 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     ``w_j``, ``j < t`` (their paths pass time ``t``), by the split columns; ``w_j``, ``j >= t``, by the
     unsplit columns over the rows within ``(j - t) drift`` of the group.  The bound is the largest class
     sum (a sup of sums is at most the largest class's sum of sups), padded like
-    :func:`drift_position_support`; ``inf`` where ``n <= split_layers`` or beyond the table.
+    :func:`drift_position_support`; ``inf`` where ``n <= split_layers`` or beyond the table.  ``subset``
+    as in :func:`drift_position_support`.
     """
     n = int(step) + 1
     d = np.asarray(directions, dtype=float)
     B = len(np.asarray(omega0).ravel())
+    cols = np.arange(len(d)) if subset is None else np.asarray(subset, dtype=np.int64)
     if n <= split_layers:
-        return np.full((B, len(d)), np.inf)
+        return np.full((B, len(cols)), np.inf)
     theta = np.arctan2(d[:, 1], d[:, 0])
     D = len(theta)
     offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
@@ -485,15 +495,17 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
 
     vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
     vy_lo, vy_hi = low[:, 3:4], high[:, 3:4]
+    d = d[cols]
     px = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
     py = np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
-    best = np.full((B, D), -np.inf)
+    best = np.full((B, len(cols)), -np.inf)
     g_lo = s.omega_low[s.group_starts] - t * drift - 1e-9        # Omega_0 that can reach group g by time t
     g_hi = s.omega_high[s.group_ends - 1] + t * drift + 1e-9
     for g in range(len(s.group_starts)):
         if not np.any((omega0 >= g_lo[g]) & (omega0 <= g_hi[g])):
             continue                               # no start reaches the group (the program would give -inf)
         main, dist, dist_scale = _class_terms(s, g, n, D, W)
+        main, dist, dist_scale = main[:, cols], dist[cols], dist_scale[cols]
         A, Bp, Bm = at(main[0]), at(main[1]), at(main[2])
         in_class = A > -np.inf                     # the class has paths from this start
         if not in_class.any():

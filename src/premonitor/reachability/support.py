@@ -249,3 +249,106 @@ def check_edges(w: np.ndarray, line_of_start: np.ndarray, n_kept: np.ndarray, h:
     ok &= np.all(turn >= 0, axis=1) & (np.where(zero, np.inf, length).min(axis=1) >= min_length)
     ok &= np.all(np.isfinite(w), axis=(1, 2)) & (n_kept >= 3)
     return ok
+
+
+def _removal(hl: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, k: np.ndarray, D: int,
+             max_gap: int, tau: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Cost of dropping line ``i`` between its kept neighbours ``j`` (before) and ``k`` (after).
+
+    ``ell``, the length of line ``i``'s edge, from the two corner formulas; a line with ``ell < tau``
+    is redundant (the corner of ``j`` and ``k`` lies inside its half-plane): cost ``ell / scale - 1e6``
+    (dropped first, most redundant first).  Otherwise the area added by dropping it, the triangle
+    ``ell^2 sin a sin b / (2 sin(a + b))`` (``a``, ``b`` the angles to the neighbours).  ``inf``
+    where the neighbours would be more than ``max_gap`` steps apart.
+    """
+    delta = 2 * np.pi / D
+    a = ((i - j) % D) * delta
+    b = ((k - i) % D) * delta
+    gap = (k - j) % D
+    gap = np.where(gap == 0, D, gap)
+    hi, hj, hk = hl[rows, i], hl[rows, j], hl[rows, k]
+    with np.errstate(all="ignore"):
+        ell = (hj - hi * np.cos(a)) / np.sin(a) + (hk - hi * np.cos(b)) / np.sin(b)
+        area = ell * ell * np.sin(a) * np.sin(b) / (2 * np.sin(a + b))
+    cost = np.where(ell < tau[rows], ell / scale[rows] - 1e6, area / (scale[rows] * scale[rows]))
+    return np.where(gap <= max_gap, cost, np.inf)
+
+
+def reduced_halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, V: int):
+    """Convex CCW polygon with at most ``V`` vertices containing ``{p in box: d_i . p <= h_i}``.
+
+    ``h (B, D)`` on :func:`directions` ``(D)``, ``D`` larger than ``V``: each set keeps its own
+    ``<= V`` of the ``D`` lines.  Greedy, per set: redundant lines are dropped first, then, while more
+    than ``V`` remain, the line whose dropping adds the least area (the triangle its edge cuts off the
+    corner of its neighbours).  Dropping a half-plane only enlarges the polygon, so every kept line is
+    still a sound bound; the vertices are the corners of consecutive kept lines (shifted out by ``mu``
+    as in :func:`halfplane_polygon`), and the same final edge check (:func:`check_edges`) decides
+    soundness.  A set on a thin curved band keeps its lines where the boundary turns fast (the ends)
+    and few along its flat sides, where uniform directions would waste them.
+
+    Returns ``(verts (B, V, 2), ok (B,))`` as :func:`halfplane_polygon`.
+    """
+    B, D = h.shape
+    dirs = directions(D)
+    q = D // 4
+    h = h.copy()
+    h[:, 0] = np.minimum(h[:, 0], box_hi[:, 0])
+    h[:, q] = np.minimum(h[:, q], box_hi[:, 1])
+    h[:, 2 * q] = np.minimum(h[:, 2 * q], -box_lo[:, 0])
+    h[:, 3 * q] = np.minimum(h[:, 3 * q], -box_lo[:, 1])
+    ok = np.all(np.isfinite(h), axis=1) & np.all(np.isfinite(box_lo), axis=1) & np.all(np.isfinite(box_hi), axis=1)
+    h = np.where(ok[:, None], h, 0.0)
+    lo = np.where(ok[:, None], box_lo, -1.0)
+    hi = np.where(ok[:, None], box_hi, 1.0)
+    c = 0.5 * (lo + hi)
+    sigma = np.abs(c).sum(axis=1) + (hi - lo).sum(axis=1) + 1.0
+    mu = 1e-8 * sigma
+    tau = 1e-6 * sigma
+    hl = h - c @ dirs.T + mu[:, None]
+    max_gap = (11 * D) // 24
+    ar = np.arange(D)
+    prv = np.broadcast_to((ar - 1) % D, (B, D)).copy()
+    nxt = np.broadcast_to((ar + 1) % D, (B, D)).copy()
+    kept = np.ones((B, D), dtype=bool)
+    n_kept = np.full(B, D)
+    allr = np.repeat(np.arange(B), D)
+    cost = _removal(hl, allr, np.tile(ar, B), prv.ravel(), nxt.ravel(), D, max_gap, tau, sigma).reshape(B, D)
+    active = np.flatnonzero(ok)
+    for _ in range(D - 3):
+        if active.size == 0:
+            break
+        i = np.argmin(cost[active], axis=1)
+        cmin = cost[active, i]
+        need = np.isfinite(cmin) & ((n_kept[active] > V) | (cmin < 0)) & (n_kept[active] > 3)
+        active, i = active[need], i[need]
+        if active.size == 0:
+            break
+        j, k = prv[active, i], nxt[active, i]
+        nxt[active, j] = k
+        prv[active, k] = j
+        kept[active, i] = False
+        cost[active, i] = np.inf
+        n_kept[active] -= 1
+        cost[active, j] = _removal(hl, active, j, prv[active, j], k, D, max_gap, tau, sigma)
+        cost[active, k] = _removal(hl, active, k, j, nxt[active, k], D, max_gap, tau, sigma)
+    # every kept line must have a real edge, and at most V of them
+    red = np.where(kept, cost, np.inf)
+    ok &= (n_kept <= V) & (n_kept >= 3) & ~np.any(red < 0, axis=1)
+    nk = nxt
+    dj = np.broadcast_to(dirs[None], (B, D, 2))
+    dk = dirs[nk]
+    hk = np.take_along_axis(hl, nk, axis=1)
+    det = dj[..., 0] * dk[..., 1] - dj[..., 1] * dk[..., 0]
+    det = np.where(kept & (det > 0), det, 1.0)
+    vx = (hl * dk[..., 1] - hk * dj[..., 1]) / det
+    vy = (dj[..., 0] * hk - dk[..., 0] * hl) / det
+    w = np.stack([vx, vy], axis=2) + c[:, None, :]
+    order = np.argsort(~kept, axis=1, kind="stable")[:, :V]
+    w = np.take_along_axis(w, order[..., None], axis=1)
+    line_of_start = np.take_along_axis(nk, order, axis=1)
+    nkk = np.clip(n_kept, 1, V)
+    last = np.take_along_axis(w, (nkk - 1)[:, None, None].repeat(2, axis=2), axis=1)
+    w = np.where((np.arange(V)[None] >= nkk[:, None])[..., None], last, w)
+    w = np.where(ok[:, None, None], w, 0.0)
+    ok &= check_edges(w, line_of_start, nkk, h, lo, hi, 0.5 * tau)
+    return w, ok
