@@ -373,6 +373,14 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         candidates = 0
     if candidates:
         D_cap = candidates
+    # steps where the model bounds only the uniform directions (every stride-th candidate, the same vectors)
+    # get the uniform polygon, as without candidates
+    D_uni = min(cfg.support_directions, V - V % 4)
+    stride = candidates // D_uni if candidates and candidates % D_uni == 0 else 0
+    if stride:
+        from premonitor.reachability.support import directions as _directions
+        if not np.array_equal(_directions(candidates)[::stride], _directions(D_uni)):
+            stride = 0
     caps = None
     if supporter is not None:
         from premonitor.reachability.support import directions as _directions
@@ -447,6 +455,12 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
                 extra["cap"] = caps[k]
             if candidates:
                 extra["candidates"] = candidates
+                if stride and caps is not None:
+                    between = np.ones(candidates, dtype=bool)
+                    between[::stride] = False
+                    if not np.isfinite(caps[k][:, between]).any():
+                        extra["cap"] = caps[k][:, ::stride]
+                        del extra["candidates"]
             verts[:, k, i] = _best_polygon(comps[ix], comps[iy], cfg.max_generators, box_lo, box_hi,
                                            cfg.support_directions, **extra)
         if radius is not None:

@@ -387,7 +387,8 @@ class SplitTurnDriftSupport:
         span = int((s_hi - s_lo).max()) + 1
         start = np.mod(s_lo, M)
 
-        def at(cur):
+        def at(cur, b0=0, b1=None):      # query columns of rows b0 .. b1 - 1: (n_angles, rows)
+            cur = cur[b0:b1]
             return np.maximum(cur[:, q_lo], cur[:, q_hi]).T
 
         full = np.zeros((self.layers + 1, len(q_lo), n_rows))
@@ -421,21 +422,23 @@ class SplitTurnDriftSupport:
             cur = np.full_like(split, -np.inf)
             cur[g0:g1] = split[g0:g1]
             band = np.empty((self.layers - self.split_layers + 1, len(q_lo), b1 - b0))
-            band[0] = at(cur)[:, b0:b1]
+            band[0] = at(cur, b0, b1)
             for r in range(self.split_layers + 1, self.layers + 1):
                 reach = (r - self.split_layers) * K
                 cur = _layer(cur, reward, start, span, K, g0 - reach, g1 + reach, -np.inf)
-                band[r - self.split_layers] = at(cur)[:, b0:b1]
+                band[r - self.split_layers] = at(cur, b0, b1)
             self._bands.append(band)
 
-    def column(self, group: int, r: int) -> np.ndarray:
-        """``(n_angles, n_rows)``: the bounds over the paths of class ``group`` after ``r >= split_layers`` steps."""
+    def column(self, group: int, r: int, angles=slice(None)) -> np.ndarray:
+        """``(n_angles, n_rows)``: the bounds over the paths of class ``group`` after ``r >= split_layers`` steps
+        (at the angles ``angles`` indexes, all by default)."""
         if not self.split_layers <= r <= self.layers:
             raise ValueError("r must be in split_layers .. layers")
+        n_a = len(self.angles[angles])
         if not self.computed[group]:
-            return np.full((len(self.angles), self.full.shape[2]), np.inf)
-        out = np.full((len(self.angles), self.full.shape[2]), -np.inf)
-        out[:, self.band_starts[group]:self.band_ends[group]] = self._bands[group][r - self.split_layers]
+            return np.full((n_a, self.full.shape[2]), np.inf)
+        out = np.full((n_a, self.full.shape[2]), -np.inf)
+        out[:, self.band_starts[group]:self.band_ends[group]] = self._bands[group][r - self.split_layers][angles]
         return out
 
     def rows(self, omega_low, omega_high):
@@ -504,8 +507,7 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     for g in range(len(s.group_starts)):
         if not np.any((omega0 >= g_lo[g]) & (omega0 <= g_hi[g])):
             continue                               # no start reaches the group (the program would give -inf)
-        main, dist, dist_scale = _class_terms(s, g, n, D, W)
-        main, dist, dist_scale = main[:, cols], dist[cols], dist_scale[cols]
+        main, dist, dist_scale = _class_terms(s, g, n, cols, W)
         A, Bp, Bm = at(main[0]), at(main[1]), at(main[2])
         in_class = A > -np.inf                     # the class has paths from this start
         if not in_class.any():
@@ -527,24 +529,27 @@ def _fin(x: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(x), np.abs(x), 0.0)
 
 
-def _class_terms(s: SplitTurnDriftSupport, g: int, n: int, D: int, W: float):
-    """Class ``g``'s cell-independent parts for ``n`` steps (cached on ``s``): the initial velocity's three
+def _class_terms(s: SplitTurnDriftSupport, g: int, n: int, cols: np.ndarray, W: float):
+    """Class ``g``'s cell-independent parts for ``n`` steps (cached on ``s``) in the directions ``cols`` (indices
+    into the program's directions, ``D = len(cols)``): the initial velocity's three
     columns ``(3, D, n_rows)`` and the disturbances' summed bound ``W sqrt 2 sum_j`` with its magnitude
     ``(D, n_rows)``, ``w_j``, ``j < t``, over ``Omega_j`` within ``j`` drift of the start row, ``j >= t``
     over the rows within ``(j - t)`` drift of the group (:func:`split_drift_position_support`)."""
     cache = s.__dict__.setdefault("_terms", {})
-    key = (g, n, D, W)
+    key = (g, n, cols.tobytes(), W)
     if key in cache:
         return cache[key]
+    D = len(cols)
+    sel = (cols[:, None] * 7 + np.arange(7)[None]).ravel()
     n_rows = s.full.shape[2]
     K, t = s.K, n - s.split_layers
-    main = s.column(g, n).reshape(D, 7, n_rows)[:, :3].transpose(1, 0, 2).copy()
+    main = s.column(g, n, sel).reshape(D, 7, n_rows)[:, :3].transpose(1, 0, 2).copy()
     dist = np.zeros((D, n_rows))
     dist_scale = np.zeros((D, n_rows))
     if W > 0:
         for j in range(1, n):
             if j < t:
-                c = s.column(g, n - j).reshape(D, 7, n_rows)[:, 3:].max(axis=1)          # (D, n_rows)
+                c = s.column(g, n - j, sel).reshape(D, 7, n_rows)[:, 3:].max(axis=1)     # (D, n_rows)
                 w = maximum_filter1d(c, size=2 * j * K + 1, axis=1, mode="constant", cval=np.inf)
             else:
                 reach = (j - t) * K
@@ -552,7 +557,7 @@ def _class_terms(s: SplitTurnDriftSupport, g: int, n: int, D: int, W: float):
                 if r0 < 0 or r1 > n_rows:
                     w = np.full((D, 1), np.inf)
                 else:
-                    w = s.full[n - j][:, r0:r1].max(axis=1).reshape(D, 7)[:, 3:].max(axis=1)[:, None]
+                    w = s.full[n - j][sel, r0:r1].max(axis=1).reshape(D, 7)[:, 3:].max(axis=1)[:, None]
             with np.errstate(invalid="ignore"):
                 dist = dist + W * math.sqrt(2.0) * w
             dist_scale = dist_scale + W * math.sqrt(2.0) * _fin(w)
