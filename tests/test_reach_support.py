@@ -8,7 +8,8 @@ import pytest
 import premonitor.reachability.engine as engine
 from premonitor.models import CTForwardModel, DubinsForwardModel
 from premonitor.reachability import ReachConfig, compute_reach_sets, points_in_polygons, polygon_area
-from premonitor.reachability.support import check_edges, directions, halfplane_polygon, tm_support
+from premonitor.reachability.support import (check_edges, directions, halfplane_polygon, reduced_halfplane_polygon,
+                                             tm_support)
 from test_reach_containment import H, STEPS, TURN_GRID
 from test_reach_sim import simulate
 
@@ -139,3 +140,77 @@ def test_few_generators_fall_back_to_zonotope():
     for g in (3, 5):
         sets = compute_reach_sets(fm, [10.0], [10.1], [[0.2]], 5, H, config=ReachConfig(max_generators=g))
         assert sets.vertices.shape[-2] == 2 * g and np.all(polygon_area(sets.vertices) > 0)
+
+
+def _support(pts, D):
+    return (pts @ directions(D).T).max(axis=1) * (1 + 1e-12) + 1e-12
+
+
+def _arcs(rng, B, n=500):
+    """Thin curved bands (B, n, 2): the shape of the short-horizon reach sets."""
+    t = rng.uniform(-1, 1, (B, n))
+    radius = rng.uniform(20, 200, (B, 1)) + rng.uniform(0.2, 3, (B, 1)) * rng.uniform(-0.5, 0.5, (B, n))
+    angle = rng.uniform(0.2, 1.2, (B, 1)) * t + rng.uniform(0, 2 * np.pi, (B, 1))
+    return np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=2)
+
+
+def test_reduced_polygon_contains_and_keeps_at_most_V():
+    rng = np.random.default_rng(7)
+    pts, _, lo, hi = _cloud_sets(rng, 200)
+    pts = np.concatenate([pts, _arcs(rng, 50, 400)])
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    w, ok = reduced_halfplane_polygon(_support(pts, 96), lo, hi, 24)
+    assert w.shape == (250, 24, 2) and np.all(np.isfinite(w))
+    assert ok[50:].mean() > 0.9          # slivers (the first 50) may be refused: their tips are single points
+    assert np.all(points_in_polygons(w[ok][:, None], pts[ok]))
+    n_distinct = np.array([len(np.unique(p, axis=0)) for p in w[ok]])
+    assert np.all((n_distinct >= 3) & (n_distinct <= 24))
+    e = np.roll(w[ok], -1, axis=1) - w[ok]
+    turn = e[..., 0] * np.roll(e, -1, axis=1)[..., 1] - e[..., 1] * np.roll(e, -1, axis=1)[..., 0]
+    assert np.all(turn >= 0)
+    # a set shrunk by 1 % about its vertex mean loses points
+    c = w[ok].mean(axis=1, keepdims=True)
+    shrunk = c + 0.99 * (w[ok] - c)
+    assert not np.any(points_in_polygons(shrunk[:, None], pts[ok]).all(axis=1))
+    # unbounded input is refused
+    h = _support(pts[:4], 96)
+    h[0, 5] = np.inf
+    h[1, 7] = np.nan
+    assert not reduced_halfplane_polygon(h, lo[:4], hi[:4], 24)[1][:2].any()
+
+
+def test_reduced_polygon_follows_thin_bands():
+    """Per-set lines from 96 candidates: well below the uniform 24-gon on thin curved bands, and close to the hull."""
+    import shapely
+    rng = np.random.default_rng(8)
+    pts = _arcs(rng, 40)
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    w, ok = reduced_halfplane_polygon(_support(pts, 96), lo, hi, 24)
+    u, ok_u = halfplane_polygon(_support(pts, 24), lo, hi, 24)
+    assert ok.all() and ok_u.all()
+    hull = np.array([shapely.MultiPoint(p).convex_hull.area for p in pts])
+    assert np.all(polygon_area(w) < polygon_area(u))
+    assert np.median(polygon_area(w) / hull) < 1.06 < np.median(polygon_area(u) / hull)
+
+
+def test_reduced_polygon_edge_check_has_teeth():
+    rng = np.random.default_rng(9)
+    pts = _arcs(rng, 20)
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    h = _support(pts, 96)
+    w, ok = reduced_halfplane_polygon(h, lo, hi, 24)
+    assert ok.all()
+    d = directions(96)
+    n_kept = np.array([len(np.unique(p, axis=0)) for p in w])
+    e = np.roll(w, -1, axis=1) - w
+    normal = np.stack([e[..., 1], -e[..., 0]], axis=2)
+    line = np.argmax(normal @ d.T / (np.linalg.norm(normal, axis=2, keepdims=True) + 1e-300), axis=2)
+    line_of_start = np.where(np.arange(24)[None] < n_kept[:, None] - 1, line, line[:, -1:])
+    tiny = np.zeros(len(w))
+    assert check_edges(w, line_of_start, n_kept, h, lo, hi, tiny).all()
+    centre = w.mean(axis=1, keepdims=True)
+    shrunk = w.copy()
+    shrunk[:, 0] = centre[:, 0] + (1 - 1e-6) * (w[:, 0] - centre[:, 0])
+    pad = (np.arange(24)[None] >= n_kept[:, None])[..., None]
+    shrunk = np.where(pad, shrunk[np.arange(len(w)), n_kept - 1][:, None], shrunk)
+    assert not check_edges(shrunk, line_of_start, n_kept, h, lo, hi, tiny).any()

@@ -278,6 +278,7 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
     D = min(D, V - V % 4)
     if D < 8:
         return zono
+    D0 = D
     adaptive = candidates > D
     if adaptive:
         D = candidates
@@ -288,10 +289,25 @@ def _best_polygon(x: TaylorModelArray, y: TaylorModelArray, max_generators: int,
         h = np.minimum(h, cap)
     if adaptive:
         sup, ok = reduced_halfplane_polygon(h, box_lo, box_hi, V)
+        stride = _uniform_stride(candidates, D0)
+        if stride:   # the uniform polygon of the same bounds (every stride-th line), where it is smaller or the other failed
+            uni, ok_u = halfplane_polygon(h[:, ::stride], box_lo, box_hi, V)
+            use = ok_u & (~ok | (polygon_area(uni) < polygon_area(sup)))
+            sup = np.where(use[:, None, None], uni, sup)
+            ok = ok | ok_u
     else:
         sup, ok = halfplane_polygon(h, box_lo, box_hi, V)
     take = ok & (polygon_area(sup) <= polygon_area(zono))
     return np.where(take[:, None, None], sup, zono)
+
+
+def _uniform_stride(candidates: int, D: int) -> int:
+    """``s`` with ``directions(candidates)[::s]`` bit for bit ``directions(D)``, else 0."""
+    from premonitor.reachability.support import directions
+    if candidates <= D or candidates % D:
+        return 0
+    s = candidates // D
+    return s if np.array_equal(directions(candidates)[::s], directions(D)) else 0
 
 
 def _condense(tms: list[TaylorModelArray], max_lin: int) -> list[TaylorModelArray]:
@@ -375,12 +391,7 @@ def _reach_chunk(forward_model, low, high, u0, steps, h, cfg: ReachConfig):
         D_cap = candidates
     # steps where the model bounds only the uniform directions (every stride-th candidate, the same vectors)
     # get the uniform polygon, as without candidates
-    D_uni = min(cfg.support_directions, V - V % 4)
-    stride = candidates // D_uni if candidates and candidates % D_uni == 0 else 0
-    if stride:
-        from premonitor.reachability.support import directions as _directions
-        if not np.array_equal(_directions(candidates)[::stride], _directions(D_uni)):
-            stride = 0
+    stride = _uniform_stride(candidates, min(cfg.support_directions, V - V % 4)) if candidates else 0
     caps = None
     if supporter is not None:
         from premonitor.reachability.support import directions as _directions

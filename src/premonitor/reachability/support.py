@@ -256,8 +256,9 @@ def _removal(hl: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, k: 
     """Cost of dropping line ``i`` between its kept neighbours ``j`` (before) and ``k`` (after).
 
     ``ell``, the length of line ``i``'s edge, from the two corner formulas; a line with ``ell < tau``
-    is redundant (the corner of ``j`` and ``k`` lies inside its half-plane): cost ``ell / scale - 1e6``
-    (dropped first, most redundant first).  Otherwise the area added by dropping it, the triangle
+    (``ell < 0``: redundant, the corner of ``j`` and ``k`` lies inside its half-plane; ``tau > 0``: an edge
+    too short to keep) costs ``ell / scale - 1e6`` (dropped first, most redundant first).  Otherwise the area
+    added by dropping it, the triangle
     ``ell^2 sin a sin b / (2 sin(a + b))`` (``a``, ``b`` the angles to the neighbours).  ``inf``
     where the neighbours would be more than ``max_gap`` steps apart.
     """
@@ -270,7 +271,8 @@ def _removal(hl: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, k: 
     with np.errstate(all="ignore"):
         ell = (hj - hi * np.cos(a)) / np.sin(a) + (hk - hi * np.cos(b)) / np.sin(b)
         area = ell * ell * np.sin(a) * np.sin(b) / (2 * np.sin(a + b))
-    cost = np.where(ell < tau[rows], ell / scale[rows] - 1e6, area / (scale[rows] * scale[rows]))
+    cost = np.where(ell < tau[rows] if np.ndim(tau) else ell < tau, ell / scale[rows] - 1e6,
+                    area / (scale[rows] * scale[rows]))
     return np.where(gap <= max_gap, cost, np.inf)
 
 
@@ -312,25 +314,33 @@ def reduced_halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndar
     kept = np.ones((B, D), dtype=bool)
     n_kept = np.full(B, D)
     allr = np.repeat(np.arange(B), D)
-    cost = _removal(hl, allr, np.tile(ar, B), prv.ravel(), nxt.ravel(), D, max_gap, tau, sigma).reshape(B, D)
-    active = np.flatnonzero(ok)
-    for _ in range(D - 3):
-        if active.size == 0:
-            break
-        i = np.argmin(cost[active], axis=1)
-        cmin = cost[active, i]
-        need = np.isfinite(cmin) & ((n_kept[active] > V) | (cmin < 0)) & (n_kept[active] > 3)
-        active, i = active[need], i[need]
-        if active.size == 0:
-            break
-        j, k = prv[active, i], nxt[active, i]
-        nxt[active, j] = k
-        prv[active, k] = j
-        kept[active, i] = False
-        cost[active, i] = np.inf
-        n_kept[active] -= 1
-        cost[active, j] = _removal(hl, active, j, prv[active, j], k, D, max_gap, tau, sigma)
-        cost[active, k] = _removal(hl, active, k, j, nxt[active, k], D, max_gap, tau, sigma)
+    # phase 1: redundant lines (ell < 0), then the cheapest while more than V; phase 2: edges shorter than tau
+    cost = None
+    for thr, limit in ((0.0, V), (tau, D)):
+        if cost is None:
+            cost = _removal(hl, allr, np.tile(ar, B), prv.ravel(), nxt.ravel(), D, max_gap, thr, sigma).reshape(B, D)
+        else:
+            r_k, i_k = np.nonzero(kept)
+            cost = np.full((B, D), np.inf)
+            cost[r_k, i_k] = _removal(hl, r_k, i_k, prv[r_k, i_k], nxt[r_k, i_k], D, max_gap, thr, sigma)
+        active = np.flatnonzero(ok)
+        for _ in range(D - 3):
+            if active.size == 0:
+                break
+            i = np.argmin(cost[active], axis=1)
+            cmin = cost[active, i]
+            need = np.isfinite(cmin) & ((n_kept[active] > limit) | (cmin < 0)) & (n_kept[active] > 3)
+            active, i = active[need], i[need]
+            if active.size == 0:
+                break
+            j, k = prv[active, i], nxt[active, i]
+            nxt[active, j] = k
+            prv[active, k] = j
+            kept[active, i] = False
+            cost[active, i] = np.inf
+            n_kept[active] -= 1
+            cost[active, j] = _removal(hl, active, j, prv[active, j], k, D, max_gap, thr, sigma)
+            cost[active, k] = _removal(hl, active, k, j, nxt[active, k], D, max_gap, thr, sigma)
     # every kept line must have a real edge, and at most V of them
     red = np.where(kept, cost, np.inf)
     ok &= (n_kept <= V) & (n_kept >= 3) & ~np.any(red < 0, axis=1)
