@@ -304,7 +304,7 @@ class CTHeadingForwardModel(CTForwardModel):
         if C >= 4 and D > C and D % C == 0 and self.fine_steps < steps:
             fine = max(int(self.fine_steps), 0)
         subset = np.arange(0, D, D // C) if fine < steps else None
-        out = self._bounds(fine, low, high, inputs, d, None, subset) if fine else []
+        out = self._bounds(fine, low, high, inputs, d, None) if fine else []
         if subset is not None:
             coarse = self._bounds(steps, low, high, inputs, d, subset)
             for k in range(fine, steps):
@@ -314,24 +314,17 @@ class CTHeadingForwardModel(CTForwardModel):
         return out
 
     def _bounds(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray, d: np.ndarray,
-                subset: np.ndarray | None, split_subset: np.ndarray | None = None) -> list[np.ndarray]:
+                subset: np.ndarray | None) -> list[np.ndarray]:
         """The smallest of the sector, program and split-program bounds, steps ``0 .. steps - 1``, in the directions
-        ``d[subset]`` (all without ``subset``); with ``split_subset`` (and no ``subset``) the split programs only in
-        the directions ``d[split_subset]``.  The programs are built for all of ``d`` (one per process)."""
+        ``d[subset]`` (all without ``subset``); the programs are built for all of ``d`` (one per process)."""
         sector = self.sector_support_steps(steps, low, high, inputs, d if subset is None else d[subset])
         if not self.drift_program or self.parameters.turn_rate_drift <= 0:
             return sector
         p = self.parameters
         omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        out = []
-        for k in range(steps):
-            bound = np.minimum(sector[k], drift_position_support(k, low, high, omega0, d, self.h, p.turn_rate_drift,
-                                                                 p.velocity_disturbance, self.alpha_cells,
-                                                                 self.rows_per_drift, subset=subset))
-            if split_subset is None or subset is not None:
-                bound = np.minimum(bound, self._split(k, low, high, inputs, d, subset))
-            else:
-                bound[:, split_subset] = np.minimum(bound[:, split_subset],
-                                                    self._split(k, low, high, inputs, d, split_subset))
-            out.append(bound)
-        return out
+        return [np.minimum(np.minimum(sector[k], drift_position_support(k, low, high, omega0, d, self.h,
+                                                                        p.turn_rate_drift, p.velocity_disturbance,
+                                                                        self.alpha_cells, self.rows_per_drift,
+                                                                        subset=subset)),
+                           self._split(k, low, high, inputs, d, subset))
+                for k in range(steps)]

@@ -493,35 +493,40 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     t = n - int(split_layers)
     K = s.K
 
-    def at(values):   # (m, n_rows) -> (B, m), the larger of the two rows of each omega0 (either bounds it)
-        return np.maximum(values[:, k_lo], values[:, k_hi]).T
-
     vx_lo, vx_hi = low[:, 1:2], high[:, 1:2]
     vy_lo, vy_hi = low[:, 3:4], high[:, 3:4]
     d = d[cols]
     px = np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
     py = np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
     best = np.full((B, len(cols)), -np.inf)
-    g_lo = s.omega_low[s.group_starts] - t * drift - 1e-9        # Omega_0 that can reach group g by time t
+    # Omega_0 that can reach group g by time t (|Omega_t - Omega_0| <= t drift; 1e-9 covers the rounding): only
+    # those starts have paths in class g, the others are left out of its sum (no path of theirs is in it)
+    g_lo = s.omega_low[s.group_starts] - t * drift - 1e-9
     g_hi = s.omega_high[s.group_ends - 1] + t * drift + 1e-9
     for g in range(len(s.group_starts)):
-        if not np.any((omega0 >= g_lo[g]) & (omega0 <= g_hi[g])):
-            continue                               # no start reaches the group (the program would give -inf)
+        b = np.flatnonzero((omega0 >= g_lo[g]) & (omega0 <= g_hi[g]))
+        if b.size == 0:
+            continue
+
+        def at(values):   # (m, n_rows) -> (len(b), m), the larger of the two rows of each omega0 (either bounds it)
+            return np.maximum(values[:, k_lo[b]], values[:, k_hi[b]]).T
+
         main, dist, dist_scale = _class_terms(s, g, n, cols, W)
         A, Bp, Bm = at(main[0]), at(main[1]), at(main[2])
         in_class = A > -np.inf                     # the class has paths from this start
         if not in_class.any():
             continue
+        v0, v1, w0, w1 = vx_lo[b], vx_hi[b], vy_lo[b], vy_hi[b]
         with np.errstate(invalid="ignore"):        # -inf classes give nan here; they are masked below
-            total = np.maximum(vx_lo * A, vx_hi * A)
+            total = np.maximum(v0 * A, v1 * A)
             cand = [np.where(vy >= 0, vy * Bp, -vy * Bm)
-                    for vy in (vy_lo, vy_hi, np.where((vy_lo <= 0) & (vy_hi >= 0), 0.0, vy_lo))]
+                    for vy in (w0, w1, np.where((w0 <= 0) & (w1 >= 0), 0.0, w0))]
             total = total + np.maximum(np.maximum(cand[0], cand[1]), cand[2])
-            scale = np.abs(vx_hi) * _fin(A) + np.maximum(np.abs(vy_lo), np.abs(vy_hi)) * (_fin(Bp) + _fin(Bm))
-            total = total + at(dist) + px + py
-            scale = scale + at(dist_scale) + np.abs(px) + np.abs(py) + 1.0
+            scale = np.abs(v1) * _fin(A) + np.maximum(np.abs(w0), np.abs(w1)) * (_fin(Bp) + _fin(Bm))
+            total = total + at(dist) + px[b] + py[b]
+            scale = scale + at(dist_scale) + np.abs(px[b]) + np.abs(py[b]) + 1.0
             total = total + 1e-9 * scale
-        best = np.maximum(best, np.where(in_class, total, -np.inf))
+        best[b] = np.maximum(best[b], np.where(in_class, total, -np.inf))
     return np.where(inside[:, None] & ~np.isnan(best), best, np.inf)
 
 
