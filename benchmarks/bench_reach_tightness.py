@@ -144,7 +144,7 @@ def grid_table(args) -> None:
         for k in steps:
             a = np.array(ratios[name][k])
             worst, med = a.max(axis=0), np.median(a, axis=0)
-            cols = [f"{worst[i]:6.2f} ({med[i]:5.2f})" for i in range(3)]
+            cols = [f"{worst[i]:6.3f} ({med[i]:5.3f})" for i in range(3)]
             tag = f"{violations[name]}" if k == steps[0] else ""
             wc, ww = worst_cell[name][k], worst_width[name][k]
             print(f"  {name:<18} {k:>4} {cols[0]:>15} {cols[1]:>15} {cols[2]:>16}  "

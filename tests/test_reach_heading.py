@@ -140,3 +140,38 @@ def test_tight_table_round_trip_and_lookup(tmp_path):
     hits, _ = TablePredictor(table).hits(np.array([100.0, 50.0]), np.pi / 2, 14.2, obstacles, 15)
     assert hits[14, k, 0] and not hits[14, k, 1]
     assert points_in_polygons(plain.vertices[0, 14], np.array([[40.0, 60.0]])).all()
+    # the kernel on the per-set polygons of step 5 (fewer than 24 distinct vertices, padded): tiny obstacles at
+    # truly reachable positions of the cell (costate extremes) are all met
+    fm = CTHeadingForwardModel()
+    rng = np.random.default_rng(4)
+    om = float(table.grid_points[k, 0])
+    pts = ct_extreme_points(fm, 14.0, 14.5, om, 15, 0.4, directions(32),
+                            drift_sequences(15, rng, n_two_switch=20, n_random=10))[4]
+    far = np.argsort(-np.linalg.norm(pts - pts.mean(axis=0), axis=1))[:40]       # the boundary-most ones
+    squares = tuple(square(100.0 - y, 50.0 + x, 0.02, f"p{i}") for i, (x, y) in enumerate(pts[far]))
+    hits, _ = TablePredictor(table).hits(np.array([100.0, 50.0]), np.pi / 2, 14.2, ObstacleSet(squares), 15)
+    assert hits[4, k].all()
+    out = pts.mean(axis=0) + 3.0 * (pts[far] - pts.mean(axis=0))                 # well outside: not met
+    squares = tuple(square(100.0 - y, 50.0 + x, 0.02, f"q{i}") for i, (x, y) in enumerate(out))
+    hits, _ = TablePredictor(table).hits(np.array([100.0, 50.0]), np.pi / 2, 14.2, ObstacleSet(squares), 15)
+    assert not hits[4, k].any()
+
+
+def test_per_set_polygons_at_short_horizons(tight):
+    """The polygons of steps 1-8 take their lines from 96 candidate directions (``support_candidates``): never larger
+    than the uniform 24-gon of the same model, and smaller where the sets are thin and curved (step 5)."""
+    fm, sets, _ = tight
+    assert fm.support_candidates == 96 and fm.fine_steps == 8
+    uniform = _sets(CTHeadingForwardModel(support_candidates=0))
+    a_new = polygon_area(sets.vertices[:, :, 0])
+    a_uni = polygon_area(uniform.vertices[:, :, 0])
+    assert np.all(a_new <= a_uni * (1 + 1e-9))
+    ratio = a_new[:, 4] / a_uni[:, 4]
+    assert np.median(ratio) < 0.995 and ratio.min() < 0.96
+    assert np.array_equal(sets.vertices[:, 8:], uniform.vertices[:, 8:])     # later steps: the uniform polygon
+    # at most 24 distinct vertices (the table format), padded by repeating the last
+    for b in range(len(CELLS)):
+        for k in range(8):
+            poly = sets.vertices[b, k, 0]
+            n = len(np.unique(poly, axis=0))
+            assert 3 <= n <= 24 and np.all(poly[n:] == poly[n - 1])
