@@ -124,80 +124,9 @@ class CTHeadingForwardModel(CTForwardModel):
 
     def sector_support(self, step: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                        directions: np.ndarray) -> np.ndarray:
-        """Heading-sector bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based; module docstring)."""
-        h = self.h
-        W = self.parameters.velocity_disturbance
-        d = np.asarray(directions, dtype=float)
-        theta = np.arctan2(d[:, 1], d[:, 0])[None, :]                # (1, D)
-        B = low.shape[0]
-        v_lo = low[:, 1]
-        ok = v_lo > 0
-        safe = np.where(ok, v_lo, 1.0)
-        beta_lo = np.nextafter(np.arctan2(low[:, 3], safe), -np.inf) - 1e-15
-        beta_hi = np.nextafter(np.arctan2(high[:, 3], safe), np.inf) + 1e-15
-        c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
-                         np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
-        c_min = np.maximum(v_lo, 0.0)
-        omega0 = np.asarray(inputs, dtype=float)[:, 0]
-        turns = [self.turn_interval(k, omega0) for k in range(step + 1)]     # (lo, hi) (B,) per step
-        total = np.zeros((B, d.shape[0]))
-        scale = np.zeros(B)
-        psi_lo = np.zeros(B)
-        psi_hi = np.zeros(B)
-        for k in range(step + 1):
-            a_lo, a_hi = turns[k]
-            biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
-            ok &= biggest < np.pi
-            # carried initial velocity
-            phi_lo = (beta_lo + psi_lo + 0.5 * a_lo)[:, None]
-            phi_hi = (beta_hi + psi_hi + 0.5 * a_hi)[:, None]
-            cmax = sup_cos(phi_lo, phi_hi, theta)
-            half = 0.5 * np.minimum(biggest, np.pi)
-            sinc_min = np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
-            r_hi = h * c_max
-            r_lo = h * np.maximum(sinc_min * (1 - 1e-12), 0.0) * c_min
-            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
-            scale += r_hi
-            psi_lo = psi_lo + a_lo
-            psi_hi = psi_hi + a_hi
-        # carried velocity disturbances: w_j (added after step j) moves step k > j's increment by
-        # h sinc(a_k / 2) R(phi_jk) w_j, phi_jk = a_{j+1} + ... + a_{k-1} + a_k / 2
-        sinc_min = []
-        for a_lo, a_hi in turns:
-            half = 0.5 * np.minimum(np.maximum(np.abs(a_lo), np.abs(a_hi)), np.pi)
-            sinc_min.append(np.maximum(np.where(half > 0, np.sin(half) / np.where(half > 0, half, 1.0), 1.0)
-                                       * (1 - 1e-12), 0.0)[:, None])
-        for j in range(step):
-            per_step = 0.0                      # sum_k sup (|cos| + |sin|): a sign of w_j per step
-            sx_hi = sx_lo = sy_hi = sy_lo = 0.0  # or one sign for all steps: bounds of the summed vector
-            rot_lo = np.zeros(B)
-            rot_hi = np.zeros(B)
-            for k in range(j + 1, step + 1):
-                lo = (rot_lo + 0.5 * turns[k][0])[:, None]
-                hi = (rot_hi + 0.5 * turns[k][1])[:, None]
-                per_step = per_step + sup_abs_cos_sin(lo, hi, theta)
-                s = sinc_min[k]
-                # components of R(phi)^T d: cos(phi - t) and sin(t - phi) = cos(phi - (t - pi / 2))
-                for comp, shift in ((0, 0.0), (1, np.pi / 2)):
-                    c_hi = sup_cos(lo, hi, theta - shift)
-                    c_lo = -sup_cos(lo, hi, theta - shift + np.pi)
-                    p_hi = np.where(c_hi >= 0, c_hi, s * c_hi)       # sinc in [s, 1] times cos in [c_lo, c_hi]
-                    p_lo = np.where(c_lo <= 0, c_lo, s * c_lo)
-                    if comp == 0:
-                        sx_hi, sx_lo = sx_hi + p_hi, sx_lo + p_lo
-                    else:
-                        sy_hi, sy_lo = sy_hi + p_hi, sy_lo + p_lo
-                rot_lo = rot_lo + turns[k][0]
-                rot_hi = rot_hi + turns[k][1]
-            joint = np.maximum(np.abs(sx_hi), np.abs(sx_lo)) + np.maximum(np.abs(sy_hi), np.abs(sy_lo))
-            total += h * W * np.minimum(per_step, joint)
-            scale += h * W * math.sqrt(2.0) * (step - j) * 2
-        # initial position box
-        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
-        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
-        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
-        total = total + _PAD * (scale[:, None] + 1.0)
-        return np.where(ok[:, None], total, np.inf)
+        """Heading-sector bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based; module docstring):
+        the last of :meth:`sector_support_steps` over ``step + 1`` steps."""
+        return self.sector_support_steps(step + 1, low, high, inputs, directions)[step]
 
     def sector_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                              directions: np.ndarray) -> list[np.ndarray]:
