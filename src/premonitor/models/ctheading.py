@@ -11,7 +11,9 @@ program over (heading, turn rate) of :mod:`premonitor.reachability.heading`, whi
 the steps (``drift_program=False`` leaves the sector bound alone), and, with ``split_program``,
 that program split by the turn rate 3, 5 or 8 steps before the end (the smallest)
 (:func:`premonitor.reachability.heading.split_drift_position_support`), which couples the initial
-velocity's term with the disturbances' terms.
+velocity's term with the disturbances' terms.  With ``support_candidates`` (96) the engine asks for these bounds
+in 96 directions and each set keeps its own 24 of them (steps ``1 .. fine_steps``; later steps only in the 24
+uniform directions): ``docs/reachability.md``, "Per-set polygon directions".
 
 Derivation (body frame of the measurement, ``R(phi)`` the rotation, ``a_n`` the turn of
 step ``n``, ``psi_n = a_1 + ... + a_n``, ``w_j`` the velocity disturbance added after step
@@ -59,6 +61,9 @@ class CTHeadingForwardModel(CTForwardModel):
     """:class:`CTForwardModel` plus sound heading-sector support bounds (module docstring).
 
     ``h`` is the step the bounds are computed for (the table's); the engine's ``h`` must equal it.
+    ``support_candidates``: directions the engine asks the bounds in, each set keeping its own polygon lines among
+    them (0: the engine's uniform directions only); ``fine_steps``: steps bounded in all of them, later steps only
+    in ``coarse_directions`` uniform ones (:meth:`position_support_steps`).
     """
 
     h: float = 0.4
