@@ -1,6 +1,7 @@
 """Tightness of the reach sets against Flow* and the true reachable set (prints tables).
 
 Usage: ``python benchmarks/bench_reach_tightness.py [--samples 100000] [--grid-only] [--speed-stride 40]``
+(``--dense-step 5 --speed-stride 1``: step 5 alone over every speed cell of the grid)
 
 Table 0 (issue 11): over the ``paper-ct`` grid (every turn rate, speed cells every
 ``--speed-stride`` cells plus both ends; stride 1 = every cell), width of each set in x
@@ -169,6 +170,45 @@ def grid_table(args) -> None:
     print()
 
 
+def dense_step_table(args) -> None:
+    """One step (``--dense-step``) of ``paper-ct-tight`` over speed cells every ``--speed-stride`` (plus the last) x all
+    turn rates: worst and median area and widths over the truly reached hull (costate extremes of that step plus
+    ``--grid-samples`` random trajectories per cell), and the reference positions outside the sets."""
+    spec = preset("paper-ct-tight")
+    edges = spec.speed_edges()
+    idx = sorted(set(range(0, len(edges) - 1, args.speed_stride)) | {len(edges) - 2})
+    grid = spec.input_grid().points[:, 0]
+    cells = [(float(edges[i]), float(edges[i + 1]), float(w)) for i in idx for w in grid]
+    k = int(args.dense_step)
+    t0 = time.perf_counter()
+    sets = compute_reach_sets(spec.forward_model(), [c[0] for c in cells], [c[1] for c in cells],
+                              [[c[2]] for c in cells], spec.steps, spec.h, degree=spec.degree,
+                              config=ReachConfig(workers=args.workers, max_generators=spec.max_generators))
+    fm = CTForwardModel()
+    rng = np.random.default_rng(5)
+    dirs = directions(32)
+    drifts = drift_sequences(k, rng)
+    rows, outside, n_points = [], 0, 0
+    for b, (vl, vh, w) in enumerate(cells):
+        pts = np.concatenate([ct_extreme_points(fm, vl, vh, w, k, spec.h, dirs, drifts)[k - 1],
+                              simulate_end_positions(fm, vl, w, k, args.grid_samples, rng, speed_high=vh)[k]])
+        n_points += len(pts)
+        lo, hi = sets.hull_low[b, k - 1, [0, 2]], sets.hull_high[b, k - 1, [0, 2]]
+        inside = points_in_polygons(sets.vertices[b, k - 1], pts) & np.all((pts >= lo) & (pts <= hi), axis=1)
+        outside += int(np.count_nonzero(~inside))
+        wx, wy, a = set_geometry(sets.vertices[b, k - 1], sets.hull_low[b, k - 1], sets.hull_high[b, k - 1])
+        ref_w = pts.max(axis=0) - pts.min(axis=0)
+        rows.append((a / shapely.MultiPoint(pts).convex_hull.area, wx / ref_w[0], wy / ref_w[1], vl, w))
+    r = np.array(rows)
+    worst = rows[int(np.argmax(r[:, 0]))]
+    print(f"paper-ct-tight step {k} over {len(cells)} cells ({len(idx)} speed cells x {len(grid)} turn rates), "
+          f"{n_points} truly reachable positions, {time.perf_counter() - t0:.0f} s:")
+    print(f"  area   worst {r[:, 0].max():.3f} (v {worst[3]:g}, Omega0 {worst[4]:+.2f}), median {np.median(r[:, 0]):.3f}"
+          f"  (target {TARGET_A11.get(k, float('nan'))})")
+    print(f"  widths worst {r[:, 1].max():.3f} / {r[:, 2].max():.3f}, median {np.median(r[:, 1]):.3f} / "
+          f"{np.median(r[:, 2]):.3f}  (target {TARGET_W11.get(k, float('nan'))});  positions outside the sets: {outside}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=100_000)
@@ -178,7 +218,12 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tight-directions", type=int, default=0,
                     help="Table 0: paper-ct-tight with this many support directions and vertices (0 = the preset's 24)")
+    ap.add_argument("--dense-step", type=int, default=0,
+                    help="only this step of paper-ct-tight, over speed cells every --speed-stride (area, widths, outside)")
     args = ap.parse_args()
+    if args.dense_step:
+        dense_step_table(args)
+        return
     grid_table(args)
     if args.grid_only:
         return
