@@ -229,3 +229,89 @@ def test_fraction_profile_lies_over_the_per_step_quantiles():
     # rising ratios: the constant largest quantile
     first, rate, top = fraction_profile(ratios[:, ::-1], 0.9)
     assert rate == 0.0 and first == top == pytest.approx(q.max(), rel=0.01)
+
+
+def test_clopper_pearson_upper_bound():
+    from premonitor.models.calibration import clopper_pearson_upper
+    # no exceedance in n windows: the closed form 1 - (1 - confidence)^(1 / n)
+    assert clopper_pearson_upper(0, 100) == pytest.approx(1 - 0.025 ** (1 / 100), rel=1e-9)
+    assert clopper_pearson_upper(5, 5) == 1.0 and clopper_pearson_upper(0, 0) == 1.0
+    # above the rate, below Wilson's upper bound plus a little, increasing in the count
+    assert 0.05 < clopper_pearson_upper(5, 100) < wilson_bounds(5, 100)[1] + 0.01
+    assert clopper_pearson_upper(6, 100) > clopper_pearson_upper(5, 100)
+
+
+def _class_flight(seed: int, seconds: float = 500.0):
+    """Long calm straight legs (rare roll-ins) and short turns that always roll out within 6 s."""
+    rng = np.random.default_rng(seed)
+    fine, speed = 0.01, 18.0
+    n = int(seconds / fine)
+    target = np.zeros(n)
+    i = 0
+    while i < n:
+        i += int(rng.uniform(25, 40) / fine)
+        turn = int(rng.uniform(3, 6) / fine)
+        target[i:i + turn] = rng.choice([-1, 1]) * rng.uniform(25, 35)
+        i += turn
+    bank = np.zeros(n)
+    for k in range(1, n):
+        bank[k] = bank[k - 1] + np.clip(target[k] - bank[k - 1], -40 * fine, 40 * fine)
+    # the ground speed wanders by about 1 m/s (wind, throttle): a speed band that is not degenerate
+    speed = speed + np.sin(2 * np.pi * np.arange(n) * fine / rng.uniform(15, 25) + rng.uniform(0, 6.3))
+    omega = GRAVITY * np.tan(np.radians(bank)) / speed
+    psi = np.cumsum(omega) * fine
+    vx, vy = speed * np.cos(psi), speed * np.sin(psi)
+    sel = slice(0, n, 20)
+    t = np.arange(n)[sel] * fine
+    track = Track(t, (np.cumsum(vx) * fine)[sel], (np.cumsum(vy) * fine)[sel], vx[sel], vy[sel], name=f"c{seed}")
+    return flight_steps(resample(track, 0.4), 0.4)
+
+
+def test_mode_aware_probabilities_per_class_hold_on_new_flights():
+    """Per-class manoeuvre probabilities: calm straight legs get a small one, short turns a large one, each
+    an upper bound of its class's exceedance on flights the fit did not see (the marginal q is not)."""
+    from premonitor.models.calibration import class_counts
+    grid = np.linspace(-0.6, 0.6, 21)
+    train = [_class_flight(s) for s in range(50, 56)]
+    test = [_class_flight(s) for s in range(60, 66)]
+    limits = FixedWingParameters(velocity_disturbance=0.0)
+    result = fit(train, grid, 15, 0.9, limits, mode_aware=True)
+    p = result.parameters
+    assert p.mode_aware and not fit(train, grid, 15, 0.9, limits).parameters.mode_aware
+    q_s, q_t = p.manoeuvre_probability_straight, p.manoeuvre_probability_turning
+    # the split is informative: straight windows leave the steady mode far less often than turning ones
+    assert q_s < p.manoeuvre_probability < q_t and q_t > 3 * q_s
+    # fitting windows' counts: the bounds lie above the rates
+    for (n_class, left), q in zip((result.class_counts["straight"], result.class_counts["turning"]), (q_s, q_t)):
+        assert n_class > 100 and left / n_class < q
+    cov = held_out_coverage(test, p, grid, 15)
+    (n_s, left_s), (n_t, left_t) = cov["class_counts"]["straight"], cov["class_counts"]["turning"]
+    assert n_s > 500 and n_t > 100
+    assert left_s / n_s <= q_s and left_t / n_t <= q_t
+    # the one probability for every grid point does not hold for the turning class
+    assert left_t / n_t > p.manoeuvre_probability
+    assert class_counts(np.array([True, False, False]), np.array([True, True, False])) == \
+        {"straight": (1, 1), "turning": (2, 1)}
+
+
+def test_calibrate_cli_mode_aware(tmp_path, capsys):
+    from premonitor.cli.main import main
+    from premonitor.io.track import write_track
+    from premonitor.table.spec import TableSpec
+    paths = []
+    for seed in range(3):
+        track, _ = synthetic_flight(40 + seed, seconds=300, sigma_p=0.05, sigma_v=0.02, dt=0.2)
+        write_track(track, tmp_path / f"flight{seed}.csv")
+        paths.append(str(tmp_path / f"flight{seed}.csv"))
+    out, plain = tmp_path / "spec.toml", tmp_path / "plain.toml"
+    assert main(["calibrate", "--data", *paths, "--out", str(out), "--coverage", "0.9", "--folds", "3",
+                 "--mode-aware"]) == 0
+    text = capsys.readouterr().out
+    assert "mode-aware manoeuvre probabilities" in text and "held-out windows, 3 folds" in text
+    assert main(["calibrate", "--data", *paths, "--out", str(plain), "--coverage", "0.9", "--folds", "3"]) == 0
+    p, base = TableSpec.from_toml(out).forward_parameters(), TableSpec.from_toml(plain).forward_parameters()
+    assert p.mode_aware and not base.mode_aware
+    assert "manoeuvre_probability_straight" not in TableSpec.from_toml(plain).to_json()
+    # the same bands; only the manoeuvre weights differ
+    assert p.turn_rate_band == base.turn_rate_band and p.manoeuvre_probability == base.manoeuvre_probability
+    assert 0 < p.manoeuvre_probability_straight < 1 and 0 < p.manoeuvre_probability_turning < 1

@@ -421,3 +421,66 @@ def test_manoeuvre_speed_and_distance_bands_hold_and_bite():
                 assert points_in_polygons(sets.vertices[b, k], traj[:, k]).all(), (omega0, v0, k)
                 escaped += int(np.any(proj > small[k][None, :] + 1e-9))
     assert escaped > 0
+
+
+def test_mode_aware_manoeuvre_probabilities_per_grid_point():
+    p = FixedWingParameters(manoeuvre_probability=0.1, turning_threshold=0.1)
+    omega = np.array([-0.2, -0.1, -0.05, 0.0, 0.09, 0.1, 0.4])
+    assert not p.mode_aware and np.all(p.manoeuvre_probabilities(omega) == 0.1)
+    m = FixedWingParameters(manoeuvre_probability=0.1, manoeuvre_probability_straight=0.02,
+                            manoeuvre_probability_turning=0.3, turning_threshold=0.1)
+    assert m.mode_aware
+    np.testing.assert_array_equal(m.manoeuvre_probabilities(omega), [0.3, 0.3, 0.02, 0.02, 0.02, 0.3, 0.3])
+    # no manoeuvre piece: no weight, whatever the classes say
+    off = FixedWingParameters(manoeuvre_probability_straight=0.02, manoeuvre_probability_turning=0.3)
+    assert np.all(off.manoeuvre_probabilities(omega) == 0.0)
+    with pytest.raises(ValueError, match="manoeuvre_probability_turning"):
+        FixedWingParameters(manoeuvre_probability_turning=1.5)
+    # older specs (no class probabilities) keep their JSON; a mode-aware one round-trips through TOML
+    from premonitor.table.spec import spec_to_toml
+    plain = TableSpec(forward_kind="fixed-wing", forward=(("manoeuvre_probability", 0.1),))
+    assert "manoeuvre_probability_straight" not in plain.to_json()
+    spec = TableSpec(forward_kind="fixed-wing", forward=(("manoeuvre_probability", 0.1),
+                                                         ("manoeuvre_probability_straight", 0.02),
+                                                         ("manoeuvre_probability_turning", 0.3)))
+    assert TableSpec.from_dict(__import__("json").loads(spec.to_json())) == spec
+    assert TableSpec.from_dict(__import__("tomllib").loads(spec_to_toml(spec))) == spec
+
+
+def test_mode_aware_weighting_is_per_grid_point_class(small_fixed_wing_table):
+    """The bound weights each grid point's manoeuvre piece by its class's probability:
+    sum_k w_k [(1 - q_k) S_k + q_k M_k], S_k and M_k read off two uniform-q predictors."""
+    import dataclasses
+    table = small_fixed_wing_table
+    forward = dict(table.spec.forward) | {"manoeuvre_probability_straight": 0.02, "manoeuvre_probability_turning": 0.4}
+    aware = dataclasses.replace(table, spec=dataclasses.replace(table.spec, forward=tuple(sorted(forward.items()))))
+    pred = TablePredictor(aware, sigma_position=0.01, sigma_velocity=0.01)
+    grid = table.grid_points                                  # -0.4, -0.2, 0, 0.2, 0.4 rad/s
+    np.testing.assert_allclose(pred._q, [0.4, 0.4, 0.02, 0.4, 0.4])
+    state = np.array([0.0, 15.0, 0.0, 0.0])
+    obstacles = ObstacleSet((box(-40, -38, -1, 1), box(30, 34, 20, 24), box(60, 64, -30, -26), box(89, 91, -1, 1)))
+    steps = (5, 10, 15)
+    w = np.array([0.05, 0.15, 0.5, 0.25, 0.05])
+    a, b = 0.25, 0.75
+    q = np.array([0.4, 0.4, 0.02, 0.4, 0.4])
+    expected_at = np.zeros((3, 4))
+    expected_within = np.zeros((3, 4))
+    for j in range(len(grid)):
+        one = np.zeros(len(grid)); one[j] = 1.0
+        ra = TablePredictor(table, manoeuvre_probability=a, sigma_position=0.01, sigma_velocity=0.01)
+        rb = TablePredictor(table, manoeuvre_probability=b, sigma_position=0.01, sigma_velocity=0.01)
+        pa, pb = ra.predict(state, grid, one, obstacles, steps), rb.predict(state, grid, one, obstacles, steps)
+        for out, xa, xb in ((expected_at, pa.at_horizon, pb.at_horizon),
+                            (expected_within, pa.within_horizon, pb.within_horizon)):
+            manoeuvre = xa + (xb - xa) / (b - a) * (1 - a)     # the line through (a, xa), (b, xb) at q = 1
+            steady = xa - (xb - xa) / (b - a) * a              # ... at q = 0
+            out += w[j] * ((1 - q[j]) * steady + q[j] * manoeuvre)
+    got = pred.predict(state, grid, w, obstacles, steps)
+    np.testing.assert_allclose(got.at_horizon, expected_at, atol=1e-9)
+    np.testing.assert_allclose(got.within_horizon, expected_within, atol=1e-9)
+    # the same weights on the straight grid point alone: its class's probability on the manoeuvre-only obstacle
+    one = np.zeros(len(grid)); one[2] = 1.0
+    assert pred.predict(state, grid, one, ObstacleSet((box(-40, -38, -1, 1),)), (15,)).at_horizon[0, 0] == \
+        pytest.approx(0.02)
+    # a uniform override still applies to every grid point
+    assert TablePredictor(aware, manoeuvre_probability=0.1)._q.tolist() == [0.1] * 5

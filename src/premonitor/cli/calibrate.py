@@ -31,6 +31,10 @@ def register(subparsers) -> None:
     parser.add_argument("--roll-rate", type=float, default=70.0, help="autopilot roll rate, deg/s (PX4 FW_R_RMAX 70)")
     parser.add_argument("--velocity-disturbance", type=float, default=0.0,
                         help="accumulated per-step velocity disturbance, m/s, besides the fitted speed band (default 0)")
+    parser.add_argument("--mode-aware", action="store_true",
+                        help="per-class manoeuvre probabilities (straight / turning grid points), each a "
+                             "Clopper-Pearson upper bound of its class's exceedance on the fitting and the "
+                             "held-out windows (default: one probability for every grid point)")
     parser.add_argument("--h", type=float, default=0.4, help="table step, s (default 0.4)")
     parser.add_argument("--horizon", type=float, default=6.0, help="longest horizon, s (default 6)")
     parser.set_defaults(func=run)
@@ -75,9 +79,11 @@ def run(args) -> int:
 
     def one_fit(idx):
         noise = estimate_noise([raw[i] for i in idx])
-        return fit([flights[i] for i in idx], grid, steps, args.coverage, limits, noise, args.noise_k, declared(idx))
+        return fit([flights[i] for i in idx], grid, steps, args.coverage, limits, noise, args.noise_k, declared(idx),
+                   mode_aware=args.mode_aware)
 
     folds = folds_of(len(flights), args.folds)
+    held_out = {"straight": [0, 0], "turning": [0, 0]}      # held-out windows per class, and how many left
     print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
     if len(folds) > 1:
         print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
@@ -86,6 +92,9 @@ def run(args) -> int:
             train = [i for i in range(len(flights)) if i not in test]
             f = one_fit(train)
             cov = held_out_coverage([flights[i] for i in test], f.parameters, grid, steps)
+            for name, (n_class, left) in cov["class_counts"].items():
+                held_out[name][0] += n_class
+                held_out[name][1] += left
             lo, hi = cov["band_coverage_wilson"]
             q = f.parameters
             by = cov["band_coverage_by_step"]
@@ -98,6 +107,24 @@ def run(args) -> int:
                   f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
     final = one_fit(list(range(len(flights))))
     p = final.parameters
+    rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
+                      for name, (n_class, left) in final.class_counts.items())
+    print(f"steady-mode exceedance per class of grid point (fitting windows): {rates}")
+    if len(folds) > 1:
+        rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
+                          for name, (n_class, left) in held_out.items())
+        print(f"steady-mode exceedance per class of grid point (held-out windows, {len(folds)} folds): {rates}")
+    if args.mode_aware:
+        import dataclasses
+        from premonitor.models.calibration import class_probabilities
+        fitted = class_probabilities(final.class_counts)
+        if len(folds) > 1:
+            crossed = class_probabilities({k: tuple(v) for k, v in held_out.items()})
+            fitted = tuple(max(a, b) for a, b in zip(fitted, crossed))
+        p = dataclasses.replace(p, manoeuvre_probability_straight=fitted[0], manoeuvre_probability_turning=fitted[1])
+        print(f"mode-aware manoeuvre probabilities (Clopper-Pearson 97.5 % upper bounds, the larger of fitting and "
+              f"held-out windows): straight (|Omega_0| < {p.turning_threshold:.2f} rad/s) {fitted[0]:.4f}, "
+              f"turning {fitted[1]:.4f} (one for every grid point: {p.manoeuvre_probability:.4f})")
     print(f"noise: sigma_position {final.sigma_position:.3f} m, sigma_velocity {final.sigma_velocity:.3f} m/s "
           f"(white, estimated on the recorded tracks); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
     print(f"data at coverage {args.coverage}: bank {final.bank_limit_data:.1f} deg, roll rate "

@@ -39,6 +39,15 @@ all three (turn rate, heading, distance) are inside, and one conformal scale app
 three normalised scores, so a whole window is steady with the stated coverage.  The manoeuvre
 probability is the probability that a window is not steady, ``1 - c`` by the conformal guarantee, or the
 Wilson upper bound of the fitting flights' exceedance rate if that is larger.
+
+Mode-aware manoeuvre probabilities (``mode_aware``, ``premonitor calibrate --mode-aware``): the windows
+are split by the class of their grid point, *straight* (``|Omega_0| < turning_threshold``) or *turning*,
+and each class gets its own probability of leaving the steady mode, the one-sided Clopper-Pearson upper
+bound (:func:`clopper_pearson_upper`, 97.5 %) of its exceedance count: a finite-sample statement per class
+(a Mondrian split: conditional on the class, not marginal).  ``premonitor calibrate`` takes the larger of
+the bound on the fitting windows and the bound on the held-out windows of its folds (each fold's windows
+against a fit on the other folds), since the fitting windows' own count is optimistic for the bands fitted
+on them.
 """
 
 from __future__ import annotations
@@ -73,6 +82,29 @@ def wilson_bounds(hits: int, n: int, z: float = 1.959963984540054) -> tuple[floa
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return max(centre - half, 0.0), min(centre + half, 1.0)
+
+
+def clopper_pearson_upper(hits: int, n: int, confidence: float = 0.975) -> float:
+    """One-sided Clopper-Pearson upper bound of a proportion ``hits / n``: with probability at least
+    ``confidence`` over the sample, the true proportion is at most this (1 when ``n`` is 0 or ``hits = n``)."""
+    if n <= 0 or hits >= n:
+        return 1.0
+    from scipy.stats import beta
+    return float(beta.ppf(confidence, hits + 1, n - hits))
+
+
+def class_counts(straight: np.ndarray, left: np.ndarray) -> dict[str, tuple[int, int]]:
+    """``{"straight": (windows, left), "turning": (windows, left)}`` from per-window class and exceedance."""
+    straight = np.asarray(straight, dtype=bool)
+    left = np.asarray(left, dtype=bool)
+    return {"straight": (int(straight.sum()), int((left & straight).sum())),
+            "turning": (int((~straight).sum()), int((left & ~straight).sum()))}
+
+
+def class_probabilities(counts: dict[str, tuple[int, int]], confidence: float = 0.975) -> tuple[float, float]:
+    """``(q_straight, q_turning)``: Clopper-Pearson upper bounds of each class's exceedance rate."""
+    return (clopper_pearson_upper(counts["straight"][1], counts["straight"][0], confidence),
+            clopper_pearson_upper(counts["turning"][1], counts["turning"][0], confidence))
 
 
 @dataclass
@@ -219,6 +251,8 @@ class Fit:
     switch_rate: float              # roll-in / roll-out events per second (|bank| crossing 10 deg)
     sigma_position: float
     sigma_velocity: float
+    #: fitting windows per class of grid point, and how many left the steady mode (:func:`class_counts`)
+    class_counts: dict = field(default_factory=dict)
 
 
 def _switches(steps: FlightSteps, threshold_deg: float = 10.0) -> tuple[int, float]:
@@ -263,8 +297,9 @@ def fraction_values(profile: tuple[float, float, float], horizon: int) -> np.nda
 
 
 def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: float, limits: FixedWingParameters,
-        noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0) -> Fit:
-    """Fit the fixed-wing parameters on ``flights`` (see the module docstring)."""
+        noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0, mode_aware: bool = False) -> Fit:
+    """Fit the fixed-wing parameters on ``flights`` (see the module docstring); ``mode_aware``: per-class
+    manoeuvre probabilities from the fitting windows' exceedance counts."""
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
@@ -311,6 +346,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     if not math.isfinite(joint):
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
     outside = int(np.sum(scores > joint))
+    counts = class_counts(np.abs(win.grid_point) < limits.turning_threshold, scores > joint)
+    q_straight, q_turning = class_probabilities(counts) if mode_aware else (0.0, 0.0)
     q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
     # the manoeuvre mode's distance band: the steady profile, scaled at the speed band's coverage
     steady_distance = joint * distance_q * fraction_values(distance_profile, horizon) * h * np.cumsum(speed_band)
@@ -344,9 +381,11 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
         manoeuvre_distance_scale=float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0,
-        manoeuvre_probability=float(min(q, 1.0)))
+        manoeuvre_probability=float(min(q, 1.0)),
+        manoeuvre_probability_straight=float(q_straight),
+        manoeuvre_probability_turning=float(q_turning))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
-               events / seconds if seconds else math.nan, sp, sv)
+               events / seconds if seconds else math.nan, sp, sv, counts)
 
 
 def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, grid: np.ndarray, horizon: int,
@@ -370,7 +409,9 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     full = int(np.sum(inside[:, -1])) if dev.size else 0
+    counts = class_counts(np.abs(win.grid_point) < params.turning_threshold, ~inside[:, -1] if dev.size else [])
     return {"windows": int(dev.shape[0]),
+            "class_counts": counts,
             "band_coverage_by_step": [float(np.mean(inside[:, m])) if dev.size else math.nan for m in range(horizon)],
             "band_coverage": full / max(dev.shape[0], 1),
             "band_coverage_wilson": wilson_bounds(full, dev.shape[0]),

@@ -123,6 +123,13 @@ class FixedWingParameters:
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
         set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
         joined with the steady set, weighted by this probability at run time.
+    manoeuvre_probability_straight, manoeuvre_probability_turning : float
+        Optional *mode-aware* manoeuvre probabilities: the weight of the manoeuvre piece of a grid point
+        with ``|Omega_0| < turning_threshold`` (straight) and of one at or beyond it (turning), each an
+        upper bound on the probability that a window starting at a grid point of that class leaves the
+        steady mode (``premonitor calibrate --mode-aware``: a per-class finite-sample bound).  Both 0
+        (the default): every grid point gets ``manoeuvre_probability``.  Used only when
+        ``manoeuvre_probability > 0`` (the table has a manoeuvre piece).
     """
 
     bank_limit: float = 50.0
@@ -149,6 +156,8 @@ class FixedWingParameters:
     distance_band_fraction: float = 0.0
     distance_band_first_fraction: float = 0.0
     distance_band_rate: float = 0.0
+    manoeuvre_probability_straight: float = 0.0
+    manoeuvre_probability_turning: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -166,8 +175,27 @@ class FixedWingParameters:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
         if not 0.0 < self.bank_limit < 89.0:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
-        if not self.manoeuvre_probability <= 1.0:
-            raise ValueError("manoeuvre_probability must be in [0, 1]")
+        for name in ("manoeuvre_probability", "manoeuvre_probability_straight", "manoeuvre_probability_turning"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise ValueError(f"{name} must be in [0, 1], got {value!r}")
+
+    @property
+    def mode_aware(self) -> bool:
+        """Whether the manoeuvre probability depends on the grid point's class (straight / turning)."""
+        return self.manoeuvre_probability_straight > 0 or self.manoeuvre_probability_turning > 0
+
+    def manoeuvre_probabilities(self, turn_rate) -> np.ndarray:
+        """Weight of the manoeuvre piece per grid point ``turn_rate`` (rad/s): the class's probability
+        (straight below ``turning_threshold``, turning at or beyond it) when :attr:`mode_aware`, else
+        ``manoeuvre_probability`` for every grid point; 0 everywhere when the table has no manoeuvre piece."""
+        omega0 = np.asarray(turn_rate, dtype=float)
+        if self.manoeuvre_probability <= 0:
+            return np.zeros(omega0.shape)
+        if not self.mode_aware:
+            return np.full(omega0.shape, self.manoeuvre_probability)
+        return np.where(np.abs(omega0) < self.turning_threshold, self.manoeuvre_probability_straight,
+                        self.manoeuvre_probability_turning)
 
     def speed_deviation(self, n: int) -> float:
         """Speed band ``a_n`` (m/s) of step ``n`` (1-based)."""

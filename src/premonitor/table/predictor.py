@@ -87,7 +87,9 @@ class TablePredictor:
     sigma_position, sigma_velocity : float
         Standard deviations (m, m/s) used when ``predict`` is given none.
     manoeuvre_probability : float, optional
-        Weight of the manoeuvre piece of a fixed-wing table (default: the spec's).
+        Weight of the manoeuvre piece of a fixed-wing table, the same for every grid point (default: the
+        spec's: per grid point's class when the spec is mode-aware,
+        :meth:`~premonitor.models.fixedwing.FixedWingParameters.manoeuvre_probabilities`).
     """
 
     table: ReachTable
@@ -99,6 +101,7 @@ class TablePredictor:
     sigma_velocity: float = 0.5
     manoeuvre_probability: float | None = None
     _rows: dict = field(init=False, repr=False)
+    _q: np.ndarray = field(init=False, repr=False)   # (K,) manoeuvre-piece weight per grid point
     accepts_measurement_sigma = True
 
     def __post_init__(self) -> None:
@@ -124,11 +127,19 @@ class TablePredictor:
             self.noise_k = float(spec.noise_k)
         if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
             raise ValueError("noise_k must be finite and >= 0")
+        params = spec.forward_parameters()
         if self.manoeuvre_probability is None:
             self.manoeuvre_probability = spec.manoeuvre_probability if p == 2 else 0.0
-        if self.manoeuvre_probability > 0 and p != 2:
+            # mode-aware specs: the manoeuvre weight of each grid point's class
+            by_point = getattr(params, "manoeuvre_probabilities", None)
+            self._q = (np.ascontiguousarray(by_point(self.grid_points[:, 0]), dtype=float)
+                       if p == 2 and by_point is not None else np.full(k, float(self.manoeuvre_probability)))
+        else:
+            self._q = np.full(k, float(self.manoeuvre_probability))
+        if not np.all((self._q >= 0) & (self._q <= 1)):
+            raise ValueError("manoeuvre probabilities must be in [0, 1]")
+        if self._q.max(initial=0.0) > 0 and p != 2:
             raise ValueError("a manoeuvre probability needs a table with a manoeuvre piece")
-        params = spec.forward_parameters()
         self.position_box = float(getattr(params, "position_box", 0.0))
         self.velocity_error = float(getattr(params, "velocity_error", 0.0))
         # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
@@ -266,7 +277,7 @@ class TablePredictor:
         numbers = np.zeros((len(rows), 4))
         _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
                  np.ascontiguousarray(speed), sp, sv,
-                 self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
+                 self.noise_k > 0 or self._q.max(initial=0.0) > 0, float(self.noise_k),
                  self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
                  self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
                  numbers)
@@ -296,7 +307,7 @@ class TablePredictor:
                     online.append((r, lo_online, hi_online))
         world = np.ascontiguousarray(obstacles.vertices, dtype=float) if n_o else np.zeros((0, 3, 2))
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
-        q = float(self.manoeuvre_probability)
+        q = float(self._q.max(initial=0.0))
         _, k, p = self._shape
         if go.size and n_o:
             batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
@@ -324,8 +335,8 @@ class TablePredictor:
 
     def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
         """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
-        q = float(self.manoeuvre_probability)
-        if q > 0:
+        q = self._q
+        if q.max(initial=0.0) > 0:
             return np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=2))
         return np.ascontiguousarray(weights[:, :, None])
 

@@ -43,6 +43,8 @@ from premonitor.models.fixedwing import FixedWingForwardModel, FixedWingParamete
 
 _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParameters}
 FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
+#: forward parameters written to the spec's JSON only when not 0 (so tables written before them still load)
+_WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning")
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,9 @@ class TableSpec:
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict:
         full = dataclasses.asdict(self.forward_parameters())
+        for name in _WRITTEN_WHEN_SET:      # added later: left out at their default, so older tables round-trip
+            if full.get(name) == 0.0:
+                del full[name]
         doc = {"model": self.model, "h": self.h, "steps": self.steps, "degree": self.degree, "split": self.split,
                 "speed_min": self.speed_min, "speed_max": self.speed_max, "speed_cell": self.speed_cell,
                 "inputs": [{"name": n, "low": lo, "high": hi, "count": int(c)} for n, lo, hi, c in self.inputs],
