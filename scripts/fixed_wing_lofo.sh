@@ -3,6 +3,8 @@
 # The 10 ALFA flights (9 no-failure + alfa-sequence, sorted as `evaluate` lists them) are dealt into folds A
 # (even positions) and B (odd); each fold is scored with a spec calibrated on the other fold only.
 # Usage: scripts/fixed_wing_lofo.sh OUT_DIR TABLE_DIR COVERAGE...   (from the repository root)
+# Environment: CALIBRATE_ARGS, extra `premonitor calibrate` options (e.g. "--mode-aware"); PAPER_CT=0 skips the
+# paper-ct runs (docs/results/fixed-wing-lofo-mode-aware/README.md).
 set -euo pipefail
 out=$1; tables=$2; shift 2
 D=../shared/data/alfa-merged/no_failure
@@ -13,7 +15,7 @@ for c in "$@"; do
   for fold in A B; do
     if [ $fold = A ]; then test=$A; train=$B; else test=$B; train=$A; fi
     dir="$out/coverage-$c/fold-$fold"; mkdir -p "$dir"
-    premonitor calibrate --data $train --coverage "$c" --folds 5 --out "$dir/spec.toml" > "$dir/calibrate.txt"
+    premonitor calibrate --data $train --coverage "$c" --folds 5 ${CALIBRATE_ARGS:-} --out "$dir/spec.toml" > "$dir/calibrate.txt"
     # a table already built from an equal spec is reused (its precompute.txt is kept)
     if [ -f "$tables/fw-$c-$fold.npz" ] && [ -f "$dir/precompute.txt" ] && \
        python -c "import sys; from premonitor.table import load_table; from premonitor.table.spec import TableSpec; \
@@ -28,6 +30,7 @@ sys.exit(0 if load_table(sys.argv[1]).spec == TableSpec.from_toml(sys.argv[2]) e
   done
 done
 # the paper's table on the same folds, for comparison
+[ "${PAPER_CT:-1}" = 0 ] && exit 0
 for fold in A B; do
   if [ $fold = A ]; then test=$A; else test=$B; fi
   dir="$out/paper-ct/fold-$fold"; mkdir -p "$dir"
