@@ -30,6 +30,24 @@ q = [t.spec.manoeuvre_probability for t in loaded]
 assert q[0] >= q[1] >= q[2] > 0, q
 
 
+def nesting(lower, upper, piece_upper=0, samples=3000, seed=0):
+    """Fraction of sampled (speed cell, grid point, step) sets of ``lower``'s steady piece whose vertices all
+    lie in ``upper``'s set (piece ``piece_upper``), to 1 mm."""
+    from premonitor.reachability.zonotope import points_in_polygons
+    rng = np.random.default_rng(seed)
+    s, k, n = lower.vertices.shape[:3]
+    idx = (rng.integers(s, size=samples), rng.integers(k, size=samples), rng.integers(n, size=samples))
+    inner = lower.vertices[idx[0], idx[1], idx[2], 0]                     # (M, V, 2)
+    outer = upper.vertices[idx[0], idx[1], idx[2], piece_upper][:, None]  # (M, 1, V, 2)
+    inside = points_in_polygons(outer, inner, tol=1e-3)                  # (M, V)
+    return float(np.mean(np.all(inside, axis=1)))
+
+
+print("nesting of the steady sets (fraction of sampled sets inside the next level's): "
+      f"{nesting(loaded[0], loaded[1]):.4f}, {nesting(loaded[1], loaded[2]):.4f}, "
+      f"inside the manoeuvre piece {nesting(loaded[2], loaded[2], 1):.4f}; q = {q}", flush=True)
+
+
 class GradedPredictor:
     name = "graded"
     accepts_measurement_sigma = True
