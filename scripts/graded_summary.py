@@ -48,3 +48,12 @@ for h in (2.0, 4.0, 6.0):
         pts = [rc for fa, rc, _ in curves[("unselected", m, h)] if fa <= gf + 1e-12]
         cells.append(f"{m} {100 * max(pts):.1f} %" if pts else f"{m} -")
     print(f"| {h:g} s | {100 * gr:.1f} % / {100 * gf:.1f} % | " + ", ".join(cells) + " |")
+print("\n| horizon | paper placement: lowest FA at recall >= 98 % (missed <= 2 %): " + ", ".join(
+    ("graded", "sampling", "cv", "ct", "disc", "ct-conformal")) + " |")
+print("|---|---|")
+for h in (2.0, 4.0, 6.0):
+    cells = []
+    for m in ("graded", "sampling", "cv", "ct", "disc", "ct-conformal"):
+        pts = [fa for fa, rc, _ in curves[("paper", m, h)] if rc >= 0.98 - 1e-12]
+        cells.append(f"{m} {100 * min(pts):.1f} %" if pts else f"{m} -")
+    print(f"| {h:g} s | " + ", ".join(cells) + " |")
