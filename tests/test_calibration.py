@@ -315,3 +315,15 @@ def test_calibrate_cli_mode_aware(tmp_path, capsys):
     # the same bands; only the manoeuvre weights differ
     assert p.turn_rate_band == base.turn_rate_band and p.manoeuvre_probability == base.manoeuvre_probability
     assert 0 < p.manoeuvre_probability_straight < 1 and 0 < p.manoeuvre_probability_turning < 1
+
+
+def test_fit_and_check_agree_on_a_constant_speed_flight():
+    """A flight at an exactly constant speed: the fitted speed band is floored (not ~1e-19 m/s), so the
+    windows the fit counts as steady are the ones the fitted parameters' steady mode holds."""
+    from premonitor.models.calibration import MIN_SPEED_BAND
+    grid = np.linspace(-0.6, 0.6, 21)
+    flights = [flight_steps(resample(synthetic_flight(s, seconds=400)[0], 0.4), 0.4) for s in (70, 71, 72)]
+    result = fit(flights, grid, 15, 0.9, FixedWingParameters(velocity_disturbance=0.0))
+    assert result.parameters.speed_band >= MIN_SPEED_BAND
+    again = held_out_coverage(flights, result.parameters, grid, 15)
+    assert again["band_coverage"] == pytest.approx(1.0 - result.band_exceedance, abs=2e-3)

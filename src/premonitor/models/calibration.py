@@ -66,6 +66,10 @@ SPEED_COVERAGE = 0.99
 calibration's, if higher): they are assumptions of the bound, not counted in the manoeuvre probability."""
 
 
+MIN_SPEED_BAND = 0.01
+"""Smallest fitted speed band (m/s): far below any real track's (ALFA: 1-8 m/s), far above rounding."""
+
+
 def conformal_quantile(scores: np.ndarray, coverage: float) -> float:
     """The ``ceil((m + 1) coverage)``-th smallest of ``m`` scores (``inf`` if that exceeds ``m``)."""
     scores = np.sort(np.asarray(scores, dtype=float))
@@ -320,6 +324,12 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     if not math.isfinite(speed_scale):
         raise ValueError(f"too few windows ({dspeed.shape[0]}) for the speed band's coverage {speed_coverage}")
     speed_band = speed_scale * _profile_values(speed_profile, horizon)
+    speed_params = (speed_scale * speed_profile[0], speed_profile[1], speed_scale * speed_profile[2])
+    if speed_params[2] < MIN_SPEED_BAND:
+        # a track flown at an exactly constant speed (synthetic) would get a band of ~1e-19 m/s, below the
+        # rounding of the distances it must hold (fit and check would disagree): a constant floor instead
+        speed_params = (MIN_SPEED_BAND, 0.0, MIN_SPEED_BAND)
+        speed_band = np.full(horizon, MIN_SPEED_BAND)
     # steady mode = turn rate, heading and distance in their bands: one score per window, the largest
     # of the three (each normalised by its own coverage quantile), one conformal scale for all
     band0 = turn_scale * _profile_values(profile, horizon)
@@ -365,9 +375,9 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         band_first_step=float(scale * b1),
         band_rate=float(rate),
         velocity_disturbance=float(limits.velocity_disturbance),
-        speed_band=float(speed_scale * speed_profile[2]),
-        speed_band_first_step=float(speed_scale * speed_profile[0]),
-        speed_band_rate=float(speed_profile[1]),
+        speed_band=float(speed_params[2]),
+        speed_band_first_step=float(speed_params[0]),
+        speed_band_rate=float(speed_params[1]),
         heading_band_fraction=float(heading_q * outer_profile[2]),
         heading_band_first_fraction=float(heading_q * outer_profile[0]),
         heading_band_rate=float(outer_profile[1]),

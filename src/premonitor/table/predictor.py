@@ -102,6 +102,7 @@ class TablePredictor:
     manoeuvre_probability: float | None = None
     _rows: dict = field(init=False, repr=False)
     _q: np.ndarray = field(init=False, repr=False)   # (K,) manoeuvre-piece weight per grid point
+    _q_max: float = field(init=False, repr=False)
     accepts_measurement_sigma = True
 
     def __post_init__(self) -> None:
@@ -138,7 +139,8 @@ class TablePredictor:
             self._q = np.full(k, float(self.manoeuvre_probability))
         if not np.all((self._q >= 0) & (self._q <= 1)):
             raise ValueError("manoeuvre probabilities must be in [0, 1]")
-        if self._q.max(initial=0.0) > 0 and p != 2:
+        self._q_max = float(self._q.max(initial=0.0))
+        if self._q_max > 0 and p != 2:
             raise ValueError("a manoeuvre probability needs a table with a manoeuvre piece")
         self.position_box = float(getattr(params, "position_box", 0.0))
         self.velocity_error = float(getattr(params, "velocity_error", 0.0))
@@ -277,7 +279,7 @@ class TablePredictor:
         numbers = np.zeros((len(rows), 4))
         _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
                  np.ascontiguousarray(speed), sp, sv,
-                 self.noise_k > 0 or self._q.max(initial=0.0) > 0, float(self.noise_k),
+                 self.noise_k > 0 or self._q_max > 0, float(self.noise_k),
                  self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
                  self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
                  numbers)
@@ -307,7 +309,7 @@ class TablePredictor:
                     online.append((r, lo_online, hi_online))
         world = np.ascontiguousarray(obstacles.vertices, dtype=float) if n_o else np.zeros((0, 3, 2))
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
-        q = float(self._q.max(initial=0.0))
+        q = self._q_max
         _, k, p = self._shape
         if go.size and n_o:
             batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
@@ -336,7 +338,7 @@ class TablePredictor:
     def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
         """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
         q = self._q
-        if q.max(initial=0.0) > 0:
+        if self._q_max > 0:
             return np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=2))
         return np.ascontiguousarray(weights[:, :, None])
 
