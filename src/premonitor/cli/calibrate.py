@@ -24,6 +24,10 @@ def register(subparsers) -> None:
     parser.add_argument("--out", required=True, metavar="SPEC.toml", help="spec file to write")
     parser.add_argument("--coverage", type=float, default=0.99,
                         help="coverage of every fitted bound, in (0, 1) (default 0.99)")
+    parser.add_argument("--levels", type=_levels, default=None, metavar="C1,C2,...",
+                        help="graded table (opt-in): fit a nested steady level at each of these ascending "
+                             "coverages in one run (the last replaces --coverage), each with its held-out "
+                             "coverage and manoeuvre probability (docs/forward-model.md, 'Graded bound')")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -40,6 +44,15 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def _levels(text: str) -> tuple[float, ...]:
+    import argparse
+    try:
+        levels = tuple(float(c) for c in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of coverages") from None
+    return levels
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -53,6 +66,11 @@ def run(args) -> int:
 
     if not 0.0 < args.coverage < 1.0:
         raise InputError("--coverage", f"{args.coverage!r} is not in (0, 1)")
+    if args.levels is not None and (not all(0.0 < c < 1.0 for c in args.levels)
+                                    or any(b <= a for a, b in zip(args.levels, args.levels[1:]))):
+        raise InputError("--levels", f"{','.join(map(str, args.levels))}: need ascending coverages in (0, 1)")
+    if args.levels is not None and args.mode_aware:
+        raise InputError("--levels", "graded levels and --mode-aware do not combine")
     if not (args.noise_k >= 0 and math.isfinite(args.noise_k)):
         raise InputError("--noise-k", "must be finite and >= 0")
     steps = round(args.horizon / args.h)
@@ -77,79 +95,107 @@ def run(args) -> int:
         vals = [float(np.nanmedian(tracks[i].sigma_velocity)) for i in idx if tracks[i].sigma_velocity is not None]
         return max(vals) if vals else 0.0
 
-    def one_fit(idx):
+    def one_fit(idx, coverage):
         noise = estimate_noise([raw[i] for i in idx])
-        return fit([flights[i] for i in idx], grid, steps, args.coverage, limits, noise, args.noise_k, declared(idx),
+        return fit([flights[i] for i in idx], grid, steps, coverage, limits, noise, args.noise_k, declared(idx),
                    mode_aware=args.mode_aware)
 
     folds = folds_of(len(flights), args.folds)
-    held_out = {"straight": [0, 0], "turning": [0, 0]}      # held-out windows per class, and how many left
-    print(f"{len(flights)} flights, {len(folds)} folds, coverage {args.coverage}, horizon {steps} x {args.h} s")
-    if len(folds) > 1:
-        print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
-              "steady coverage (Wilson 95%)  2s/4s/6s  turn band only  bank  roll  speed + manoeuvre distance (assumed)")
-        for j, test in enumerate(folds):
-            train = [i for i in range(len(flights)) if i not in test]
-            f = one_fit(train)
-            cov = held_out_coverage([flights[i] for i in test], f.parameters, grid, steps)
-            for name, (n_class, left) in cov["class_counts"].items():
-                held_out[name][0] += n_class
-                held_out[name][1] += left
-            lo, hi = cov["band_coverage_wilson"]
-            q = f.parameters
-            by = cov["band_coverage_by_step"]
-            at = "/".join(f"{by[min(m, len(by)) - 1]:.3f}" for m in (5, 10, 15))
-            print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_rate:.3f}/{q.turn_rate_band:.3f}  "
-                  f"{q.heading_band_fraction:.3f}/{q.distance_band_fraction:.3f}       "
-                  f"{q.manoeuvre_probability:.3f}  {cov['windows']:>16}  "
-                  f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})    {at}  {cov['turn_band_coverage']:.4f}          "
-                  f"{cov['bank_coverage']:.4f} "
-                  f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
-    final = one_fit(list(range(len(flights))))
-    p = final.parameters
-    rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
-                      for name, (n_class, left) in final.class_counts.items())
-    print(f"steady-mode exceedance per class of grid point (fitting windows): {rates}")
-    if len(folds) > 1:
-        rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
-                          for name, (n_class, left) in held_out.items())
-        print(f"steady-mode exceedance per class of grid point (held-out windows, {len(folds)} folds): {rates}")
-    if args.mode_aware:
-        import dataclasses
-        from premonitor.models.calibration import class_probabilities
-        fitted = class_probabilities(final.class_counts)
+
+    def calibrate_level(coverage):
+        """Fit at ``coverage`` on all flights, print the folds' held-out coverage; the fitted parameters."""
+        held_out = {"straight": [0, 0], "turning": [0, 0]}      # held-out windows per class, and how many left
+        print(f"{len(flights)} flights, {len(folds)} folds, coverage {coverage}, horizon {steps} x {args.h} s")
         if len(folds) > 1:
-            crossed = class_probabilities({k: tuple(v) for k, v in held_out.items()})
-            fitted = tuple(max(a, b) for a, b in zip(fitted, crossed))
-        p = dataclasses.replace(p, manoeuvre_probability_straight=fitted[0], manoeuvre_probability_turning=fitted[1])
-        print(f"mode-aware manoeuvre probabilities (Clopper-Pearson 97.5 % upper bounds, the larger of fitting and "
-              f"held-out windows): straight (|Omega_0| < {p.turning_threshold:.2f} rad/s) {fitted[0]:.4f}, "
-              f"turning {fitted[1]:.4f} (one for every grid point: {p.manoeuvre_probability:.4f})")
-    print(f"noise: sigma_position {final.sigma_position:.3f} m, sigma_velocity {final.sigma_velocity:.3f} m/s "
-          f"(white, estimated on the recorded tracks); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
-    print(f"data at coverage {args.coverage}: bank {final.bank_limit_data:.1f} deg, roll rate "
-          f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
-          f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
-    print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
-          f"{p.turn_rate_band:.3f} - ({p.turn_rate_band:.3f} - {p.band_first_step:.3f}) {p.band_rate:.3f}^(n - 1) "
-          f"rad/s, speed_band {p.speed_band:.3f} - ({p.speed_band:.3f} - {p.speed_band_first_step:.3f}) "
-          f"{p.speed_band_rate:.3f}^(n - 1) m/s, heading band ({p.heading_band_fraction:.3f} + ({p.heading_band_first_fraction:.3f} - "
-          f"{p.heading_band_fraction:.3f}) {p.heading_band_rate:.3f}^(n - 1)) x h sum b_m "
-          f"(at 2/4/6 s: {p.heading_deviation(min(5, steps), args.h):.3f}/{p.heading_deviation(min(10, steps), args.h):.3f}/"
-          f"{p.heading_deviation(steps, args.h):.3f} rad away from a turn), inner side ({p.heading_band_in_fraction:.3f} + "
-          f"({p.heading_band_in_first_fraction:.3f} - {p.heading_band_in_fraction:.3f}) {p.heading_band_in_rate:.3f}^(n - 1)) "
-          f"x h sum b_m ({p.heading_deviation(min(5, steps), args.h, inner=True):.3f}/"
-          f"{p.heading_deviation(min(10, steps), args.h, inner=True):.3f}/{p.heading_deviation(steps, args.h, inner=True):.3f} "
-          f"rad towards it; turning from |Omega_0| >= {p.turning_threshold:.2f} rad/s), distance band ({p.distance_band_fraction:.3f} + ({p.distance_band_first_fraction:.3f} - "
-          f"{p.distance_band_fraction:.3f}) {p.distance_band_rate:.3f}^(n - 1)) x h sum a_m "
-          f"({p.distance_deviation(min(5, steps), args.h):.2f}/{p.distance_deviation(min(10, steps), args.h):.2f}/"
-          f"{p.distance_deviation(steps, args.h):.2f} m), "
-          f"manoeuvre mode's distance band {p.manoeuvre_distance_scale:.3f} x the steady one, "
-          f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
-          f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} not steady)")
+            print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
+                  "steady coverage (Wilson 95%)  2s/4s/6s  turn band only  bank  roll  speed + manoeuvre distance (assumed)")
+            for j, test in enumerate(folds):
+                train = [i for i in range(len(flights)) if i not in test]
+                f = one_fit(train, coverage)
+                cov = held_out_coverage([flights[i] for i in test], f.parameters, grid, steps)
+                for name, (n_class, left) in cov["class_counts"].items():
+                    held_out[name][0] += n_class
+                    held_out[name][1] += left
+                lo, hi = cov["band_coverage_wilson"]
+                q = f.parameters
+                by = cov["band_coverage_by_step"]
+                at = "/".join(f"{by[min(m, len(by)) - 1]:.3f}" for m in (5, 10, 15))
+                print(f"{j:>4}  {len(test):>7}  {q.band_first_step:.3f}/{q.band_rate:.3f}/{q.turn_rate_band:.3f}  "
+                      f"{q.heading_band_fraction:.3f}/{q.distance_band_fraction:.3f}       "
+                      f"{q.manoeuvre_probability:.3f}  {cov['windows']:>16}  "
+                      f"{cov['band_coverage']:.4f} ({lo:.4f}, {hi:.4f})    {at}  {cov['turn_band_coverage']:.4f}          "
+                      f"{cov['bank_coverage']:.4f} "
+                      f"{cov['roll_rate_coverage']:.4f} {cov['speed_coverage']:.4f}")
+        final = one_fit(list(range(len(flights))), coverage)
+        p = final.parameters
+        rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
+                          for name, (n_class, left) in final.class_counts.items())
+        print(f"steady-mode exceedance per class of grid point (fitting windows): {rates}")
+        if len(folds) > 1:
+            rates = "; ".join(f"{name} {n_class} windows, {left} left ({left / max(n_class, 1):.3f})"
+                              for name, (n_class, left) in held_out.items())
+            print(f"steady-mode exceedance per class of grid point (held-out windows, {len(folds)} folds): {rates}")
+        if args.mode_aware:
+            import dataclasses
+            from premonitor.models.calibration import class_probabilities
+            fitted = class_probabilities(final.class_counts)
+            if len(folds) > 1:
+                crossed = class_probabilities({k: tuple(v) for k, v in held_out.items()})
+                fitted = tuple(max(a, b) for a, b in zip(fitted, crossed))
+            p = dataclasses.replace(p, manoeuvre_probability_straight=fitted[0], manoeuvre_probability_turning=fitted[1])
+            print(f"mode-aware manoeuvre probabilities (Clopper-Pearson 97.5 % upper bounds, the larger of fitting and "
+                  f"held-out windows): straight (|Omega_0| < {p.turning_threshold:.2f} rad/s) {fitted[0]:.4f}, "
+                  f"turning {fitted[1]:.4f} (one for every grid point: {p.manoeuvre_probability:.4f})")
+        print(f"noise: sigma_position {final.sigma_position:.3f} m, sigma_velocity {final.sigma_velocity:.3f} m/s "
+              f"(white, estimated on the recorded tracks); declared sigma_velocity {declared(range(len(flights))):.3f} m/s")
+        print(f"data at coverage {coverage}: bank {final.bank_limit_data:.1f} deg, roll rate "
+              f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
+              f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
+        print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
+              f"{p.turn_rate_band:.3f} - ({p.turn_rate_band:.3f} - {p.band_first_step:.3f}) {p.band_rate:.3f}^(n - 1) "
+              f"rad/s, speed_band {p.speed_band:.3f} - ({p.speed_band:.3f} - {p.speed_band_first_step:.3f}) "
+              f"{p.speed_band_rate:.3f}^(n - 1) m/s, heading band ({p.heading_band_fraction:.3f} + ({p.heading_band_first_fraction:.3f} - "
+              f"{p.heading_band_fraction:.3f}) {p.heading_band_rate:.3f}^(n - 1)) x h sum b_m "
+              f"(at 2/4/6 s: {p.heading_deviation(min(5, steps), args.h):.3f}/{p.heading_deviation(min(10, steps), args.h):.3f}/"
+              f"{p.heading_deviation(steps, args.h):.3f} rad away from a turn), inner side ({p.heading_band_in_fraction:.3f} + "
+              f"({p.heading_band_in_first_fraction:.3f} - {p.heading_band_in_fraction:.3f}) {p.heading_band_in_rate:.3f}^(n - 1)) "
+              f"x h sum b_m ({p.heading_deviation(min(5, steps), args.h, inner=True):.3f}/"
+              f"{p.heading_deviation(min(10, steps), args.h, inner=True):.3f}/{p.heading_deviation(steps, args.h, inner=True):.3f} "
+              f"rad towards it; turning from |Omega_0| >= {p.turning_threshold:.2f} rad/s), distance band ({p.distance_band_fraction:.3f} + ({p.distance_band_first_fraction:.3f} - "
+              f"{p.distance_band_fraction:.3f}) {p.distance_band_rate:.3f}^(n - 1)) x h sum a_m "
+              f"({p.distance_deviation(min(5, steps), args.h):.2f}/{p.distance_deviation(min(10, steps), args.h):.2f}/"
+              f"{p.distance_deviation(steps, args.h):.2f} m), "
+              f"manoeuvre mode's distance band {p.manoeuvre_distance_scale:.3f} x the steady one, "
+              f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
+              f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} not steady)")
+        return p
+
+    if args.levels is None:
+        p = calibrate_level(args.coverage)
+        levels, inner = (), ()
+    else:
+        fitted = []
+        for level in args.levels:
+            print(f"== steady level at coverage {level} ==")
+            fitted.append(calibrate_level(level))
+        # q_j := max(q_j, ..., q_L): still an upper bound of leaving level j, and the piece weights
+        # 1 - q_1, q_1 - q_2, ..., q_L are then >= 0 (docs/forward-model.md, "Graded bound")
+        import dataclasses
+        q = [f.manoeuvre_probability for f in fitted]
+        q = [max(q[j:]) for j in range(len(q))]
+        fitted = [dataclasses.replace(f, manoeuvre_probability=v) for f, v in zip(fitted, q)]
+        p = fitted[-1]
+        levels = tuple(args.levels)
+        inner = tuple(tuple(sorted((k, float(v)) for k, v in vars(f).items())) for f in fitted[:-1])
+        weights = [1 - q[0], *(a - b for a, b in zip(q, q[1:])), q[-1]]
+        print(f"graded levels {', '.join(f'{c:g}' for c in levels)}: manoeuvre probabilities "
+              f"{', '.join(f'{v:.4f}' for v in q)} (non-increasing); piece weights "
+              f"{', '.join(f'{w:.4f}' for w in weights)}")
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
-                     forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())))
-    write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, coverage {args.coverage}")
-    print(f"spec written to {args.out} ({spec.cells} cells x 2 modes); build it with "
+                     forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())),
+                     steady_levels=levels, level_forward=inner)
+    what = f"coverage {args.coverage}" if not levels else f"steady levels {', '.join(f'{c:g}' for c in levels)}"
+    write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, {what}")
+    print(f"spec written to {args.out} ({spec.cells} cells x {len(levels) + 1 if levels else 2} pieces); build it with "
           f"'premonitor precompute --spec {args.out} --out TABLE.npz'", file=sys.stderr)
     return 0

@@ -37,6 +37,10 @@ def compute_chunk(spec_json: str, first: int, stop: int) -> dict[str, np.ndarray
     run = lambda fm: compute_reach_sets(fm, edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)),  # noqa: E731
                                         steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
                                         config=ReachConfig(max_generators=spec.max_generators))
+    if spec.steady_levels:          # graded table: every level, nested, then the manoeuvre piece
+        out = join_levels([run(fm) for fm in spec.level_forward_models()], run(spec.manoeuvre_forward_model()))
+        shape = (stop - first, k)
+        return {name: a.reshape(shape + a.shape[1:]) for name, a in out.items()}
     sets = run(spec.forward_model())
     out = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high", "input_low", "input_high")}
     if spec.manoeuvre_probability > 0:
@@ -53,9 +57,56 @@ def join_manoeuvre(steady: dict, manoeuvre) -> dict:
     relative 1e-9 about their mean (covers the hull algorithm's rounding).  Hulls
     (boxes) are the union of both modes' hulls, so each piece's box contains it.
     """
-    from scipy.spatial import ConvexHull
     sv = steady["vertices"][:, :, 0]                 # (B, N, V, 2), split = 1
-    mv = manoeuvre.vertices[:, :, 0]
+    joined, vmax = _enclosing(sv, manoeuvre.vertices[:, :, 0])
+    out_v = np.empty(sv.shape[:2] + (2, vmax, 2))
+    out_v[:, :, 0] = _pad(sv, vmax)
+    out_v[:, :, 1] = joined
+    return {"vertices": out_v,
+            "hull_low": np.minimum(steady["hull_low"], manoeuvre.hull_low),
+            "hull_high": np.maximum(steady["hull_high"], manoeuvre.hull_high),
+            "input_low": np.minimum(steady["input_low"], manoeuvre.input_low),
+            "input_high": np.maximum(steady["input_high"], manoeuvre.input_high)}
+
+
+def join_levels(levels: list, manoeuvre) -> dict:
+    """``L + 1`` nested pieces per set: the steady levels' sets (ascending coverage), then the manoeuvre set.
+
+    Nesting holds by construction: piece 0 is level 1's polygon; piece ``j`` is level ``j + 1``'s polygon
+    where it contains every vertex of piece ``j - 1`` with a margin, else the convex hull of both polygons'
+    vertices scaled outward (:func:`join_manoeuvre`'s rule, applied level by level); the last piece is the
+    manoeuvre polygon joined to the last level's piece the same way.  So every stored piece contains the one
+    before, and a set of a lower level that meets an obstacle implies that every higher one does.  Hulls
+    (boxes) are the union over all levels and the manoeuvre mode, so each piece's box contains it.  With one
+    level this is :func:`join_manoeuvre`.
+    """
+    if len(levels) == 1:
+        first = levels[0]
+        return join_manoeuvre({name: getattr(first, name) for name in ("vertices", "hull_low", "hull_high",
+                                                                       "input_low", "input_high")}, manoeuvre)
+    pieces = [levels[0].vertices[:, :, 0]]          # (B, N, V, 2), split = 1
+    for outer in [s.vertices[:, :, 0] for s in levels[1:]] + [manoeuvre.vertices[:, :, 0]]:
+        pieces.append(_enclosing(pieces[-1], outer)[0])
+    vmax = max(p.shape[-2] for p in pieces)
+    out_v = np.stack([_pad(p, vmax) for p in pieces], axis=2)   # (B, N, L + 1, V, 2)
+    every = [*levels, manoeuvre]
+    return {"vertices": out_v,
+            **{name: np.minimum.reduce([getattr(s, name) for s in every]) for name in ("hull_low", "input_low")},
+            **{name: np.maximum.reduce([getattr(s, name) for s in every]) for name in ("hull_high", "input_high")}}
+
+
+def _pad(v: np.ndarray, vmax: int) -> np.ndarray:
+    """Polygons ``(..., V, 2)`` padded to ``vmax`` vertices by repeating the last (never separates)."""
+    if v.shape[-2] >= vmax:
+        return v
+    return np.concatenate([v, np.repeat(v[..., -1:, :], vmax - v.shape[-2], axis=-2)], axis=-2)
+
+
+def _enclosing(sv: np.ndarray, mv: np.ndarray) -> tuple[np.ndarray, int]:
+    """Per polygon of ``mv`` ``(B, N, V, 2)``: ``mv`` where it contains every vertex of ``sv`` with a margin,
+    else the convex hull of both scaled outward by a relative 1e-9 about the points' mean; ``(B, N, V', 2)``
+    padded (repeated last vertex), and ``V'``."""
+    from scipy.spatial import ConvexHull
     nxt = np.roll(mv, -1, axis=-2)
     normal = np.stack([nxt[..., 1] - mv[..., 1], -(nxt[..., 0] - mv[..., 0])], axis=-1)   # outward for CCW
     offset = np.einsum("...vi,...vi->...v", normal, mv)
@@ -64,8 +115,9 @@ def join_manoeuvre(steady: dict, manoeuvre) -> dict:
     side = np.einsum("...ei,...vi->...ve", normal, sv) - offset[..., None, :]               # (B, N, Vs, E)
     degenerate = np.all(normal == 0.0, axis=-1)[..., None, :]
     inside = np.all((side <= -1e-9 * (scale * nscale)[..., None, None]) | degenerate, axis=(-2, -1))
+    inside &= ~np.all(degenerate, axis=(-2, -1))       # a polygon of one point holds nothing else
     V = mv.shape[-2]
-    joined = [[None] * mv.shape[1] for _ in range(mv.shape[0])]
+    joined: list[list] = [[None] * mv.shape[1] for _ in range(mv.shape[0])]
     vmax = V
     for b, n in zip(*np.nonzero(~inside)):
         pts = np.concatenate([sv[b, n], mv[b, n]])
@@ -74,17 +126,10 @@ def join_manoeuvre(steady: dict, manoeuvre) -> dict:
         hull = centre + (hull - centre) * (1.0 + 1e-9)
         joined[b][n] = hull
         vmax = max(vmax, len(hull))
-    out_v = np.empty(mv.shape[:2] + (2, vmax, 2))
-    pad = lambda v: np.concatenate([v, np.repeat(v[-1:], vmax - len(v), axis=0)]) if len(v) < vmax else v  # noqa: E731
-    for b in range(mv.shape[0]):
-        for n in range(mv.shape[1]):
-            out_v[b, n, 0] = pad(sv[b, n])
-            out_v[b, n, 1] = pad(joined[b][n] if joined[b][n] is not None else mv[b, n])
-    return {"vertices": out_v,
-            "hull_low": np.minimum(steady["hull_low"], manoeuvre.hull_low),
-            "hull_high": np.maximum(steady["hull_high"], manoeuvre.hull_high),
-            "input_low": np.minimum(steady["input_low"], manoeuvre.input_low),
-            "input_high": np.maximum(steady["input_high"], manoeuvre.input_high)}
+    out_v = _pad(mv, vmax).copy()
+    for b, n in zip(*np.nonzero(~inside)):
+        out_v[b, n] = _pad(joined[b][n], vmax)
+    return out_v, vmax
 
 
 def precompute(spec: TableSpec, workers: int = 1, scheduler: str | None = None, progress: bool | None = None,

@@ -103,6 +103,7 @@ class TablePredictor:
     _rows: dict = field(init=False, repr=False)
     _q: np.ndarray = field(init=False, repr=False)   # (K,) manoeuvre-piece weight per grid point
     _q_max: float = field(init=False, repr=False)
+    _piece_coef: np.ndarray = field(init=False, repr=False)   # (K, G) piece weights per unit posterior weight
     accepts_measurement_sigma = True
 
     def __post_init__(self) -> None:
@@ -129,7 +130,15 @@ class TablePredictor:
         if not (math.isfinite(self.noise_k) and self.noise_k >= 0):
             raise ValueError("noise_k must be finite and >= 0")
         params = spec.forward_parameters()
-        if self.manoeuvre_probability is None:
+        levels = spec.piece_probabilities() if spec.steady_levels else ()   # graded table: q_1 >= ... >= q_L
+        if levels and p != len(levels) + 1:
+            raise ValueError(f"a graded table of {len(levels)} levels needs {len(levels) + 1} pieces, has {p}")
+        if levels and self.manoeuvre_probability not in (None, 0.0):
+            raise ValueError("a graded table weights its pieces by its levels' probabilities (or 0: joined)")
+        if levels and self.manoeuvre_probability is None:
+            self.manoeuvre_probability = levels[0]
+            self._q = np.full(k, levels[0])
+        elif self.manoeuvre_probability is None:
             self.manoeuvre_probability = spec.manoeuvre_probability if p == 2 else 0.0
             # mode-aware specs: the manoeuvre weight of each grid point's class
             by_point = getattr(params, "manoeuvre_probabilities", None)
@@ -140,12 +149,22 @@ class TablePredictor:
         if not np.all((self._q >= 0) & (self._q <= 1)):
             raise ValueError("manoeuvre probabilities must be in [0, 1]")
         self._q_max = float(self._q.max(initial=0.0))
-        if self._q_max > 0 and p != 2:
+        if self._q_max > 0 and p != 2 and not levels:
             raise ValueError("a manoeuvre probability needs a table with a manoeuvre piece")
+        # (K, G) weight of each grid point's pieces per unit of posterior weight: (1 - q, q), or for a graded
+        # table (1 - q_1, q_1 - q_2, ..., q_L) (docs/forward-model.md, "Graded bound")
+        if self._q_max > 0 and levels:
+            coef = np.array([1.0 - levels[0], *(a - b for a, b in zip(levels, levels[1:])), levels[-1]])
+            self._piece_coef = np.ascontiguousarray(np.tile(coef, (k, 1)))
+        elif self._q_max > 0:
+            self._piece_coef = np.ascontiguousarray(np.stack([1.0 - self._q, self._q], axis=1))
+        else:
+            self._piece_coef = np.ones((k, 1))
         self.position_box = float(getattr(params, "position_box", 0.0))
         self.velocity_error = float(getattr(params, "velocity_error", 0.0))
         # fixed-wing tables with a manoeuvre mode: piece 1 holds piece 0 (table.build.join_manoeuvre)
-        self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
+        # graded tables: every piece holds the one before (table.build.join_levels)
+        self._nested = (p == 2 or bool(levels)) and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
         self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
@@ -337,25 +356,28 @@ class TablePredictor:
 
     def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
         """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
-        q = self._q
         if self._q_max > 0:
-            return np.ascontiguousarray(np.stack([(1.0 - q) * weights, q * weights], axis=2))
+            return np.ascontiguousarray(weights[:, :, None] * self._piece_coef[None])
         return np.ascontiguousarray(weights[:, :, None])
 
     # ------------------------------------------------------------------ online sets
     def _online_arrays(self, speed_low: float, speed_high: float):
         """Kernel arrays ``(1, R, ...)`` and unions of sets computed online for one speed interval."""
         from premonitor.reachability import ReachConfig, compute_reach_sets
-        from premonitor.table.build import join_manoeuvre
+        from premonitor.table.build import join_levels, join_manoeuvre
         spec = self.table.spec
         k = len(self.grid_points)
         run = lambda fm: compute_reach_sets(fm, np.full(k, speed_low), np.full(k, speed_high), self.grid_points,  # noqa: E731
                                             steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
                                             config=ReachConfig(max_generators=spec.max_generators))
-        sets = run(self.forward_model)
-        arrays = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high")}
         n, _, p = self._shape
-        if p == 2 and spec.manoeuvre_forward_model() is not None:
+        if spec.steady_levels:
+            arrays = join_levels([run(fm) for fm in spec.level_forward_models()], run(spec.manoeuvre_forward_model()))
+            sets = None
+        else:
+            sets = run(self.forward_model)
+            arrays = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high")}
+        if sets is not None and p == 2 and spec.manoeuvre_forward_model() is not None:
             arrays = join_manoeuvre(arrays | {"input_low": sets.input_low, "input_high": sets.input_high},
                                     run(spec.manoeuvre_forward_model()))
         verts = arrays["vertices"]                                                  # (K, N, P, V, 2)

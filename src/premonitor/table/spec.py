@@ -81,6 +81,15 @@ class TableSpec:
         Run-time measurement-error multiple: the predictor's sets hold for every
         error within ``noise_k`` standard deviations (0 = the paper's behaviour: no
         run-time noise handling).  Only written when non-zero.
+    steady_levels : tuple of float
+        Graded fixed-wing tables (opt-in): the coverages ``c_1 < ... < c_L`` of ``L`` nested steady
+        levels; ``forward`` is the last (widest) level's parameters and ``level_forward`` the others'.
+        The table stores ``L + 1`` pieces per set (each level, joined so that every piece holds the one
+        before, then the manoeuvre piece), weighted ``1 - q_1, q_1 - q_2, ..., q_L`` (``q_j`` each level's
+        ``manoeuvre_probability``, non-increasing; docs/forward-model.md, "Graded bound").  Empty (the
+        default): one steady level; written only when set, so older specs keep their JSON.
+    level_forward : tuple of forward tuples
+        The inner levels' forward parameters (``L - 1`` of them, ascending coverage), each as ``forward``.
     """
 
     model: str = "ct"
@@ -97,6 +106,8 @@ class TableSpec:
     max_generators: int = 12
     forward_kind: str = "default"
     noise_k: float = 0.0
+    steady_levels: tuple[float, ...] = ()
+    level_forward: tuple[tuple[tuple[str, float], ...], ...] = ()
 
     def __post_init__(self) -> None:
         model = get_model(self.model)
@@ -136,6 +147,37 @@ class TableSpec:
         # every forward-model parameter spelled out, so equal tables have equal specs
         full = dataclasses.asdict(self.forward_parameters())   # validates values
         object.__setattr__(self, "forward", tuple(sorted((k, float(v)) for k, v in full.items())))
+        self._check_levels(known)
+
+    def _check_levels(self, known: set) -> None:
+        """Validate (and spell out) the graded levels: see ``steady_levels``."""
+        levels = tuple(float(c) for c in self.steady_levels)
+        object.__setattr__(self, "steady_levels", levels)
+        if not levels:
+            if self.level_forward:
+                raise ValueError("level_forward needs steady_levels")
+            return
+        if self.forward_kind != "fixed-wing":
+            raise ValueError("steady_levels need forward_kind 'fixed-wing'")
+        if not all(0.0 < c < 1.0 for c in levels) or any(b <= a for a, b in zip(levels, levels[1:])):
+            raise ValueError(f"steady_levels must be ascending coverages in (0, 1), got {list(levels)}")
+        if len(self.level_forward) != len(levels) - 1:
+            raise ValueError(f"{len(levels)} steady levels need {len(levels) - 1} level_forward entries, "
+                             f"got {len(self.level_forward)}")
+        inner = []
+        for forward in self.level_forward:
+            unknown = [k for k, _ in forward if k not in known]
+            if unknown:
+                raise ValueError(f"unknown forward-model parameter(s) {unknown} in level_forward")
+            full = dataclasses.asdict(FixedWingParameters(**dict(forward)))
+            inner.append(tuple(sorted((k, float(v)) for k, v in full.items())))
+        object.__setattr__(self, "level_forward", tuple(inner))
+        params = self.level_parameters()
+        if any(p.mode_aware for p in params):
+            raise ValueError("steady_levels and mode-aware manoeuvre probabilities do not combine")
+        q = [p.manoeuvre_probability for p in params]
+        if not all(v > 0 for v in q) or any(b > a for a, b in zip(q, q[1:])):
+            raise ValueError(f"the levels' manoeuvre probabilities must be > 0 and non-increasing, got {q}")
 
     # ------------------------------------------------------------------ derived
     def _parameter_class(self):
@@ -152,6 +194,20 @@ class TableSpec:
         if self.forward_kind == "ct-heading":   # Ex. 5.1 plus heading-sector support bounds (issue 11)
             return CTHeadingForwardModel(self.forward_parameters(), h=self.h)
         return get_forward_model(self.model, self.forward_parameters())
+
+    def level_parameters(self) -> list:
+        """The steady levels' :class:`FixedWingParameters`, ascending coverage (one: ``forward``'s)."""
+        return [FixedWingParameters(**dict(f)) for f in self.level_forward] + [self.forward_parameters()]
+
+    def piece_probabilities(self) -> tuple[float, ...]:
+        """The manoeuvre probabilities ``q_1 >= ... >= q_L`` of the steady levels (empty: no manoeuvre piece)."""
+        if self.manoeuvre_probability <= 0:
+            return ()
+        return tuple(p.manoeuvre_probability for p in self.level_parameters())
+
+    def level_forward_models(self) -> list:
+        """The steady level's forward models, ascending coverage (fixed-wing tables)."""
+        return [FixedWingForwardModel(p, h=self.h, steady=True) for p in self.level_parameters()]
 
     @property
     def manoeuvre_probability(self) -> float:
@@ -199,6 +255,9 @@ class TableSpec:
             doc["forward_kind"] = self.forward_kind
         if self.noise_k:
             doc["noise_k"] = self.noise_k
+        if self.steady_levels:          # graded tables only: older specs keep their JSON
+            doc["steady_levels"] = list(self.steady_levels)
+            doc["level_forward"] = [dict(f) for f in self.level_forward]
         return doc
 
     def to_json(self) -> str:
@@ -219,7 +278,10 @@ class TableSpec:
             forward = tuple(sorted((str(k), float(v)) for k, v in (doc.get("forward") or {}).items()))
             scalars = {k: doc[k] for k in ("h", "steps", "degree", "split", "speed_min", "speed_max", "speed_cell",
                                            "grid", "max_generators", "forward_kind", "noise_k") if k in doc}
-            unknown = set(doc) - set(scalars) - {"model", "inputs", "forward"}
+            levels = tuple(float(c) for c in doc.get("steady_levels", ()))
+            level_forward = tuple(tuple(sorted((str(k), float(v)) for k, v in f.items()))
+                                  for f in doc.get("level_forward", ()))
+            unknown = set(doc) - set(scalars) - {"model", "inputs", "forward", "steady_levels", "level_forward"}
             if unknown:
                 raise ValueError(f"unknown key(s) {sorted(unknown)}")
             for k in ("steps", "degree", "split", "max_generators"):
@@ -228,7 +290,8 @@ class TableSpec:
             for k in ("h", "speed_min", "speed_max", "speed_cell", "noise_k"):
                 if k in scalars:
                     scalars[k] = float(scalars[k])
-            return cls(model=model, inputs=inputs, forward=forward, **scalars)
+            return cls(model=model, inputs=inputs, forward=forward, steady_levels=levels, level_forward=level_forward,
+                       **scalars)
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise InputError(source, f"invalid table spec: {exc}") from None
 
@@ -259,8 +322,10 @@ def spec_to_toml(spec: TableSpec, header: str = "") -> str:
     """TOML text of ``spec`` that :meth:`TableSpec.from_toml` reads back to an equal spec."""
     doc = spec.to_dict()
     lines = [f"# {line}" for line in header.splitlines()] if header else []
-    for key in sorted(k for k in doc if k not in ("inputs", "forward")):
-        lines.append(f"{key} = {_toml_value(doc[key])}")
+    for key in sorted(k for k in doc if k not in ("inputs", "forward", "level_forward")):
+        value = doc[key]
+        text = "[" + ", ".join(_toml_value(v) for v in value) + "]" if isinstance(value, list) else _toml_value(value)
+        lines.append(f"{key} = {text}")
     lines.append("")
     lines.append("[inputs]")
     for item in doc["inputs"]:
@@ -270,6 +335,9 @@ def spec_to_toml(spec: TableSpec, header: str = "") -> str:
     lines.append("[forward]")
     for key, value in sorted(doc["forward"].items()):
         lines.append(f"{key} = {_toml_value(value)}")
+    for level, forward in zip(doc.get("steady_levels", ()), doc.get("level_forward", ())):
+        lines += ["", f"[[level_forward]]   # steady level at coverage {level}"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in sorted(forward.items())]
     return "\n".join(lines) + "\n"
 
 
