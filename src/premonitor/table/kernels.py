@@ -40,6 +40,14 @@ def body_obstacles(world, x0, y0, c, s):
     bbox = np.empty((n_o, 4))
     scale = np.empty(n_o)
     nscale = np.empty(n_o)
+    body_obstacles_into(world, x0, y0, c, s, ob, on, oo, bbox, scale, nscale)
+    return ob, on, oo, bbox, scale, nscale
+
+
+@njit(cache=True, nogil=True)
+def body_obstacles_into(world, x0, y0, c, s, ob, on, oo, bbox, scale, nscale):
+    """:func:`body_obstacles` into given arrays (first ``Vo`` vertices of ``ob, on, oo``; no allocation)."""
+    n_o, n_w = world.shape[0], world.shape[1]
     for o in range(n_o):
         for w in range(n_w):
             dx = world[o, w, 0] - x0
@@ -65,7 +73,6 @@ def body_obstacles(world, x0, y0, c, s):
             nscale[o] = max(nscale[o], abs(ey), abs(ex))
         scale[o] += 1.0
         nscale[o] += 1.0
-    return ob, on, oo, bbox, scale, nscale
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -444,10 +451,138 @@ def step_unions(bbox, scale, nscale, steps, per_step, p_count):
     return ubox, us, un
 
 
+def support_directions(count: int = 16) -> np.ndarray:
+    """``(D, 2)`` unit directions of the stored support values: ``count`` even angles, the axes left out.
+
+    The axis directions are left out because the set's box (the box certificate)
+    already holds their support values.
+    """
+    angles = np.arange(count) * (2.0 * np.pi / count)
+    keep = (np.arange(count) * 4) % count != 0
+    return np.ascontiguousarray(np.stack([np.cos(angles[keep]), np.sin(angles[keep])], axis=1))
+
+
 @njit(cache=True, nogil=True)
-def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, k_count, p_count,
-                 additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, at_steps,
-                 n_within, at, within, counters):
+def set_supports(verts, bbox, directions):
+    """``(R, D)`` upper bounds of the support values of the sets ``verts (R, V, 2)`` & ``bbox (R, 4)``.
+
+    Support of set ``r`` in direction ``d``: ``max over the set of d . x``, at most
+    the smaller of the polygon's (its vertices) and the box's (its corners), so
+    the set lies in the half plane ``d . x <= support[r, d]``: the products are
+    padded by 8 ULP of the largest coordinate (their rounding is at most 3) and
+    the sum rounded up (tested exactly in ``tests/test_kernel_certificates.py``).
+    """
+    n_r, n_v = verts.shape[0], verts.shape[1]
+    n_d = directions.shape[0]
+    out = np.empty((n_r, n_d))
+    for r in range(n_r):
+        big = max(abs(bbox[r, 0]), abs(bbox[r, 1]), abs(bbox[r, 2]), abs(bbox[r, 3]))
+        for i in range(n_v):
+            big = max(big, abs(verts[r, i, 0]), abs(verts[r, i, 1]))
+        pad = 8.0 * 2.220446049250313e-16 * big    # fl(dx x + dy y) is within 3 ULP of |x| + |y| <= 2 big
+        for d in range(n_d):
+            dx = directions[d, 0]
+            dy = directions[d, 1]
+            poly = -np.inf
+            for i in range(n_v):
+                poly = max(poly, dx * verts[r, i, 0] + dy * verts[r, i, 1])
+            box = max(dx * bbox[r, 0], dx * bbox[r, 2]) + max(dy * bbox[r, 1], dy * bbox[r, 3])
+            out[r, d] = np.nextafter(min(poly, box) + pad, np.inf)
+    return out
+
+
+WITNESS_ASPECTS = (0.25, 0.5, 1.0, 2.0, 4.0)
+"""Width-over-height ratios tried for the inner rectangle of a set (:func:`set_witnesses`)."""
+
+
+@njit(cache=True, nogil=True)
+def set_witnesses(verts, edges, bbox, scale):
+    """``(R, 4)`` an axis-aligned rectangle ``(cx, cy, half width, half height)`` inside each set, or ``-1`` widths.
+
+    The set is the CCW polygon ``verts[r, :edges[r]]`` and the box ``bbox[r]``.
+    Centres tried: the vertex mean and the box centre; for each, the largest
+    rectangle of each aspect in :data:`WITNESS_ASPECTS` inside every edge's
+    half plane (distances from the vertices themselves, cross products over the
+    edge length) and inside the box; the largest area is kept, shrunk by a
+    relative 1e-9 and by ``1e-9 x`` the set's coordinate scale, far beyond the
+    rounding of the distances.  A set with fewer than 3 edges, or no centre
+    strictly inside, gets ``-1`` (no witness).  An obstacle that meets the
+    rectangle meets the set: the kernel's quick "meets" answer.
+    """
+    n_r = verts.shape[0]
+    out = np.full((n_r, 4), -1.0)
+    n_aspects = len(WITNESS_ASPECTS)
+    for r in range(n_r):
+        n_e = edges[r]
+        if n_e < 3:
+            continue
+        best = 0.0
+        for which in range(2):
+            if which == 0:
+                cx = 0.0
+                cy = 0.0
+                for i in range(n_e):
+                    cx += verts[r, i, 0]
+                    cy += verts[r, i, 1]
+                cx /= n_e
+                cy /= n_e
+            else:
+                cx = 0.5 * (bbox[r, 0] + bbox[r, 2])
+                cy = 0.5 * (bbox[r, 1] + bbox[r, 3])
+            room_x = min(cx - bbox[r, 0], bbox[r, 2] - cx)
+            room_y = min(cy - bbox[r, 1], bbox[r, 3] - cy)
+            if not (room_x > 0.0 and room_y > 0.0):
+                continue
+            for a in range(n_aspects):
+                t = WITNESS_ASPECTS[a]
+                size = min(room_x / t, room_y)         # half height; half width t * size
+                for i in range(n_e):
+                    j = i + 1 if i + 1 < n_e else 0
+                    ex = verts[r, j, 0] - verts[r, i, 0]
+                    ey = verts[r, j, 1] - verts[r, i, 1]
+                    length = math.hypot(ex, ey)
+                    if length == 0.0:
+                        continue
+                    # distance of the centre inside the edge's line (CCW: interior on the left)
+                    dist = (ex * (cy - verts[r, i, 1]) - ey * (cx - verts[r, i, 0])) / length
+                    # the rectangle's reach across the line per unit size: t |u_x| + |u_y|, u the unit normal
+                    reach = (t * abs(ey) + abs(ex)) / length
+                    size = min(size, dist / reach)
+                if size > 0.0 and t * size * size > best:
+                    best = t * size * size
+                    pad = 1e-9 * scale[r]
+                    out[r, 0] = cx
+                    out[r, 1] = cy
+                    out[r, 2] = t * size * (1.0 - 1e-9) - pad
+                    out[r, 3] = size * (1.0 - 1e-9) - pad
+        if not (out[r, 2] > 0.0 and out[r, 3] > 0.0):
+            out[r, 2] = out[r, 3] = -1.0
+    return out
+
+
+LANE_FIELDS = ("x_lo", "y_lo", "x_hi", "y_hi", "scale", "nscale", "inner_cx", "inner_cy", "inner_half_width",
+               "inner_half_height")
+"""Fields of :func:`set_lanes`, in order; the support values follow (field ``LANE_SUPPORT + d``)."""
+LANE_SUPPORT = len(LANE_FIELDS)
+
+
+def set_lanes(bbox, scale, nscale, inner, support, steps: int, k_count: int, p_count: int) -> np.ndarray:
+    """``(S, N, P, F, K)`` the kernel's per-set quick-answer fields, grid points last (contiguous).
+
+    From arrays ``(S, R, ...)`` with rows ``(step, k, piece)``: the box, the two
+    tolerance scales, the inner rectangle (:func:`set_witnesses`) and the support
+    values (:func:`set_supports`), :data:`LANE_FIELDS` then the supports.
+    """
+    fields = np.concatenate([bbox, scale[..., None], nscale[..., None], inner, support], axis=-1)   # (S, R, F)
+    s, _, f = fields.shape
+    fields = fields.reshape(s, steps, k_count, p_count, f)
+    return np.ascontiguousarray(fields.transpose(0, 1, 3, 4, 2))
+
+
+@njit(cache=True, nogil=True)
+def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
+                 directions, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
+                 piece_weights, at_steps, n_within, at, within, counters):
     """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
 
     Parameters
@@ -461,6 +596,10 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     ubox, uscale, unscale : numpy.ndarray
         Per cell, step and piece, the union box of the grid points' sets and the
         largest tolerance scales (:func:`step_unions`).
+    lanes, directions : numpy.ndarray
+        ``(S, N, P, F, K)`` per cell, step and piece, the fields :data:`LANE_FIELDS`
+        of the grid points' sets side by side (:func:`set_lanes`: boxes, scales,
+        inner rectangles, support values in the ``(D, 2)`` unit ``directions``).
     k_count, p_count : int
         Grid points and pieces per step.
     additive, nested : bool
@@ -491,11 +630,30 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     at, within : numpy.ndarray
         ``(V, Ha, O)`` and ``(V, n_within, O)`` outputs.
     counters : numpy.ndarray
-        ``(3,)`` int64, incremented: vehicle-obstacle pairs near any step's union
-        box, step-obstacle pairs near it, set-obstacle pairs given the exact test.
+        ``(5,)`` int64, incremented: vehicle-obstacle pairs near any step's union
+        box, step-obstacle pairs near it, set-obstacle pairs given the exact test
+        (:func:`meets_rows`), pairs answered "meets" by the inner rectangle, pairs
+        answered "apart" by a support value.
 
     Notes
     -----
+    Per set and obstacle, in order (each answer sound on its own):
+
+    1. the box certificate (obstacle outside the set's box by more than the tie
+       tolerance): apart;
+    2. the inner-rectangle witness: the obstacle meets a rectangle that lies
+       inside the set (:func:`set_witnesses`), by a margin of ``1e-9 x`` the
+       coordinate scale on every separating axis of the two (the rectangle's
+       axes, the obstacle's edges): meets.  Where a common point exists no
+       certificate can hold, so this is the answer the exact test gives;
+    3. a support certificate: the obstacle beyond ``d . x <= support`` in a
+       stored direction by more than the tie tolerance (``fl(lowest - support) > tol``;
+       the tolerance is hundreds of ULP of the coordinates, the rounding a few): apart.  Sound; it can
+       say apart where the exact test's axes (edge normals) see a gap below the
+       tie tolerance (a pair within about ``1e-10`` of touching that the exact
+       test calls meeting at a tie), never the other way;
+    4. the exact test (:func:`meets_rows`).
+
     Per grid point and obstacle the steps are scanned in order; after the first
     meeting step only the at-steps are still tested (the within answer is known
     from then on).  Pruning skips only pairs the box certificate rejects anyway
@@ -517,9 +675,9 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
         is_at[at_steps[hi] - 1] = True
         at_index[at_steps[hi] - 1] = hi
     n_o = world.shape[0]
+    n_d = directions.shape[0]
     near = np.zeros((last, n_o, groups), dtype=np.bool_)
     any_near = np.zeros(n_o, dtype=np.bool_)
-    box = np.empty((1, 4))
     first = np.empty((k_count, groups), dtype=np.int64)
     hit = np.zeros((k_count, groups), dtype=np.bool_)
     outer_apart = np.zeros(k_count, dtype=np.bool_)
@@ -531,13 +689,31 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     cand_r = np.empty_like(cand_k)
     cand_t = np.empty(k_count * p_count * most)
     result = np.empty(k_count * p_count * most, dtype=np.bool_)
+    lowest_support = np.empty((n_o, n_d))
+    n_sets_most = most * p_count
+    tols = np.empty((n_sets_most, k_count))
+    box_in = np.empty((n_sets_most, k_count), dtype=np.bool_)
+    witness = np.empty((n_sets_most, k_count), dtype=np.bool_)
+    beyond = np.empty((n_sets_most, k_count), dtype=np.bool_)
+    margins = np.empty(k_count)
+    gap = np.empty(k_count)
+    asked = np.zeros(k_count, dtype=np.bool_)
+    n_w0 = world.shape[1]
+    ob0 = np.empty((n_o, n_w0, 2))
+    on0 = np.empty((n_o, n_w0, 2))
+    oo0 = np.empty((n_o, n_w0))
+    ob_bbox0 = np.empty((n_o, 4))
+    ob_scale0 = np.empty(n_o)
+    ob_nscale0 = np.empty(n_o)
     for j in range(rows.shape[0]):
         v = rows[j]
         if grow[v] > 0.0 or sine[v] > 0.0:
             obstacles = grow_obstacles(world, x0[v], y0[v], grow[v], sine[v])
+            ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(obstacles, x0[v], y0[v], cs[v], sn[v])
         else:
-            obstacles = world
-        ob, on, oo, ob_bbox, ob_scale, ob_nscale = body_obstacles(obstacles, x0[v], y0[v], cs[v], sn[v])
+            ob, on, oo, ob_bbox, ob_scale, ob_nscale = ob0, on0, oo0, ob_bbox0, ob_scale0, ob_nscale0
+            body_obstacles_into(world, x0[v], y0[v], cs[v], sn[v], ob, on, oo, ob_bbox, ob_scale, ob_nscale)
+        n_w = ob.shape[1]
         lo, hi_cell = c0[v], c1[v]
         for o in range(n_o):
             any_near[o] = False
@@ -552,30 +728,42 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
             for g in range(groups):
                 p_lo = g if additive else 0
                 p_hi = g + 1 if additive else p_count
-                box[0, 0] = box[0, 1] = np.inf
-                box[0, 2] = box[0, 3] = -np.inf
+                u_x_lo = u_y_lo = np.inf
+                u_x_hi = u_y_hi = -np.inf
                 us = 0.0
                 un = 0.0
                 for cell in range(lo, hi_cell + 1):
                     for piece in range(p_lo, p_hi):
-                        box[0, 0] = min(box[0, 0], ubox[cell, step, piece, 0])
-                        box[0, 1] = min(box[0, 1], ubox[cell, step, piece, 1])
-                        box[0, 2] = max(box[0, 2], ubox[cell, step, piece, 2])
-                        box[0, 3] = max(box[0, 3], ubox[cell, step, piece, 3])
+                        u_x_lo = min(u_x_lo, ubox[cell, step, piece, 0])
+                        u_y_lo = min(u_y_lo, ubox[cell, step, piece, 1])
+                        u_x_hi = max(u_x_hi, ubox[cell, step, piece, 2])
+                        u_y_hi = max(u_y_hi, ubox[cell, step, piece, 3])
                         us = max(us, uscale[cell, step, piece])
                         un = max(un, unscale[cell, step, piece])
                 for o in range(n_o):
                     tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
-                    near[step, o, g] = not boxes_apart(box, 0, ob_bbox, o, tol)
-                    if near[step, o, g]:
+                    apart = (u_x_lo > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > u_x_hi + tol or
+                             u_y_lo > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > u_y_hi + tol)
+                    near[step, o, g] = not apart
+                    if not apart:
                         any_near[o] = True
                         counters[1] += 1
         for o in range(n_o):
             if any_near[o]:
                 counters[0] += 1
+                for d in range(n_d):
+                    dx = directions[d, 0]
+                    dy = directions[d, 1]
+                    low = np.inf
+                    for w in range(n_w):
+                        low = min(low, dx * ob[o, w, 0] + dy * ob[o, w, 1])
+                    lowest_support[o, d] = low
         for o in range(n_o):
             if not any_near[o]:
                 continue
+            o_x_lo, o_y_lo, o_x_hi, o_y_hi = ob_bbox[o, 0], ob_bbox[o, 1], ob_bbox[o, 2], ob_bbox[o, 3]
+            so = ob_scale[o]
+            sno = ob_nscale[o]
             first[:, :] = -1
             for step in range(last):
                 step_near = False
@@ -592,45 +780,95 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                     g = groups - 1 - g_index if nested else g_index
                     p_lo = g if additive else 0
                     p_hi = g + 1 if additive else p_count
-                    m = 0
+                    # which grid points are asked about (the quick answers are computed only if any is)
+                    k_hi = -1
                     for k in range(k_count):
                         needed = is_at[step] or (first[k, g] < 0 and step < n_within)
                         if nested and g == groups - 1 and not needed:
                             for g2 in range(groups - 1):
                                 if first[k, g2] < 0 and step < n_within:
                                     needed = True
-                        if not needed:
-                            continue
-                        if nested and g < groups - 1 and outer_apart[k]:
-                            continue
-                        if not near[step, o, g]:
+                        if needed and nested and g < groups - 1 and outer_apart[k]:
+                            needed = False
+                        if needed and not near[step, o, g]:
                             if nested and g == groups - 1:
                                 outer_apart[k] = True
+                            needed = False
+                        asked[k] = needed
+                        if needed:
+                            k_hi = k
+                    # the quick answers of every set of this step and group, grid points side by side (branch-free
+                    # loops over k): box certificate, inner-rectangle witness, support certificate
+                    per_cell = p_hi - p_lo
+                    n_sets = (hi_cell - lo + 1) * per_cell
+                    for idx in range(n_sets if k_hi >= 0 else 0):
+                        lane = lanes[lo + idx // per_cell, step, p_lo + idx % per_cell]
+                        for k in range(k_count):
+                            big = max(lane[4, k], so)
+                            tol = TIE4 * big * max(lane[5, k], sno)
+                            tols[idx, k] = tol
+                            box_in[idx, k] = ((lane[0, k] <= o_x_hi + tol) & (o_x_lo <= lane[2, k] + tol) &
+                                              (lane[1, k] <= o_y_hi + tol) & (o_y_lo <= lane[3, k] + tol))
+                            margin = 1e-9 * big
+                            margins[k] = margin
+                            witness[idx, k] = ((lane[8, k] > 0.0) & (lane[6, k] - lane[8, k] < o_x_hi - margin) &
+                                               (lane[6, k] + lane[8, k] > o_x_lo + margin) &
+                                               (lane[7, k] - lane[9, k] < o_y_hi - margin) &
+                                               (lane[7, k] + lane[9, k] > o_y_lo + margin))
+                            beyond[idx, k] = False
+                        for w in range(n_w):
+                            nx = on[o, w, 0]
+                            ny = on[o, w, 1]
+                            ax = abs(nx)
+                            ay = abs(ny)
+                            limit = oo[o, w]
+                            for k in range(k_count):
+                                witness[idx, k] = witness[idx, k] & (
+                                    nx * lane[6, k] + ny * lane[7, k] - lane[8, k] * ax - lane[9, k] * ay <=
+                                    limit - margins[k] * (ax + ay))
+                        for d in range(n_d):
+                            low = lowest_support[o, d]
+                            for k in range(k_count):
+                                beyond[idx, k] = beyond[idx, k] | (low > lane[LANE_SUPPORT + d, k] + tols[idx, k])
+                    m = 0
+                    for k in range(k_hi + 1):
+                        if not asked[k]:
                             continue
                         start = m
                         base = (step * k_count + k) * p_count
-                        for cell in range(lo, hi_cell + 1):
-                            for piece in range(p_lo, p_hi):
-                                r = base + piece
-                                tol = TIE4 * max(scale[cell, r], ob_scale[o]) * max(nscale[cell, r], ob_nscale[o])
-                                if not boxes_apart(bbox[cell], r, ob_bbox, o, tol):
-                                    cand_k[m] = k
-                                    cand_c[m] = cell
-                                    cand_r[m] = r
-                                    cand_t[m] = tol
-                                    m += 1
-                        if m == start and nested and g == groups - 1:
+                        known = False
+                        for idx in range(n_sets):
+                            if not box_in[idx, k]:             # 1. the box certificate
+                                continue
+                            if witness[idx, k]:                # 2. the inner-rectangle witness
+                                known = True
+                                counters[3] += 1
+                                break
+                            if beyond[idx, k]:                 # 3. a support certificate
+                                counters[4] += 1
+                                continue
+                            cand_k[m] = k                      # 4. the exact test (below, all candidates at once)
+                            cand_c[m] = lo + idx // per_cell
+                            cand_r[m] = base + p_lo + idx % per_cell
+                            cand_t[m] = tols[idx, k]
+                            m += 1
+                        if known:
+                            m = start                 # its other sets are not needed: the grid point meets
+                            hit[k, g] = True
+                            if first[k, g] < 0:
+                                first[k, g] = step
+                        elif m == start and nested and g == groups - 1:
                             outer_apart[k] = True
                     counters[2] += m
                     meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on, oo,
                                o, result)
-                    j = 0
-                    while j < m:                  # a (grid point, group) meets if any of its sets does
-                        k = cand_k[j]
+                    j2 = 0
+                    while j2 < m:                  # a (grid point, group) meets if any of its sets does
+                        k = cand_k[j2]
                         meets = False
-                        while j < m and cand_k[j] == k:
-                            meets = meets or result[j]
-                            j += 1
+                        while j2 < m and cand_k[j2] == k:
+                            meets = meets or result[j2]
+                            j2 += 1
                         if meets:
                             hit[k, g] = True
                             if first[k, g] < 0:
@@ -644,13 +882,23 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                             g = groups - 1 - g_index if nested else g_index
                             if hit[k, g]:
                                 at[v, hi, o] += piece_weights[v, k, g]
-            # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0
+            # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0;
+            # it changes only at a step where some grid point first meets (else the same terms in the same order)
             lowest = last
             for k in range(k_count):
                 for g in range(groups):
                     if 0 <= first[k, g] < lowest:
                         lowest = first[k, g]
             for n in range(lowest, n_within):
+                changed = n == lowest
+                if not changed:
+                    for k in range(k_count):
+                        for g in range(groups):
+                            if first[k, g] == n:
+                                changed = True
+                if not changed:
+                    within[v, n, o] = within[v, n - 1, o]
+                    continue
                 acc = 0.0
                 for k in range(k_count):
                     for g in range(groups):

@@ -25,7 +25,8 @@ from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
-from premonitor.table.kernels import batch_bounds, edge_counts, prepare_sets, step_unions, table_hits
+from premonitor.table.kernels import (batch_bounds, edge_counts, prepare_sets, set_supports, set_witnesses, step_unions,
+                                      set_lanes, support_directions, table_hits)
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -60,6 +61,22 @@ def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high
     normals, offsets, bbox, scale, nscale = prepare_sets(flat, count.reshape(-1).astype(np.int64), lo, hi, use_hull)
     return (verts, normals.reshape(verts.shape), offsets.reshape(verts.shape[:-1]), bbox.reshape(lead + (4,)),
             scale.reshape(lead), nscale.reshape(lead))
+
+
+def _quick_answers(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's quick-answer lanes (:func:`~premonitor.table.kernels.set_lanes`) and support directions.
+
+    ``set_arrays`` ``(S, R, ...)``, rows ``(step, k, piece)`` of ``shape = (N, K, P)``.
+    """
+    verts, _, _, bbox, scale, _ = set_arrays
+    lead = bbox.shape[:-1]
+    flat_verts = verts.reshape(-1, *verts.shape[-2:])
+    flat_box = bbox.reshape(-1, 4)
+    directions = support_directions()
+    inner = set_witnesses(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1)).reshape(lead + (4,))
+    support = set_supports(flat_verts, flat_box, directions).reshape(lead + (directions.shape[0],))
+    n, k, p = shape
+    return set_lanes(bbox, scale, set_arrays[5], inner, support, n, k, p), directions
 
 
 def _position_hull(forward_model, hull_low, hull_high):
@@ -135,11 +152,12 @@ class TablePredictor:
         self._nested = p == 2 and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
-        self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
+        self._table_args = (*self.set_arrays, self._edges_of, *self._unions,
+                            *_quick_answers(self.set_arrays, self._edges_of, (n, k, p)))
         self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
         self._aranges: dict[int, np.ndarray] = {}
         #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
-        self.counters = np.zeros(3, dtype=np.int64)
+        self.counters = np.zeros(5, dtype=np.int64)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
@@ -298,6 +316,9 @@ class TablePredictor:
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
         q = float(self.manoeuvre_probability)
         _, k, p = self._shape
+        if go.size > 1:
+            # vehicles of one speed cell one after another: their sets stay in cache (answers do not depend on order)
+            go = go[np.argsort(c0[go], kind="stable")]
         if go.size and n_o:
             batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
                          int(n_within), at, within, self.counters)
@@ -305,7 +326,8 @@ class TablePredictor:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
             if n_o:
-                batch_bounds(*arrays, edge_counts(arrays[1][0]).reshape(1, -1), *unions, k, p, q > 0, q > 0 and self._nested, world,
+                edges_online = edge_counts(arrays[1][0]).reshape(1, -1)
+                batch_bounds(*arrays, edges_online, *unions, *_quick_answers(arrays, edges_online, self._shape), k, p, q > 0, q > 0 and self._nested, world,
                              np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
                              steps, int(n_within), at, within, self.counters)
         if not n_o:

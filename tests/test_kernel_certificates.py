@@ -1,0 +1,214 @@
+"""The lookup kernel's quick answers (inner-rectangle witness, support certificate) against exact arithmetic.
+
+Each quick answer must agree with an exact (Fraction) test of the polygons:
+a witness says "meets" only where the set and the obstacle share a point, a
+support value bounds the set from outside.  Tampered quick answers (a support
+value pulled in, a rectangle pushed out) must be caught by the same checks.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from premonitor.geometry.predicates import convex_hull_ccw, convex_polygons_meet_exact
+from premonitor.table.kernels import (LANE_SUPPORT, batch_bounds, edge_counts, set_supports, set_witnesses,
+                                      step_unions, support_directions)
+from premonitor.table.predictor import _quick_answers, _set_arrays
+
+
+def random_sets(rng, count, offset=0.0, size=30.0, vertices=24):
+    """``count`` CCW convex polygons (the engine's padding: repeated last vertex), ``(count, vertices, 2)``."""
+    out = np.empty((count, vertices, 2))
+    for i in range(count):
+        while True:
+            pts = rng.normal(size=(rng.integers(3, 30), 2)) * rng.uniform(0.2, 1.0, 2) * size
+            theta = rng.uniform(-np.pi, np.pi)
+            rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+            pts = pts @ rot.T + rng.uniform(-size, size, 2) + offset
+            hull = convex_hull_ccw(pts)
+            if 3 <= len(hull) <= vertices:
+                break
+        poly = pts[hull]
+        out[i, :len(poly)] = poly
+        out[i, len(poly):] = poly[-1]
+    return out
+
+
+def fractions(poly):
+    return [(Fraction(float(x)), Fraction(float(y))) for x, y in poly]
+
+
+def exact_inside(p, poly) -> bool:
+    """Point ``p`` in the closed CCW convex polygon ``poly`` (Fractions), exactly."""
+    n = len(poly)
+    for i in range(n):
+        (ax, ay), (bx, by) = poly[i], poly[(i + 1) % n]
+        if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) < 0:
+            return False
+    return True
+
+
+def distinct(poly):
+    keep = [0] + [i for i in range(1, len(poly)) if np.any(poly[i] != poly[i - 1])]
+    return poly[keep]
+
+
+@pytest.mark.parametrize("offset", [0.0, 5e3, -2e6])
+def test_inner_rectangles_lie_inside_their_sets_exactly(offset):
+    rng = np.random.default_rng(1)
+    verts = random_sets(rng, 60, offset)
+    arrays = _set_arrays(verts)
+    edges = edge_counts(arrays[1])
+    inner = set_witnesses(arrays[0], edges, arrays[3], arrays[4])
+    with_witness = 0
+    for r in range(len(verts)):
+        cx, cy, hw, hh = inner[r]
+        if hw <= 0:
+            continue
+        with_witness += 1
+        poly = fractions(distinct(arrays[0][r]))
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                corner = (Fraction(cx) + sx * Fraction(hw), Fraction(cy) + sy * Fraction(hh))
+                assert exact_inside(corner, poly), (r, corner)
+                assert Fraction(arrays[3][r, 0]) <= corner[0] <= Fraction(arrays[3][r, 2])
+                assert Fraction(arrays[3][r, 1]) <= corner[1] <= Fraction(arrays[3][r, 3])
+    assert with_witness >= 50                       # the witness is there for real sets, not switched off
+
+
+def test_inner_rectangle_respects_the_hull_box_and_degenerate_sets():
+    square = np.array([[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]])
+    arrays = _set_arrays(square, np.array([[2.0, 2.0]]), np.array([[4.0, 9.0]]))     # box [2, 4] x [2, 9]
+    inner = set_witnesses(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4])[0]
+    assert 2.0 <= inner[0] - inner[2] and inner[0] + inner[2] <= 4.0
+    assert 2.0 <= inner[1] - inner[3] and inner[1] + inner[3] <= 9.0
+    assert inner[2] * inner[3] > 0.8 * 1.0 * 3.5         # most of the box (half sizes 1 x 3.5; aspects 1:4 to 4:1)
+    segment = np.array([[[0.0, 0.0], [10.0, 0.0], [10.0, 0.0], [10.0, 0.0]]])
+    arrays = _set_arrays(segment)
+    assert set_witnesses(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4])[0, 2] == -1.0
+    clockwise = square[:, ::-1].copy()                         # not CCW: no centre is inside every edge
+    arrays = _set_arrays(clockwise)
+    assert set_witnesses(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4])[0, 2] == -1.0
+
+
+@pytest.mark.parametrize("offset", [0.0, 5e5])
+def test_support_values_bound_the_set_from_outside_exactly(offset):
+    rng = np.random.default_rng(2)
+    verts = random_sets(rng, 40, offset)
+    low = verts.min(axis=1) + rng.uniform(0, 5, (40, 2))       # hull boxes that cut the polygon
+    high = verts.max(axis=1) - rng.uniform(0, 5, (40, 2))
+    arrays = _set_arrays(verts, low, high)
+    directions = support_directions()
+    support = set_supports(arrays[0], arrays[3], directions)
+    assert directions.shape == (12, 2) and np.all(np.abs(directions) > 0.1)   # the axes are the box's
+    for r in range(len(verts)):
+        box = [Fraction(float(b)) for b in arrays[3][r]]
+        corners = [(box[0], box[1]), (box[2], box[1]), (box[0], box[3]), (box[2], box[3])]
+        for d, (dx, dy) in enumerate(directions):
+            fx, fy = Fraction(dx), Fraction(dy)
+            poly = max(fx * x + fy * y for x, y in fractions(arrays[0][r]))
+            boxed = max(fx * x + fy * y for x, y in corners)
+            assert Fraction(support[r, d]) >= min(poly, boxed)
+            assert support[r, d] <= float(min(poly, boxed)) + 1e-9 * (abs(offset) + 100)   # and close to it
+
+
+def kernel_hits(verts, world, lanes=None):
+    """``(K, O)`` bool from :func:`batch_bounds`: sets ``verts (K, V, 2)`` (one step, one cell), vehicle at 0 heading 0.
+
+    Grid point ``k`` weighs ``2^-(k+1)``: the at-horizon sum is exact and spells out which sets met.
+    """
+    k = len(verts)
+    arrays = tuple(a[None] for a in _set_arrays(verts))
+    edges = edge_counts(arrays[1][0]).reshape(1, -1)
+    unions = step_unions(arrays[3], arrays[4], arrays[5], 1, k, 1)
+    quick_lanes, directions = _quick_answers(arrays, edges, (1, k, 1))
+    if lanes is not None:
+        quick_lanes = lanes(quick_lanes)
+    n_o = world.shape[0]
+    zero = np.zeros(1)
+    at = np.zeros((1, 1, n_o))
+    weights = np.ascontiguousarray((2.0 ** -np.arange(1, k + 1))[None, :, None])
+    counters = np.zeros(5, dtype=np.int64)
+    batch_bounds(*arrays, edges, *unions, quick_lanes, directions, k, 1, False, False, np.ascontiguousarray(world),
+                 np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), zero, zero,
+                 np.ones(1), zero, zero, zero, weights, np.array([1]), 0, at, np.zeros((1, 0, n_o)), counters)
+    hits = np.zeros((k, n_o), dtype=bool)
+    for o in range(n_o):
+        rest = Fraction(at[0, 0, o])
+        for i in range(k):
+            if rest >= Fraction(1, 2 ** (i + 1)):
+                hits[i, o] = True
+                rest -= Fraction(1, 2 ** (i + 1))
+        assert rest == 0
+    return hits, counters
+
+
+def obstacles_around(rng, verts, n, offset):
+    """Squares and triangles near the sets: some deep inside, some across an edge, some just beyond a vertex."""
+    out = []
+    for _ in range(n):
+        poly = distinct(verts[rng.integers(len(verts))])
+        size = rng.choice([0.5, 3.0, 12.0])
+        kind = rng.integers(3)
+        base = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]) * size
+        theta = rng.uniform(-np.pi, np.pi)
+        rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+        shape = base @ rot.T
+        if kind == 0:                                  # about a point inside the set
+            w = rng.dirichlet(np.ones(len(poly)))
+            centre = w @ poly
+        else:                                          # about a vertex, pushed out along its outward direction
+            v = poly[rng.integers(len(poly))]
+            out_dir = v - poly.mean(axis=0)
+            out_dir /= np.linalg.norm(out_dir)
+            centre = v + out_dir * size * rng.choice([0.5, 1.0, 1.5, 2.0])
+        out.append(shape + centre)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("offset", [0.0, 3e4])
+def test_kernel_with_quick_answers_equals_the_exact_test(offset):
+    rng = np.random.default_rng(3)
+    checked = 0
+    counters = np.zeros(5, dtype=np.int64)
+    for trial in range(6):
+        verts = random_sets(rng, 12, offset)
+        world = obstacles_around(rng, verts, 10, offset)
+        hits, c = kernel_hits(verts, world)
+        counters += c
+        for k in range(len(verts)):
+            poly = fractions(distinct(verts[k]))
+            for o in range(len(world)):
+                exact = convex_polygons_meet_exact(poly, fractions(world[o]))
+                assert hits[k, o] == exact, (trial, k, o)
+                checked += 1
+    assert checked == 6 * 12 * 10
+    assert counters[3] > 50 and counters[4] > 10 and counters[2] > 10   # every path was taken
+
+
+def test_tampered_quick_answers_are_caught():
+    """A support value pulled inside the set, or a rectangle pushed outside it, changes the answers."""
+    rng = np.random.default_rng(4)
+    verts = random_sets(rng, 12)
+    world = obstacles_around(rng, verts, 30, 0.0)
+    exact = np.array([[convex_polygons_meet_exact(fractions(distinct(verts[k])), fractions(world[o]))
+                       for o in range(len(world))] for k in range(len(verts))])
+    assert np.array_equal(kernel_hits(verts, world)[0], exact)
+
+    def pulled_in(lanes):
+        lanes = lanes.copy()
+        lanes[..., LANE_SUPPORT:, :] -= 5.0            # the set "shrunk" in every stored direction
+        return lanes
+
+    def pushed_out(lanes):
+        lanes = lanes.copy()
+        lanes[..., 8:10, :] += 5.0                     # rectangles larger than their sets
+        return lanes
+
+    missed = kernel_hits(verts, world, pulled_in)[0]
+    assert np.any(exact & ~missed)                     # a shrunk set misses a meeting obstacle: caught here
+    invented = kernel_hits(verts, world, pushed_out)[0]
+    assert np.any(invented & ~exact)                   # a rectangle outside its set invents a meeting: caught
