@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from premonitor.geometry.predicates import convex_hull_ccw, convex_polygons_meet_exact
-from premonitor.table.kernels import (LANE_SUPPORT, batch_bounds, edge_counts, set_supports, set_witnesses,
-                                      step_unions, support_directions)
+from premonitor.table.kernels import (LANE_SUPPORT, batch_bounds, edge_counts, polygon_directions,
+                                      set_inner_polygons, set_supports, set_witnesses, step_unions,
+                                      support_directions)
 from premonitor.table.predictor import _quick_answers, _set_arrays
 
 
@@ -94,6 +95,57 @@ def test_inner_rectangle_respects_the_hull_box_and_degenerate_sets():
     assert set_witnesses(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4])[0, 2] == -1.0
 
 
+def exact_clip(box, directions, offsets):
+    """Vertices (Fractions) of ``box & {d . x <= g}`` for every direction, exactly (convex clipping)."""
+    x0, y0, x1, y1 = box
+    poly = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    for (dx, dy), g in zip(directions, offsets):
+        out = []
+        for a in range(len(poly)):
+            p, q = poly[a], poly[(a + 1) % len(poly)]
+            vp, vq = dx * p[0] + dy * p[1] - g, dx * q[0] + dy * q[1] - g
+            if vp <= 0:
+                out.append(p)
+            if (vp < 0 < vq) or (vq < 0 < vp):
+                t = vp / (vp - vq)
+                out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
+        poly = out
+        if not poly:
+            break
+    return poly
+
+
+@pytest.mark.parametrize("offset", [0.0, 5e3, -2e6])
+def test_inner_polygons_lie_inside_their_sets_exactly(offset):
+    rng = np.random.default_rng(5)
+    verts = random_sets(rng, 40, offset)
+    low = verts.min(axis=1) + rng.uniform(0, 3, (40, 2))       # hull boxes that cut some polygons
+    high = verts.max(axis=1) - rng.uniform(0, 3, (40, 2))
+    arrays = _set_arrays(verts, low, high)
+    directions = polygon_directions()
+    assert directions.shape == (16, 2) and directions[0].tolist() == [1.0, 0.0] and directions[4].tolist() == [0.0, 1.0]
+    polygon = set_inner_polygons(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4], directions)
+    fdirs = [(Fraction(dx), Fraction(dy)) for dx, dy in directions]
+    with_polygon = 0
+    for r in range(len(verts)):
+        if not np.all(np.isfinite(polygon[r])):
+            continue
+        with_polygon += 1
+        big = Fraction(10) ** 12 * (abs(int(offset)) + 1000)
+        corners = exact_clip((-big, -big, big, big), fdirs, [Fraction(g) for g in polygon[r]])
+        assert len(corners) >= 3
+        poly = fractions(distinct(arrays[0][r]))
+        box = [Fraction(float(b)) for b in arrays[3][r]]
+        for corner in corners:
+            assert exact_inside(corner, poly), (r, corner)
+            assert box[0] <= corner[0] <= box[2] and box[1] <= corner[1] <= box[3]
+        # and it is most of the set: its area is at least half the set's
+        area = lambda pts: abs(sum(pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0] * pts[i][1]
+                                   for i in range(len(pts)))) / 2
+        assert area(corners) > Fraction(1, 4) * area(poly)
+    assert with_polygon >= 30
+
+
 @pytest.mark.parametrize("offset", [0.0, 5e5])
 def test_support_values_bound_the_set_from_outside_exactly(offset):
     rng = np.random.default_rng(2)
@@ -124,7 +176,7 @@ def kernel_hits(verts, world, lanes=None):
     arrays = tuple(a[None] for a in _set_arrays(verts))
     edges = edge_counts(arrays[1][0]).reshape(1, -1)
     unions = step_unions(arrays[3], arrays[4], arrays[5], 1, k, 1)
-    quick_lanes, directions = _quick_answers(arrays, edges, (1, k, 1))
+    quick_lanes, directions, polygon_dirs = _quick_answers(arrays, edges, (1, k, 1))
     if lanes is not None:
         quick_lanes = lanes(quick_lanes)
     n_o = world.shape[0]
@@ -132,7 +184,7 @@ def kernel_hits(verts, world, lanes=None):
     at = np.zeros((1, 1, n_o))
     weights = np.ascontiguousarray((2.0 ** -np.arange(1, k + 1))[None, :, None])
     counters = np.zeros(5, dtype=np.int64)
-    batch_bounds(*arrays, edges, *unions, quick_lanes, directions, k, 1, False, False, np.ascontiguousarray(world),
+    batch_bounds(*arrays, edges, *unions, quick_lanes, directions, polygon_dirs, k, 1, False, False, np.ascontiguousarray(world),
                  np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), zero, zero,
                  np.ones(1), zero, zero, zero, weights, np.array([1]), 0, at, np.zeros((1, 0, n_o)), counters)
     hits = np.zeros((k, n_o), dtype=bool)
@@ -200,7 +252,7 @@ def test_tampered_quick_answers_are_caught():
 
     def pulled_in(lanes):
         lanes = lanes.copy()
-        lanes[..., LANE_SUPPORT:, :] -= 5.0            # the set "shrunk" in every stored direction
+        lanes[..., LANE_SUPPORT:LANE_SUPPORT + 12, :] -= 5.0   # the set "shrunk" in every stored direction
         return lanes
 
     def pushed_out(lanes):
@@ -212,3 +264,11 @@ def test_tampered_quick_answers_are_caught():
     assert np.any(exact & ~missed)                     # a shrunk set misses a meeting obstacle: caught here
     invented = kernel_hits(verts, world, pushed_out)[0]
     assert np.any(invented & ~exact)                   # a rectangle outside its set invents a meeting: caught
+
+    def polygon_out(lanes):
+        lanes = lanes.copy()
+        lanes[..., LANE_SUPPORT + 12:, :] += 5.0       # inner polygons larger than their sets
+        return lanes
+
+    invented = kernel_hits(verts, world, polygon_out)[0]
+    assert np.any(invented & ~exact)

@@ -491,6 +491,106 @@ def set_supports(verts, bbox, directions):
     return out
 
 
+def polygon_directions(count: int = 16) -> np.ndarray:
+    """``(count, 2)`` unit directions at even angles from +x, the axis components exactly 0 and +-1."""
+    angles = np.arange(count) * (2.0 * np.pi / count)
+    out = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    out[np.abs(out) < 1e-12] = 0.0
+    out[np.abs(np.abs(out) - 1.0) < 1e-12] = np.sign(out[np.abs(np.abs(out) - 1.0) < 1e-12])
+    return np.ascontiguousarray(out)
+
+
+@njit(cache=True, nogil=True)
+def set_inner_polygons(verts, edges, bbox, scale, directions):
+    """``(R, D)`` offsets ``g`` of a polygon ``{x: d . x <= g[d] for all d}`` inside each set, or ``-inf``.
+
+    The polygon is the set's outer polygon in the ``directions`` (its support
+    values, :func:`set_supports`, intersected with its box by clipping), shrunk
+    about the set's vertex mean ``c`` by the largest factor that keeps every
+    vertex inside every edge of the set (cross products from the set's own
+    vertices), times ``1 - 1e-6``; offsets then lowered by ``1e-9 x`` the set's
+    coordinate scale.  Shrinking about ``c`` maps each half plane to a half plane,
+    so the stored offsets describe the shrunk polygon exactly, and the margins are
+    far beyond the rounding of the clipping (``c`` must lie ``1e-6 x`` the scale
+    inside every edge, else no polygon: ``-inf``).  An obstacle point inside it
+    is inside the set: the kernel's second "meets" witness.
+    """
+    n_r = verts.shape[0]
+    n_d = directions.shape[0]
+    out = np.full((n_r, n_d), -np.inf)
+    support = set_supports(verts, bbox, directions)
+    poly = np.empty((n_d + 8, 2))
+    clipped = np.empty((n_d + 8, 2))
+    for r in range(n_r):
+        n_e = edges[r]
+        if n_e < 3:
+            continue
+        cx = 0.0
+        cy = 0.0
+        for i in range(n_e):
+            cx += verts[r, i, 0]
+            cy += verts[r, i, 1]
+        cx /= n_e
+        cy /= n_e
+        big = scale[r]
+        ok = True
+        for i in range(n_e):
+            j = i + 1 if i + 1 < n_e else 0
+            ex = verts[r, j, 0] - verts[r, i, 0]
+            ey = verts[r, j, 1] - verts[r, i, 1]
+            length = math.hypot(ex, ey)
+            if length > 0.0 and (ex * (cy - verts[r, i, 1]) - ey * (cx - verts[r, i, 0])) / length < 1e-6 * big:
+                ok = False
+        if not ok or not (bbox[r, 0] < cx < bbox[r, 2] and bbox[r, 1] < cy < bbox[r, 3]):
+            continue
+        # the outer polygon: the box clipped by every direction's half plane (Sutherland-Hodgman, convex)
+        poly[0, 0], poly[0, 1] = bbox[r, 0], bbox[r, 1]
+        poly[1, 0], poly[1, 1] = bbox[r, 2], bbox[r, 1]
+        poly[2, 0], poly[2, 1] = bbox[r, 2], bbox[r, 3]
+        poly[3, 0], poly[3, 1] = bbox[r, 0], bbox[r, 3]
+        n_p = 4
+        for d in range(n_d):
+            dx = directions[d, 0]
+            dy = directions[d, 1]
+            h = support[r, d]
+            m = 0
+            for a in range(n_p):
+                b = a + 1 if a + 1 < n_p else 0
+                va = dx * poly[a, 0] + dy * poly[a, 1] - h
+                vb = dx * poly[b, 0] + dy * poly[b, 1] - h
+                if va <= 0.0:
+                    clipped[m, 0], clipped[m, 1] = poly[a, 0], poly[a, 1]
+                    m += 1
+                if (va < 0.0 < vb) or (vb < 0.0 < va):
+                    t = va / (va - vb)
+                    clipped[m, 0] = poly[a, 0] + t * (poly[b, 0] - poly[a, 0])
+                    clipped[m, 1] = poly[a, 1] + t * (poly[b, 1] - poly[a, 1])
+                    m += 1
+            n_p = m
+            for a in range(n_p):
+                poly[a, 0], poly[a, 1] = clipped[a, 0], clipped[a, 1]
+            if n_p == 0:
+                break
+        if n_p < 3:
+            continue
+        # the largest shrink factor about c that keeps the clipped polygon's vertices inside every edge
+        factor = 1.0
+        for i in range(n_e):
+            j = i + 1 if i + 1 < n_e else 0
+            ex = verts[r, j, 0] - verts[r, i, 0]
+            ey = verts[r, j, 1] - verts[r, i, 1]
+            inside = ex * (cy - verts[r, i, 1]) - ey * (cx - verts[r, i, 0])
+            for a in range(n_p):
+                toward = ex * (poly[a, 1] - cy) - ey * (poly[a, 0] - cx)
+                if toward < 0.0:
+                    factor = min(factor, inside / -toward)
+        factor *= 1.0 - 1e-6
+        for d in range(n_d):
+            centre = directions[d, 0] * cx + directions[d, 1] * cy
+            out[r, d] = centre + factor * (support[r, d] - centre) - 1e-9 * big
+    return out
+
+
 WITNESS_ASPECTS = (0.25, 0.5, 1.0, 2.0, 4.0)
 """Width-over-height ratios tried for the inner rectangle of a set (:func:`set_witnesses`)."""
 
@@ -562,26 +662,72 @@ def set_witnesses(verts, edges, bbox, scale):
 
 LANE_FIELDS = ("x_lo", "y_lo", "x_hi", "y_hi", "scale", "nscale", "inner_cx", "inner_cy", "inner_half_width",
                "inner_half_height")
-"""Fields of :func:`set_lanes`, in order; the support values follow (field ``LANE_SUPPORT + d``)."""
+"""Fields of :func:`set_lanes`, in order; the support values follow (field ``LANE_SUPPORT + d``), then the
+inner polygon's offsets (field ``LANE_SUPPORT + D + d``, :func:`set_inner_polygons`)."""
 LANE_SUPPORT = len(LANE_FIELDS)
 
 
-def set_lanes(bbox, scale, nscale, inner, support, steps: int, k_count: int, p_count: int) -> np.ndarray:
+def set_lanes(bbox, scale, nscale, inner, support, inner_polygon, steps: int, k_count: int,
+              p_count: int) -> np.ndarray:
     """``(S, N, P, F, K)`` the kernel's per-set quick-answer fields, grid points last (contiguous).
 
     From arrays ``(S, R, ...)`` with rows ``(step, k, piece)``: the box, the two
-    tolerance scales, the inner rectangle (:func:`set_witnesses`) and the support
-    values (:func:`set_supports`), :data:`LANE_FIELDS` then the supports.
+    tolerance scales, the inner rectangle (:func:`set_witnesses`), the support
+    values (:func:`set_supports`) and the inner polygon (:func:`set_inner_polygons`).
     """
-    fields = np.concatenate([bbox, scale[..., None], nscale[..., None], inner, support], axis=-1)   # (S, R, F)
+    fields = np.concatenate([bbox, scale[..., None], nscale[..., None], inner, support, inner_polygon],
+                            axis=-1)                                                                # (S, R, F)
     s, _, f = fields.shape
     fields = fields.reshape(s, steps, k_count, p_count, f)
     return np.ascontiguousarray(fields.transpose(0, 1, 3, 4, 2))
 
 
+LAZY_SETS = 6
+"""At most this many of a step's grid points left by the box certificate: their quick answers are computed one by
+one (:func:`_quick_answer`), else side by side for all grid points (the same answers)."""
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _quick_answer(lane, k, so, o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w, lowest_support, centre_projection,
+                  lane_polygon, tol):
+    """Set ``k`` of ``lane`` against obstacle ``o``: 1 a witness holds (meets), 0 a support certificate (apart), -1 neither.
+
+    The same tests, margins and order as the kernel's side-by-side loops over grid points.
+    """
+    margin = 1e-9 * max(lane[4, k], so)
+    half_w = lane[8, k]
+    half_h = lane[9, k]
+    cx = lane[6, k]
+    cy = lane[7, k]
+    if ((half_w > 0.0) and (cx - half_w < o_x_hi - margin) and (cx + half_w > o_x_lo + margin) and
+            (cy - half_h < o_y_hi - margin) and (cy + half_h > o_y_lo + margin)):
+        inside = True
+        for w in range(n_w):
+            nx = on[o, w, 0]
+            ny = on[o, w, 1]
+            ax = abs(nx)
+            ay = abs(ny)
+            if not (nx * cx + ny * cy - half_w * ax - half_h * ay <= oo[o, w] - margin * (ax + ay)):
+                inside = False
+                break
+        if inside:
+            return 1
+    inside = True
+    for d in range(centre_projection.shape[1]):
+        if not (centre_projection[o, d] <= lane[lane_polygon + d, k] - margin):
+            inside = False
+            break
+    if inside:
+        return 1
+    for d in range(lowest_support.shape[1]):
+        if lowest_support[o, d] > lane[LANE_SUPPORT + d, k] + tol:
+            return 0
+    return -1
+
+
 @njit(cache=True, nogil=True)
 def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
-                 directions, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
+                 directions, polygon_dirs, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
                  piece_weights, at_steps, n_within, at, within, counters):
     """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
 
@@ -599,7 +745,8 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     lanes, directions : numpy.ndarray
         ``(S, N, P, F, K)`` per cell, step and piece, the fields :data:`LANE_FIELDS`
         of the grid points' sets side by side (:func:`set_lanes`: boxes, scales,
-        inner rectangles, support values in the ``(D, 2)`` unit ``directions``).
+        inner rectangles, support values in the ``(D, 2)`` unit ``directions``,
+        inner polygons in the ``(Dp, 2)`` ``polygon_dirs``).
     k_count, p_count : int
         Grid points and pieces per step.
     additive, nested : bool
@@ -641,10 +788,11 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
 
     1. the box certificate (obstacle outside the set's box by more than the tie
        tolerance): apart;
-    2. the inner-rectangle witness: the obstacle meets a rectangle that lies
-       inside the set (:func:`set_witnesses`), by a margin of ``1e-9 x`` the
-       coordinate scale on every separating axis of the two (the rectangle's
-       axes, the obstacle's edges): meets.  Where a common point exists no
+    2. the witnesses: the obstacle meets a rectangle that lies inside the set
+       (:func:`set_witnesses`), by a margin of ``1e-9 x`` the coordinate scale on
+       every separating axis of the two (the rectangle's axes, the obstacle's
+       edges), or the obstacle's vertex mean lies inside a polygon inside the
+       set (:func:`set_inner_polygons`) by that margin: meets.  Where a common point exists no
        certificate can hold, so this is the answer the exact test gives;
     3. a support certificate: the obstacle beyond ``d . x <= support`` in a
        stored direction by more than the tie tolerance (``fl(lowest - support) > tol``;
@@ -690,12 +838,17 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     cand_t = np.empty(k_count * p_count * most)
     result = np.empty(k_count * p_count * most, dtype=np.bool_)
     lowest_support = np.empty((n_o, n_d))
+    n_pd = polygon_dirs.shape[0]
+    centre_projection = np.empty((n_o, n_pd))
+    lane_polygon = LANE_SUPPORT + n_d
     n_sets_most = most * p_count
     tols = np.empty((n_sets_most, k_count))
     box_in = np.empty((n_sets_most, k_count), dtype=np.bool_)
     witness = np.empty((n_sets_most, k_count), dtype=np.bool_)
     beyond = np.empty((n_sets_most, k_count), dtype=np.bool_)
     margins = np.empty(k_count)
+    polygon = np.empty(k_count, dtype=np.bool_)
+    lazy = np.zeros(n_sets_most, dtype=np.bool_)
     gap = np.empty(k_count)
     asked = np.zeros(k_count, dtype=np.bool_)
     n_w0 = world.shape[1]
@@ -758,6 +911,15 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                     for w in range(n_w):
                         low = min(low, dx * ob[o, w, 0] + dy * ob[o, w, 1])
                     lowest_support[o, d] = low
+                cx = 0.0
+                cy = 0.0
+                for w in range(n_w):
+                    cx += ob[o, w, 0]
+                    cy += ob[o, w, 1]
+                cx /= n_w
+                cy /= n_w
+                for d in range(n_pd):            # the obstacle's vertex mean (a point of it), projected
+                    centre_projection[o, d] = polygon_dirs[d, 0] * cx + polygon_dirs[d, 1] * cy
         for o in range(n_o):
             if not any_near[o]:
                 continue
@@ -803,12 +965,19 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                     n_sets = (hi_cell - lo + 1) * per_cell
                     for idx in range(n_sets if k_hi >= 0 else 0):
                         lane = lanes[lo + idx // per_cell, step, p_lo + idx % per_cell]
+                        n_in = 0
+                        for k in range(k_count):
+                            tol = TIE4 * max(lane[4, k], so) * max(lane[5, k], sno)
+                            tols[idx, k] = tol
+                            inside = ((lane[0, k] <= o_x_hi + tol) & (o_x_lo <= lane[2, k] + tol) &
+                                      (lane[1, k] <= o_y_hi + tol) & (o_y_lo <= lane[3, k] + tol))
+                            box_in[idx, k] = inside
+                            n_in += inside
+                        lazy[idx] = n_in <= LAZY_SETS    # few sets left: their quick answers one by one, below
+                        if n_in == 0 or lazy[idx]:
+                            continue
                         for k in range(k_count):
                             big = max(lane[4, k], so)
-                            tol = TIE4 * big * max(lane[5, k], sno)
-                            tols[idx, k] = tol
-                            box_in[idx, k] = ((lane[0, k] <= o_x_hi + tol) & (o_x_lo <= lane[2, k] + tol) &
-                                              (lane[1, k] <= o_y_hi + tol) & (o_y_lo <= lane[3, k] + tol))
                             margin = 1e-9 * big
                             margins[k] = margin
                             witness[idx, k] = ((lane[8, k] > 0.0) & (lane[6, k] - lane[8, k] < o_x_hi - margin) &
@@ -826,6 +995,14 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                                 witness[idx, k] = witness[idx, k] & (
                                     nx * lane[6, k] + ny * lane[7, k] - lane[8, k] * ax - lane[9, k] * ay <=
                                     limit - margins[k] * (ax + ay))
+                        for k in range(k_count):
+                            polygon[k] = True
+                        for d in range(n_pd):
+                            projection = centre_projection[o, d]
+                            for k in range(k_count):
+                                polygon[k] = polygon[k] & (projection <= lane[lane_polygon + d, k] - margins[k])
+                        for k in range(k_count):
+                            witness[idx, k] = witness[idx, k] | polygon[k]
                         for d in range(n_d):
                             low = lowest_support[o, d]
                             for k in range(k_count):
@@ -840,11 +1017,17 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                         for idx in range(n_sets):
                             if not box_in[idx, k]:             # 1. the box certificate
                                 continue
-                            if witness[idx, k]:                # 2. the inner-rectangle witness
+                            if lazy[idx]:
+                                answer = _quick_answer(lanes[lo + idx // per_cell, step, p_lo + idx % per_cell], k, so,
+                                                       o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w,
+                                                       lowest_support, centre_projection, lane_polygon, tols[idx, k])
+                            else:
+                                answer = 1 if witness[idx, k] else (0 if beyond[idx, k] else -1)
+                            if answer == 1:                    # 2. a witness
                                 known = True
                                 counters[3] += 1
                                 break
-                            if beyond[idx, k]:                 # 3. a support certificate
+                            if answer == 0:                    # 3. a support certificate
                                 counters[4] += 1
                                 continue
                             cand_k[m] = k                      # 4. the exact test (below, all candidates at once)
@@ -860,8 +1043,9 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                         elif m == start and nested and g == groups - 1:
                             outer_apart[k] = True
                     counters[2] += m
-                    meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on, oo,
-                               o, result)
+                    if m > 0:                          # (a call with many array arguments is not free)
+                        meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on,
+                                   oo, o, result)
                     j2 = 0
                     while j2 < m:                  # a (grid point, group) meets if any of its sets does
                         k = cand_k[j2]

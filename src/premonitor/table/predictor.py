@@ -26,7 +26,8 @@ from numba import njit
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
 from premonitor.table.kernels import (batch_bounds, edge_counts, prepare_sets, set_supports, set_witnesses, step_unions,
-                                      set_lanes, support_directions, table_hits)
+                                      polygon_directions, set_inner_polygons, set_lanes,
+                                      support_directions, table_hits)
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -75,8 +76,11 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, 
     directions = support_directions()
     inner = set_witnesses(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1)).reshape(lead + (4,))
     support = set_supports(flat_verts, flat_box, directions).reshape(lead + (directions.shape[0],))
+    polygon_dirs = polygon_directions()
+    polygon = set_inner_polygons(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1), polygon_dirs)
     n, k, p = shape
-    return set_lanes(bbox, scale, set_arrays[5], inner, support, n, k, p), directions
+    lanes = set_lanes(bbox, scale, set_arrays[5], inner, support, polygon.reshape(lead + (polygon_dirs.shape[0],)), n, k, p)
+    return lanes, directions, polygon_dirs
 
 
 def _position_hull(forward_model, hull_low, hull_high):
