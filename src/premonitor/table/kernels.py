@@ -12,6 +12,15 @@ only on a separation certificate, each sound on its own:
 
 With ``B`` ignored this is exactly the SAT test of ``P`` and ``O``; with it,
 sets are tighter at long horizons, where the polygon is looser than the hull.
+
+Before that exact test, :func:`batch_bounds` gives *quick answers* from shapes
+derived once per table (:func:`set_witnesses`, :func:`set_inner_polygons`,
+:func:`set_supports`, packed by :func:`set_lanes`): "meets" where the obstacle
+meets a rectangle, or its vertex mean lies in a polygon, stored inside the set
+(by a margin: a common point, so no certificate could hold), "apart" where the
+obstacle lies beyond a stored support value in a fixed direction (a sound
+certificate).  They are checked against exact rational arithmetic in
+``tests/test_kernel_certificates.py``.
 Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  :func:`batch_bounds` is
 the one lookup kernel: V vehicles (a single monitor is a batch of one), speed-cell
 ranges, obstacles grown for measurement noise, mode pieces, both questions.  Loops stop at the
