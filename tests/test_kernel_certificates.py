@@ -124,7 +124,8 @@ def test_inner_polygons_lie_inside_their_sets_exactly(offset):
     arrays = _set_arrays(verts, low, high)
     directions = polygon_directions()
     assert directions.shape == (16, 2) and directions[0].tolist() == [1.0, 0.0] and directions[4].tolist() == [0.0, 1.0]
-    polygon = set_inner_polygons(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4], directions)
+    polygon = set_inner_polygons(arrays[0], edge_counts(arrays[1]), arrays[3], arrays[4], directions,
+                                 set_supports(arrays[0], arrays[3], directions))
     fdirs = [(Fraction(dx), Fraction(dy)) for dx, dy in directions]
     with_polygon = 0
     for r in range(len(verts)):

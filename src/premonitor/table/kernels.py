@@ -510,8 +510,10 @@ def polygon_directions(count: int = 16) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def set_inner_polygons(verts, edges, bbox, scale, directions):
+def set_inner_polygons(verts, edges, bbox, scale, directions, support):
     """``(R, D)`` offsets ``g`` of a polygon ``{x: d . x <= g[d] for all d}`` inside each set, or ``-inf``.
+
+    ``support (R, D)`` is :func:`set_supports` of the same sets in the same ``directions``.
 
     The polygon is the set's outer polygon in the ``directions`` (its support
     values, :func:`set_supports`, intersected with its box by clipping), shrunk
@@ -527,7 +529,6 @@ def set_inner_polygons(verts, edges, bbox, scale, directions):
     n_r = verts.shape[0]
     n_d = directions.shape[0]
     out = np.full((n_r, n_d), -np.inf)
-    support = set_supports(verts, bbox, directions)
     poly = np.empty((n_d + 8, 2))
     clipped = np.empty((n_d + 8, 2))
     for r in range(n_r):
@@ -621,6 +622,9 @@ def set_witnesses(verts, edges, bbox, scale):
     n_r = verts.shape[0]
     out = np.full((n_r, 4), -1.0)
     n_aspects = len(WITNESS_ASPECTS)
+    dist = np.empty(verts.shape[1])
+    ux = np.empty(verts.shape[1])
+    uy = np.empty(verts.shape[1])
     for r in range(n_r):
         n_e = edges[r]
         if n_e < 3:
@@ -642,21 +646,33 @@ def set_witnesses(verts, edges, bbox, scale):
             room_y = min(cy - bbox[r, 1], bbox[r, 3] - cy)
             if not (room_x > 0.0 and room_y > 0.0):
                 continue
+            # per edge: distance of the centre inside the edge's line (CCW: interior on the left) and the unit
+            # normal's components, from the vertices themselves
+            inside = True
+            for i in range(n_e):
+                j = i + 1 if i + 1 < n_e else 0
+                ex = verts[r, j, 0] - verts[r, i, 0]
+                ey = verts[r, j, 1] - verts[r, i, 1]
+                length = math.hypot(ex, ey)
+                if length == 0.0:
+                    dist[i] = np.inf
+                    ux[i] = uy[i] = 0.0
+                    continue
+                dist[i] = (ex * (cy - verts[r, i, 1]) - ey * (cx - verts[r, i, 0])) / length
+                ux[i] = abs(ey) / length
+                uy[i] = abs(ex) / length
+                if not dist[i] > 0.0:
+                    inside = False
+            if not inside:
+                continue
             for a in range(n_aspects):
                 t = WITNESS_ASPECTS[a]
                 size = min(room_x / t, room_y)         # half height; half width t * size
                 for i in range(n_e):
-                    j = i + 1 if i + 1 < n_e else 0
-                    ex = verts[r, j, 0] - verts[r, i, 0]
-                    ey = verts[r, j, 1] - verts[r, i, 1]
-                    length = math.hypot(ex, ey)
-                    if length == 0.0:
-                        continue
-                    # distance of the centre inside the edge's line (CCW: interior on the left)
-                    dist = (ex * (cy - verts[r, i, 1]) - ey * (cx - verts[r, i, 0])) / length
-                    # the rectangle's reach across the line per unit size: t |u_x| + |u_y|, u the unit normal
-                    reach = (t * abs(ey) + abs(ex)) / length
-                    size = min(size, dist / reach)
+                    # the rectangle's reach across the line per unit size: t |u_x| + |u_y|
+                    reach = t * ux[i] + uy[i]
+                    if reach > 0.0:
+                        size = min(size, dist[i] / reach)
                 if size > 0.0 and t * size * size > best:
                     best = t * size * size
                     pad = 1e-9 * scale[r]

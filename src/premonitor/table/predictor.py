@@ -25,9 +25,9 @@ from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
-from premonitor.table.kernels import (batch_bounds, edge_counts, prepare_sets, set_supports, set_witnesses, step_unions,
-                                      polygon_directions, set_inner_polygons, set_lanes,
-                                      support_directions, table_hits)
+from premonitor.table.kernels import (batch_bounds, edge_counts, polygon_directions, prepare_sets, set_inner_polygons,
+                                      set_lanes, set_supports, set_witnesses, step_unions, support_directions,
+                                      table_hits)
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -64,8 +64,9 @@ def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high
             scale.reshape(lead), nscale.reshape(lead))
 
 
-def _quick_answers(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """The kernel's quick-answer lanes (:func:`~premonitor.table.kernels.set_lanes`) and support directions.
+def _quick_answers(set_arrays: tuple, edges: np.ndarray,
+                   shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's quick-answer lanes (:func:`~premonitor.table.kernels.set_lanes`), support and polygon directions.
 
     ``set_arrays`` ``(S, R, ...)``, rows ``(step, k, piece)`` of ``shape = (N, K, P)``.
     """
@@ -73,13 +74,16 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, 
     lead = bbox.shape[:-1]
     flat_verts = verts.reshape(-1, *verts.shape[-2:])
     flat_box = bbox.reshape(-1, 4)
-    directions = support_directions()
     inner = set_witnesses(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1)).reshape(lead + (4,))
-    support = set_supports(flat_verts, flat_box, directions).reshape(lead + (directions.shape[0],))
     polygon_dirs = polygon_directions()
-    polygon = set_inner_polygons(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1), polygon_dirs)
+    every = set_supports(flat_verts, flat_box, polygon_dirs)                  # the 16 directions, axes included
+    off_axis = np.flatnonzero(np.all(polygon_dirs != 0.0, axis=1))
+    directions = np.ascontiguousarray(polygon_dirs[off_axis])                 # = support_directions()
+    support = np.ascontiguousarray(every[:, off_axis]).reshape(lead + (directions.shape[0],))
+    polygon = set_inner_polygons(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1), polygon_dirs, every)
     n, k, p = shape
-    lanes = set_lanes(bbox, scale, set_arrays[5], inner, support, polygon.reshape(lead + (polygon_dirs.shape[0],)), n, k, p)
+    polygon = polygon.reshape(lead + (polygon_dirs.shape[0],))
+    lanes = set_lanes(bbox, scale, set_arrays[5], inner, support, polygon, n, k, p)
     return lanes, directions, polygon_dirs
 
 
