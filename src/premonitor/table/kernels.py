@@ -708,8 +708,8 @@ def set_lanes(bbox, scale, nscale, inner, support, inner_polygon, steps: int, k_
 
 
 LAZY_SETS = 6
-"""At most this many of a step's grid points left by the box certificate: their quick answers are computed one by
-one (:func:`_quick_answer`), else side by side for all grid points (the same answers)."""
+"""At most this many of a step's grid points asked about and left by the box certificate: their quick answers are
+computed one by one (:func:`_quick_answer`), else side by side for all grid points (the same answers)."""
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -997,8 +997,9 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                             inside = ((lane[0, k] <= o_x_hi + tol) & (o_x_lo <= lane[2, k] + tol) &
                                       (lane[1, k] <= o_y_hi + tol) & (o_y_lo <= lane[3, k] + tol))
                             box_in[idx, k] = inside
-                            n_in += inside
-                        lazy[idx] = n_in <= LAZY_SETS    # few sets left: their quick answers one by one, below
+                            n_in += inside & asked[k]
+                        # few sets asked about and left: their quick answers one by one, below
+                        lazy[idx] = n_in <= LAZY_SETS
                         if n_in == 0 or lazy[idx]:
                             continue
                         for k in range(k_count):
