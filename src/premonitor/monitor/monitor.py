@@ -29,6 +29,8 @@ from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
+_all = np.logical_and.reduce     # ``ndarray.all`` without its Python wrapper (tiny arrays, every tick)
+
 _EVENT_STATUS = {
     FilterEvent.UPDATED: Status.OK,
     FilterEvent.STARTED: Status.RESET,
@@ -212,7 +214,7 @@ class Monitor:
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
         points = self.filter.grid.points
-        mode = tuple(points[int(np.argmax(weights))].tolist())
+        mode = tuple(points[int(weights.argmax())].tolist())
         mean = tuple((weights @ points).tolist())
         if self._batch:
             return self._predict_batch(base, status, filter_reason, state, weights, mode, mean, sp, sv)
@@ -258,7 +260,7 @@ class Monitor:
                               input_mean=mean, predictor=name, posterior=weights, **base)
         code = int(out.status[0])
         at_all, within_steps = out.at[0], out.within[0]
-        if code == P_UNKNOWN or not (np.isfinite(at_all).all() and np.isfinite(within_steps).all()):
+        if code == P_UNKNOWN or not (_all(np.isfinite(at_all), axis=None) and _all(np.isfinite(within_steps), axis=None)):
             return TickResult(status=Status.UNKNOWN, reason=out.detail[0] or "non-finite prediction",
                               probability=None, probability_within=None, alarm=None, alarm_within=None,
                               input_mode=mode, input_mean=mean, predictor=f"{name}:unknown", posterior=weights,
@@ -281,7 +283,8 @@ class Monitor:
 
     def _implausible(self, x, y, vx, vy, sigma_position, sigma_velocity) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
-        if any(math.isfinite(v) and abs(v) > self.config.max_abs_position for v in (x, y)):
+        limit = self.config.max_abs_position
+        if (math.isfinite(x) and abs(x) > limit) or (math.isfinite(y) and abs(y) > limit):
             return nonphysical_reason(self.config, "position")
         if math.isfinite(vx) and math.isfinite(vy) and not math.hypot(vx, vy) <= self.config.max_speed:
             return nonphysical_reason(self.config, "velocity")
