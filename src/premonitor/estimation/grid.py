@@ -375,6 +375,7 @@ def _store(rows, post, total, eps, base, posterior, prior, t, state, event, anch
 
 _NO_COEF = np.zeros((1, 4, 1))
 _ZERO_ROW = np.zeros(1, dtype=np.int64)
+_sum, _all = np.add.reduce, np.logical_and.reduce    # ndarray.sum / .all without their Python wrappers (the same reductions)
 _MINUS_ROW = np.full(1, -1, dtype=np.int64)
 
 
@@ -489,7 +490,8 @@ class BatchGridFilter:
             sigma = self._innovation_sigma(t, sigma, live)
         event = np.empty(v, dtype=np.int8)
         dt = np.empty(v)
-        min_chi2 = np.full(v, np.nan)
+        min_chi2 = np.empty(v)
+        min_chi2.fill(np.nan)
         if self._ct:
             coef, which = self._front_coefficients(t, live)
             chi2 = np.empty((v, len(self.grid)))
@@ -610,13 +612,13 @@ class BatchGridFilter:
         count = np.empty(n)
         _log_posterior(log_prior, chi2, log_post, shifted, a_max, count)
         # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
-        ok = _normalise(log_post, np.log1p(np.exp(shifted).sum(axis=-1) / count), np.log(count), a_max)
-        if not ok.all():      # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
+        ok = _normalise(log_post, np.log1p(_sum(np.exp(shifted), axis=-1) / count), np.log(count), a_max)
+        if not _all(ok):      # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
             bad = np.flatnonzero(~ok)
             log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
             log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
         post = np.exp(log_post)
-        _store(rows.astype(np.int64, copy=False), post, post.sum(axis=-1), float(self.config.epsilon),
+        _store(rows.astype(np.int64, copy=False), post, _sum(post, axis=-1), float(self.config.epsilon),
                self.grid.base, self.posterior, self.prior, t, state, event, self.anchor_t, self.anchor_state)
         return rows
 
