@@ -290,18 +290,21 @@ class TablePredictor:
         c0, c1 = cells
         why = np.zeros(len(rows), dtype=np.int64)
         numbers = np.zeros((len(rows), 4))
-        _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
+        n_go = _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
                  np.ascontiguousarray(speed), sp, sv,
                  self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
                  self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
                  self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
                  numbers)
-        settled = why == _GO
-        go = rows if settled.all() else rows[settled]
+        if n_go == rows.size:
+            go, unsettled = rows, []
+        else:
+            settled = why == _GO
+            go, unsettled = rows[settled], np.flatnonzero(~settled).tolist()
         online = []
         edges = self._edges
         k_noise = float(self.noise_k)
-        for j in ([] if go.size == rows.size else np.flatnonzero(~settled).tolist()):
+        for j in unsettled:
             r = int(rows[j])
             code = int(why[j])
             a, b, lo_online, hi_online = numbers[j].tolist()
@@ -416,8 +419,10 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
     """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
 
     ``noisy``: the noise-aware, mode-weighted lookup (``noise_k > 0`` or ``q > 0``): sigmas are checked and a
-    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.
+    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.  Returns the number
+    of vehicles that go to the lookup (``why == _GO``).
     """
+    n_go = 0
     for j in range(rows.shape[0]):
         r = rows[j]
         finite = True
@@ -449,6 +454,7 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
         if edges[0] <= low and high <= edges[-1]:
             c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
             status[r], why[j] = P_OK, _GO
+            n_go += 1
             continue
         ranged = noisy
         if ranged:
@@ -464,3 +470,4 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
             status[r], why[j] = P_UNKNOWN, (_OUT_RANGE if ranged else _OUT)
         else:
             status[r], why[j] = P_FALLBACK, (_ONLINE_RANGE if ranged else _ONLINE)
+    return n_go
