@@ -29,6 +29,7 @@ from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
+_PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)   # inputs of the alert step (only read)
 _all = np.logical_and.reduce     # ``ndarray.all`` without its Python wrapper (tiny arrays, every tick)
 
 _EVENT_STATUS = {
@@ -145,6 +146,7 @@ class Monitor:
         self._plain = type(self.filter) is GridBayesFilter
         self._t1 = np.empty(1)
         self._live1 = np.ones(1, dtype=np.bool_)
+        self._t_alert = np.empty(1)        # the alert step's time (read by it, never kept)
         self._base = dict(horizons=tuple(self.config.horizons), obstacles=tuple(self.obstacles.names))
         grid_points = getattr(self.predictor, "grid_points", None)
         self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
@@ -175,7 +177,8 @@ class Monitor:
             bounds, steps, within = self._at_steps[None], self._batch_alert, within_steps[None]
         else:
             bounds, steps, within = self._at_steps[None], self._alert_steps, within_steps[None]
-        level, raw, ttv = self._alerts.step(np.array([result.t]), np.array([predicted]), bounds, steps,
+        self._t_alert[0] = result.t
+        level, raw, ttv = self._alerts.step(self._t_alert, _PREDICTED if predicted else _NOT_PREDICTED, bounds, steps,
                                             self.config.threshold, within, self.predictor.h)
         # the record was made by this tick and nobody holds it yet: its alert fields are filled in place
         # (``dataclasses.replace`` would build it twice)
