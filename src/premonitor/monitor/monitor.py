@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
@@ -30,7 +31,18 @@ from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
 _PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)   # inputs of the alert step (only read)
-_all = np.logical_and.reduce     # ``ndarray.all`` without its Python wrapper (tiny arrays, every tick)
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(a, b):
+    """``np.isfinite(a).all() and np.isfinite(b).all()`` in one compiled call (tiny arrays, every tick)."""
+    for x in a.ravel():
+        if not np.isfinite(x):
+            return False
+    for x in b.ravel():
+        if not np.isfinite(x):
+            return False
+    return True
 
 _EVENT_STATUS = {
     FilterEvent.UPDATED: Status.OK,
@@ -263,7 +275,7 @@ class Monitor:
                               input_mean=mean, predictor=name, posterior=weights, **base)
         code = int(out.status[0])
         at_all, within_steps = out.at[0], out.within[0]
-        if code == P_UNKNOWN or not (_all(np.isfinite(at_all), axis=None) and _all(np.isfinite(within_steps), axis=None)):
+        if code == P_UNKNOWN or not _all_finite(at_all, within_steps):
             return TickResult(status=Status.UNKNOWN, reason=out.detail[0] or "non-finite prediction",
                               probability=None, probability_within=None, alarm=None, alarm_within=None,
                               input_mode=mode, input_mean=mean, predictor=f"{name}:unknown", posterior=weights,
@@ -301,11 +313,14 @@ class Monitor:
         rows = range(len(track))
         if progress is not None:
             rows = progress(rows)
+        # the columns as Python floats once (the same values as ``float(column[i])``), not a numpy scalar per row
+        t, x, y, vx, vy = (np.asarray(c, dtype=float).tolist() for c in (track.t, track.x, track.y, track.vx, track.vy))
+        sps = None if track.sigma_position is None else np.asarray(track.sigma_position, dtype=float).tolist()
+        svs = None if track.sigma_velocity is None else np.asarray(track.sigma_velocity, dtype=float).tolist()
+        update = self.update
         for i in rows:
-            sp = None if track.sigma_position is None else float(track.sigma_position[i])
-            sv = None if track.sigma_velocity is None else float(track.sigma_velocity[i])
-            results.append(self.update(float(track.t[i]), float(track.x[i]), float(track.y[i]),
-                                       float(track.vx[i]), float(track.vy[i]), sp, sv))
+            results.append(update(t[i], x[i], y[i], vx[i], vy[i], None if sps is None else sps[i],
+                                  None if svs is None else svs[i]))
         return results
 
 
