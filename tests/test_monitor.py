@@ -146,3 +146,22 @@ def test_batch_filter_is_the_plain_numpy_filter_bit_for_bit(model_name):
             prior[i], anchor_t[i], anchor_state[i] = nxt, t[i], z[i]
             compared += 1
     assert compared > 150
+
+
+def test_tick_record_equals_one_built_by_the_dataclass():
+    """The monitor builds predicted ticks without ``TickResult.__init__``: the same fields, in order, same values."""
+    import dataclasses
+    from premonitor.monitor.base import TickResult
+    track, states = constant_turn_track(0.0, speed=15.0, sigma_position=0.3, sigma_velocity=0.1, steps=8, seed=3)
+    monitor = build_monitor(_obstacles_on_future(states, 3, 3), MonitorSettings(sigma_position=0.3, sigma_velocity=0.1))
+    ok = [r for r in monitor.replay(track.slice(0, 6)) if r.status is Status.OK]
+    assert ok
+    names = [f.name for f in dataclasses.fields(TickResult)]
+    for r in ok:
+        assert list(vars(r)) == names
+        again = TickResult(**{name: getattr(r, name) for name in names})
+        assert vars(again).keys() == vars(r).keys()
+        for name in names:
+            a, b = getattr(r, name), getattr(again, name)
+            assert a is b
+        assert r.alert is not None and r.alert_raw is not None

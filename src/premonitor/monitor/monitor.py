@@ -32,6 +32,22 @@ from premonitor.prediction.base import P_OK, P_UNKNOWN
 
 _PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)   # inputs of the alert step (only read)
 
+_new = object.__new__
+
+
+def _tick_result(index, t, status, reason, horizons, obstacles, probability, probability_within, alarm, alarm_within,
+                 input_mode, input_mean, predictor, posterior, within_steps) -> TickResult:
+    """``TickResult(...)`` of a predicted tick (alert fields None, filled by ``_with_alerts``), its fields set in
+    their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field, every tick).
+    TickResult has no ``__post_init__``; ``test_monitor`` checks the record equals one built by ``__init__``."""
+    result = _new(TickResult)
+    result.__dict__.update(index=index, t=t, status=status, reason=reason, horizons=horizons, obstacles=obstacles,
+                           probability=probability, probability_within=probability_within, alarm=alarm,
+                           alarm_within=alarm_within, input_mode=input_mode, input_mean=input_mean,
+                           predictor=predictor, posterior=posterior, alert=None, alert_raw=None,
+                           time_to_violation=None, within_steps=within_steps)
+    return result
+
 
 @njit(cache=True, nogil=True)
 def _all_finite(a, b):
@@ -291,10 +307,8 @@ class Monitor:
         if detail:
             reason = f"{reason}; {detail}" if reason else detail
         threshold = self.config.threshold
-        return TickResult(status=status, reason=reason, probability=at, probability_within=within,
-                          alarm=at >= threshold, alarm_within=within >= threshold,
-                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights,
-                          within_steps=within_steps, **base)
+        return _tick_result(base["index"], base["t"], status, reason, base["horizons"], base["obstacles"], at, within,
+                            at >= threshold, within >= threshold, mode, mean, label, weights, within_steps)
 
     def _implausible(self, x, y, vx, vy, sigma_position, sigma_velocity) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
