@@ -291,11 +291,11 @@ class TablePredictor:
         why = np.zeros(len(rows), dtype=np.int64)
         numbers = np.zeros((len(rows), 4))
         n_go = _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
-                 np.ascontiguousarray(speed), sp, sv,
-                 self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
-                 self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
-                 self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
-                 numbers)
+                       np.ascontiguousarray(speed), sp, sv,
+                       self.noise_k > 0 or self.manoeuvre_probability > 0, float(self.noise_k),
+                       self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
+                       self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status,
+                       why, numbers)
         if n_go == rows.size:
             go, unsettled = rows, []
         else:
