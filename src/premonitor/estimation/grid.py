@@ -375,7 +375,8 @@ def _store(rows, post, total, eps, base, posterior, prior, t, state, event, anch
 
 _NO_COEF = np.zeros((1, 4, 1))
 _ZERO_ROW = np.zeros(1, dtype=np.int64)
-_sum, _all = np.add.reduce, np.logical_and.reduce    # ndarray.sum / .all without their Python wrappers (the same reductions)
+# ndarray.sum / .all without their Python wrappers (the same reductions)
+_sum, _all = np.add.reduce, np.logical_and.reduce
 _MINUS_ROW = np.full(1, -1, dtype=np.int64)
 
 

@@ -30,7 +30,8 @@ from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
-_PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)   # inputs of the alert step (only read)
+# the alert step's predicted flag of a batch of one (the step only reads it)
+_PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)
 
 _new = object.__new__
 
