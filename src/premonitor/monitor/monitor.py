@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
@@ -28,6 +29,37 @@ from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
+
+# the alert step's predicted flag of a batch of one (the step only reads it)
+_PREDICTED, _NOT_PREDICTED = np.ones(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_)
+
+_new = object.__new__
+
+
+def _tick_result(index, t, status, reason, horizons, obstacles, probability, probability_within, alarm, alarm_within,
+                 input_mode, input_mean, predictor, posterior, within_steps) -> TickResult:
+    """``TickResult(...)`` of a predicted tick (alert fields None, filled by ``_with_alerts``), its fields set in
+    their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field, every tick).
+    TickResult has no ``__post_init__``; ``test_monitor`` checks the record equals one built by ``__init__``."""
+    result = _new(TickResult)
+    result.__dict__.update(index=index, t=t, status=status, reason=reason, horizons=horizons, obstacles=obstacles,
+                           probability=probability, probability_within=probability_within, alarm=alarm,
+                           alarm_within=alarm_within, input_mode=input_mode, input_mean=input_mean,
+                           predictor=predictor, posterior=posterior, alert=None, alert_raw=None,
+                           time_to_violation=None, within_steps=within_steps)
+    return result
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(a, b):
+    """``np.isfinite(a).all() and np.isfinite(b).all()`` in one compiled call (tiny arrays, every tick)."""
+    for x in a.ravel():
+        if not np.isfinite(x):
+            return False
+    for x in b.ravel():
+        if not np.isfinite(x):
+            return False
+    return True
 
 _EVENT_STATUS = {
     FilterEvent.UPDATED: Status.OK,
@@ -143,6 +175,7 @@ class Monitor:
         self._plain = type(self.filter) is GridBayesFilter
         self._t1 = np.empty(1)
         self._live1 = np.ones(1, dtype=np.bool_)
+        self._t_alert = np.empty(1)        # the alert step's time (read by it, never kept)
         self._base = dict(horizons=tuple(self.config.horizons), obstacles=tuple(self.obstacles.names))
         grid_points = getattr(self.predictor, "grid_points", None)
         self._batch = hasattr(self.predictor, "predict_batch") and grid_points is not None and \
@@ -173,7 +206,8 @@ class Monitor:
             bounds, steps, within = self._at_steps[None], self._batch_alert, within_steps[None]
         else:
             bounds, steps, within = self._at_steps[None], self._alert_steps, within_steps[None]
-        level, raw, ttv = self._alerts.step(np.array([result.t]), np.array([predicted]), bounds, steps,
+        self._t_alert[0] = result.t
+        level, raw, ttv = self._alerts.step(self._t_alert, _PREDICTED if predicted else _NOT_PREDICTED, bounds, steps,
                                             self.config.threshold, within, self.predictor.h)
         # the record was made by this tick and nobody holds it yet: its alert fields are filled in place
         # (``dataclasses.replace`` would build it twice)
@@ -212,7 +246,7 @@ class Monitor:
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
         points = self.filter.grid.points
-        mode = tuple(points[int(np.argmax(weights))].tolist())
+        mode = tuple(points[int(weights.argmax())].tolist())
         mean = tuple((weights @ points).tolist())
         if self._batch:
             return self._predict_batch(base, status, filter_reason, state, weights, mode, mean, sp, sv)
@@ -258,7 +292,7 @@ class Monitor:
                               input_mean=mean, predictor=name, posterior=weights, **base)
         code = int(out.status[0])
         at_all, within_steps = out.at[0], out.within[0]
-        if code == P_UNKNOWN or not (np.isfinite(at_all).all() and np.isfinite(within_steps).all()):
+        if code == P_UNKNOWN or not _all_finite(at_all, within_steps):
             return TickResult(status=Status.UNKNOWN, reason=out.detail[0] or "non-finite prediction",
                               probability=None, probability_within=None, alarm=None, alarm_within=None,
                               input_mode=mode, input_mean=mean, predictor=f"{name}:unknown", posterior=weights,
@@ -274,14 +308,13 @@ class Monitor:
         if detail:
             reason = f"{reason}; {detail}" if reason else detail
         threshold = self.config.threshold
-        return TickResult(status=status, reason=reason, probability=at, probability_within=within,
-                          alarm=at >= threshold, alarm_within=within >= threshold,
-                          input_mode=mode, input_mean=mean, predictor=label, posterior=weights,
-                          within_steps=within_steps, **base)
+        return _tick_result(base["index"], base["t"], status, reason, base["horizons"], base["obstacles"], at, within,
+                            at >= threshold, within >= threshold, mode, mean, label, weights, within_steps)
 
     def _implausible(self, x, y, vx, vy, sigma_position, sigma_velocity) -> str:
         """Why a finite measurement is non-physical ('' if it is not; non-finite ones are the filter's)."""
-        if any(math.isfinite(v) and abs(v) > self.config.max_abs_position for v in (x, y)):
+        limit = self.config.max_abs_position
+        if (math.isfinite(x) and abs(x) > limit) or (math.isfinite(y) and abs(y) > limit):
             return nonphysical_reason(self.config, "position")
         if math.isfinite(vx) and math.isfinite(vy) and not math.hypot(vx, vy) <= self.config.max_speed:
             return nonphysical_reason(self.config, "velocity")
@@ -295,11 +328,14 @@ class Monitor:
         rows = range(len(track))
         if progress is not None:
             rows = progress(rows)
+        # the columns as Python floats once (the same values as ``float(column[i])``), not a numpy scalar per row
+        t, x, y, vx, vy = (np.asarray(c, dtype=float).tolist() for c in (track.t, track.x, track.y, track.vx, track.vy))
+        sps = None if track.sigma_position is None else np.asarray(track.sigma_position, dtype=float).tolist()
+        svs = None if track.sigma_velocity is None else np.asarray(track.sigma_velocity, dtype=float).tolist()
+        update = self.update
         for i in rows:
-            sp = None if track.sigma_position is None else float(track.sigma_position[i])
-            sv = None if track.sigma_velocity is None else float(track.sigma_velocity[i])
-            results.append(self.update(float(track.t[i]), float(track.x[i]), float(track.y[i]),
-                                       float(track.vx[i]), float(track.vy[i]), sp, sv))
+            results.append(update(t[i], x[i], y[i], vx[i], vy[i], None if sps is None else sps[i],
+                                  None if svs is None else svs[i]))
         return results
 
 

@@ -25,7 +25,9 @@ from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
-from premonitor.table.kernels import batch_bounds, edge_counts, prepare_sets, step_unions, table_hits
+from premonitor.table.kernels import (batch_bounds, edge_counts, polygon_directions, prepare_sets, set_inner_polygons,
+                                      set_lanes, set_supports, set_witnesses, step_unions, support_directions,
+                                      table_hits)
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -60,6 +62,29 @@ def _set_arrays(verts: np.ndarray, hull_low: np.ndarray | None = None, hull_high
     normals, offsets, bbox, scale, nscale = prepare_sets(flat, count.reshape(-1).astype(np.int64), lo, hi, use_hull)
     return (verts, normals.reshape(verts.shape), offsets.reshape(verts.shape[:-1]), bbox.reshape(lead + (4,)),
             scale.reshape(lead), nscale.reshape(lead))
+
+
+def _quick_answers(set_arrays: tuple, edges: np.ndarray,
+                   shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's quick-answer lanes (:func:`~premonitor.table.kernels.set_lanes`), support and polygon directions.
+
+    ``set_arrays`` ``(S, R, ...)``, rows ``(step, k, piece)`` of ``shape = (N, K, P)``.
+    """
+    verts, _, _, bbox, scale, _ = set_arrays
+    lead = bbox.shape[:-1]
+    flat_verts = verts.reshape(-1, *verts.shape[-2:])
+    flat_box = bbox.reshape(-1, 4)
+    inner = set_witnesses(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1)).reshape(lead + (4,))
+    polygon_dirs = polygon_directions()
+    every = set_supports(flat_verts, flat_box, polygon_dirs)                  # the 16 directions, axes included
+    off_axis = np.flatnonzero(np.all(polygon_dirs != 0.0, axis=1))
+    directions = np.ascontiguousarray(polygon_dirs[off_axis])                 # = support_directions()
+    support = np.ascontiguousarray(every[:, off_axis]).reshape(lead + (directions.shape[0],))
+    polygon = set_inner_polygons(flat_verts, edges.reshape(-1), flat_box, scale.reshape(-1), polygon_dirs, every)
+    n, k, p = shape
+    polygon = polygon.reshape(lead + (polygon_dirs.shape[0],))
+    lanes = set_lanes(bbox, scale, set_arrays[5], inner, support, polygon, n, k, p)
+    return lanes, directions, polygon_dirs
 
 
 def _position_hull(forward_model, hull_low, hull_high):
@@ -167,11 +192,12 @@ class TablePredictor:
         self._nested = (p == 2 or bool(levels)) and spec.manoeuvre_forward_model() is not None
         self._unions = step_unions(self.set_arrays[3], self.set_arrays[4], self.set_arrays[5], n, k * p, p)
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
-        self._table_args = (*self.set_arrays, self._edges_of, *self._unions)
+        self._table_args = (*self.set_arrays, self._edges_of, *self._unions,
+                            *_quick_answers(self.set_arrays, self._edges_of, (n, k, p)))
         self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
         self._aranges: dict[int, np.ndarray] = {}
         #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
-        self.counters = np.zeros(3, dtype=np.int64)
+        self.counters = np.zeros(5, dtype=np.int64)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
@@ -296,18 +322,21 @@ class TablePredictor:
         c0, c1 = cells
         why = np.zeros(len(rows), dtype=np.int64)
         numbers = np.zeros((len(rows), 4))
-        _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
-                 np.ascontiguousarray(speed), sp, sv,
-                 self.noise_k > 0 or self._q_max > 0, float(self.noise_k),
-                 self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
-                 self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status, why,
-                 numbers)
-        settled = why == _GO
-        go = rows if settled.all() else rows[settled]
+        n_go = _prepare(rows, np.ascontiguousarray(s), np.ascontiguousarray(origin), np.ascontiguousarray(heading),
+                       np.ascontiguousarray(speed), sp, sv,
+                       self.noise_k > 0 or self._q_max > 0, float(self.noise_k),
+                       self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
+                       self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status,
+                       why, numbers)
+        if n_go == rows.size:
+            go, unsettled = rows, []
+        else:
+            settled = why == _GO
+            go, unsettled = rows[settled], np.flatnonzero(~settled).tolist()
         online = []
         edges = self._edges
         k_noise = float(self.noise_k)
-        for j in ([] if go.size == rows.size else np.flatnonzero(~settled).tolist()):
+        for j in unsettled:
             r = int(rows[j])
             code = int(why[j])
             a, b, lo_online, hi_online = numbers[j].tolist()
@@ -330,6 +359,9 @@ class TablePredictor:
         piece_weights = self._piece_weights(np.ascontiguousarray(weights, dtype=float))
         q = self._q_max
         _, k, p = self._shape
+        if go.size > 1:
+            # vehicles of one speed cell one after another: their sets stay in cache (answers do not depend on order)
+            go = go[np.argsort(c0[go], kind="stable")]
         if go.size and n_o:
             batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
                          int(n_within), at, within, self.counters)
@@ -337,7 +369,8 @@ class TablePredictor:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
             if n_o:
-                batch_bounds(*arrays, edge_counts(arrays[1][0]).reshape(1, -1), *unions, k, p, q > 0, q > 0 and self._nested, world,
+                edges_online = edge_counts(arrays[1][0]).reshape(1, -1)
+                batch_bounds(*arrays, edges_online, *unions, *_quick_answers(arrays, edges_online, self._shape), k, p, q > 0, q > 0 and self._nested, world,
                              np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
                              steps, int(n_within), at, within, self.counters)
         if not n_o:
@@ -421,8 +454,10 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
     """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
 
     ``noisy``: the noise-aware, mode-weighted lookup (``noise_k > 0`` or ``q > 0``): sigmas are checked and a
-    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.
+    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.  Returns the number
+    of vehicles that go to the lookup (``why == _GO``).
     """
+    n_go = 0
     for j in range(rows.shape[0]):
         r = rows[j]
         finite = True
@@ -454,6 +489,7 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
         if edges[0] <= low and high <= edges[-1]:
             c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
             status[r], why[j] = P_OK, _GO
+            n_go += 1
             continue
         ranged = noisy
         if ranged:
@@ -469,3 +505,4 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
             status[r], why[j] = P_UNKNOWN, (_OUT_RANGE if ranged else _OUT)
         else:
             status[r], why[j] = P_FALLBACK, (_ONLINE_RANGE if ranged else _ONLINE)
+    return n_go
