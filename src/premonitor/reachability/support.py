@@ -119,6 +119,31 @@ def tm_support(x: TaylorModelArray, y: TaylorModelArray, D: int) -> np.ndarray:
     return np.concatenate([h_pos, h_neg], axis=1)
 
 
+def _local_frame(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray):
+    """The common start of :func:`halfplane_polygon` and :func:`reduced_halfplane_polygon`.
+
+    Returns ``(dirs, h, ok, lo, hi, c, sigma)``: the ``D`` directions; ``h`` capped by the box in the four
+    axis directions (a copy, 0 where not ``ok``); ``ok`` where every bound is finite; the box (a unit box where
+    not ``ok``), its centre ``c``; and the box's scale ``sigma``, of which the outward shift and the edge
+    tolerance are fixed fractions.
+    """
+    D = h.shape[1]
+    dirs = directions(D)
+    q = D // 4
+    h = h.copy()
+    h[:, 0] = np.minimum(h[:, 0], box_hi[:, 0])
+    h[:, q] = np.minimum(h[:, q], box_hi[:, 1])
+    h[:, 2 * q] = np.minimum(h[:, 2 * q], -box_lo[:, 0])
+    h[:, 3 * q] = np.minimum(h[:, 3 * q], -box_lo[:, 1])
+    ok = np.all(np.isfinite(h), axis=1) & np.all(np.isfinite(box_lo), axis=1) & np.all(np.isfinite(box_hi), axis=1)
+    h = np.where(ok[:, None], h, 0.0)
+    lo = np.where(ok[:, None], box_lo, -1.0)
+    hi = np.where(ok[:, None], box_hi, 1.0)
+    c = 0.5 * (lo + hi)
+    sigma = np.abs(c).sum(axis=1) + (hi - lo).sum(axis=1) + 1.0
+    return dirs, h, ok, lo, hi, c, sigma
+
+
 def halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, V: int):
     """Convex CCW polygon containing ``{p in box: d_i . p <= h_i for all i}``.
 
@@ -141,19 +166,7 @@ def halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, V: 
     B, D = h.shape
     if V < D:
         raise ValueError("V must be >= D")
-    dirs = directions(D)
-    q = D // 4
-    h = h.copy()
-    h[:, 0] = np.minimum(h[:, 0], box_hi[:, 0])
-    h[:, q] = np.minimum(h[:, q], box_hi[:, 1])
-    h[:, 2 * q] = np.minimum(h[:, 2 * q], -box_lo[:, 0])
-    h[:, 3 * q] = np.minimum(h[:, 3 * q], -box_lo[:, 1])
-    ok = np.all(np.isfinite(h), axis=1) & np.all(np.isfinite(box_lo), axis=1) & np.all(np.isfinite(box_hi), axis=1)
-    h = np.where(ok[:, None], h, 0.0)
-    lo = np.where(ok[:, None], box_lo, -1.0)
-    hi = np.where(ok[:, None], box_hi, 1.0)
-    c = 0.5 * (lo + hi)
-    sigma = np.abs(c).sum(axis=1) + (hi - lo).sum(axis=1) + 1.0
+    dirs, h, ok, lo, hi, c, sigma = _local_frame(h, box_lo, box_hi)
     mu = 1e-8 * sigma
     tau = 1e-6 * sigma
     # ---- construction (plain floating point; checked below)
@@ -291,19 +304,7 @@ def reduced_halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndar
     Returns ``(verts (B, V, 2), ok (B,))`` as :func:`halfplane_polygon`.
     """
     B, D = h.shape
-    dirs = directions(D)
-    q = D // 4
-    h = h.copy()
-    h[:, 0] = np.minimum(h[:, 0], box_hi[:, 0])
-    h[:, q] = np.minimum(h[:, q], box_hi[:, 1])
-    h[:, 2 * q] = np.minimum(h[:, 2 * q], -box_lo[:, 0])
-    h[:, 3 * q] = np.minimum(h[:, 3 * q], -box_lo[:, 1])
-    ok = np.all(np.isfinite(h), axis=1) & np.all(np.isfinite(box_lo), axis=1) & np.all(np.isfinite(box_hi), axis=1)
-    h = np.where(ok[:, None], h, 0.0)
-    lo = np.where(ok[:, None], box_lo, -1.0)
-    hi = np.where(ok[:, None], box_hi, 1.0)
-    c = 0.5 * (lo + hi)
-    sigma = np.abs(c).sum(axis=1) + (hi - lo).sum(axis=1) + 1.0
+    dirs, h, ok, lo, hi, c, sigma = _local_frame(h, box_lo, box_hi)
     mu = 1e-8 * sigma
     tau = 1e-6 * sigma
     hl = h - c @ dirs.T + mu[:, None]
