@@ -460,6 +460,139 @@ def step_unions(bbox, scale, nscale, steps, per_step, p_count):
     return ubox, us, un
 
 
+GRID_SIZE = 32
+"""Cells per side of the per-step lookup grids (:func:`set_grids`)."""
+GRID_PAD = 0.02
+"""Each grid cell is classified dilated by this fraction of its width (a lookup's rounding is far below)."""
+GRID_TOUCH_CELLS = 64
+"""At most this many grid cells under an obstacle's box are read for the "apart" answer, else it is not used."""
+
+
+@njit(cache=True, nogil=True)
+def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
+    """Per cell, step and piece: a ``size x size`` grid over the sets' polygons, two masks of grid points per grid cell.
+
+    Returns ``frame (S, N, P, 7)`` (origin ``x0, y0``, cell widths ``wx, wy``, the
+    largest obstacle coordinate scale for which a lookup holds, ``1 / wx``,
+    ``1 / wy``; ``wx = 0``: no grid) and ``grid (S, N, P, size, size, 2)`` uint64
+    masks ``(in, touch)`` (bit ``k``: grid point ``k``), rows ``y``, columns ``x``.
+    Grid cell ``(j, i)`` is ``[x0 + i wx, x0 + (i + 1) wx] x [y0 + j wy, ...]``,
+    classified dilated by :data:`GRID_PAD` widths on every side:
+
+    * ``in``: the grid points whose set ``P_k & box_k`` (polygon ``verts``, box
+      ``bbox``) contains the dilated cell, inside every edge's half plane and the
+      box by a margin of ``1e-9 x`` the step's coordinate scale;
+    * ``touch``: the grid points whose polygon ``P_k`` may meet the dilated cell
+      (its band of rows clipped by the polygon's edges, widened by the margin).
+
+    The grid spans the polygons' vertex boxes plus a tenth of a cell, so every
+    polygon lies inside it.  Rows ``(step, k, piece)`` of ``verts (S, R, V, 2)``,
+    ``edges (S, R)`` (:func:`edge_counts`), ``bbox (S, R, 4)``, ``scale (S, R)``.
+    A step whose sets span less than ``1e-6 x`` their scale, or more than 64 grid
+    points, gets no grid.  Checked against exact arithmetic in
+    ``tests/test_kernel_certificates.py``.
+    """
+    n_s = verts.shape[0]
+    frame = np.zeros((n_s, steps, p_count, 7))
+    grid = np.zeros((n_s, steps, p_count, size, size, 2), dtype=np.uint64)
+    eps = 2.220446049250313e-16
+    if k_count > 64:
+        return frame, grid
+    for c in range(n_s):
+        for step in range(steps):
+            for piece in range(p_count):
+                g = grid[c, step, piece]
+                x_lo = y_lo = np.inf
+                x_hi = y_hi = -np.inf
+                big = 0.0
+                for k in range(k_count):
+                    r = (step * k_count + k) * p_count + piece
+                    for q in range(max(edges[c, r], 1)):
+                        x_lo = min(x_lo, verts[c, r, q, 0])
+                        x_hi = max(x_hi, verts[c, r, q, 0])
+                        y_lo = min(y_lo, verts[c, r, q, 1])
+                        y_hi = max(y_hi, verts[c, r, q, 1])
+                    big = max(big, scale[c, r])
+                wx = (x_hi - x_lo) / (size - 0.2)
+                wy = (y_hi - y_lo) / (size - 0.2)
+                if not (wx >= 1e-6 * big and wy >= 1e-6 * big and wx < np.inf and wy < np.inf):
+                    continue
+                x0 = x_lo - 0.1 * wx
+                y0 = y_lo - 0.1 * wy
+                margin = 1e-9 * big
+                frame[c, step, piece, 0] = x0
+                frame[c, step, piece, 1] = y0
+                frame[c, step, piece, 2] = wx
+                frame[c, step, piece, 3] = wy
+                # a lookup's point is in its cell dilated by 0.01 widths, and common points keep a margin, for
+                # obstacle coordinates up to this scale (:func:`lookup_bounds`, step 0)
+                frame[c, step, piece, 4] = min(1e5 * big, 1e-3 * min(wx, wy) / eps)
+                frame[c, step, piece, 5] = 1.0 / wx
+                frame[c, step, piece, 6] = 1.0 / wy
+                for k in range(k_count):
+                    bit = np.uint64(1) << np.uint64(k)
+                    r = (step * k_count + k) * p_count + piece
+                    n_e = edges[c, r]
+                    n_v = max(n_e, 1)
+                    b_x_lo, b_y_lo, b_x_hi, b_y_hi = bbox[c, r, 0], bbox[c, r, 1], bbox[c, r, 2], bbox[c, r, 3]
+                    for j in range(size):
+                        band_lo = y0 + (j - GRID_PAD) * wy
+                        band_hi = y0 + (j + 1 + GRID_PAD) * wy
+                        # touch: the polygon's x extent in the band (its edges clipped to the band), widened
+                        t_lo = np.inf
+                        t_hi = -np.inf
+                        for e in range(n_v):
+                            f = e + 1 if e + 1 < n_v else 0
+                            ax, ay = verts[c, r, e, 0], verts[c, r, e, 1]
+                            bx, by = verts[c, r, f, 0], verts[c, r, f, 1]
+                            if (ay < band_lo - margin and by < band_lo - margin) or \
+                                    (ay > band_hi + margin and by > band_hi + margin):
+                                continue
+                            if ay == by:
+                                t_lo = min(t_lo, ax, bx)
+                                t_hi = max(t_hi, ax, bx)
+                                continue
+                            ta = (band_lo - ay) / (by - ay)
+                            tb = (band_hi - ay) / (by - ay)
+                            s0 = max(0.0, min(ta, tb))
+                            s1 = min(1.0, max(ta, tb))
+                            if s0 > s1:               # (rounding only: the segment is within the margin)
+                                s0, s1 = 0.0, 1.0
+                            for s_ in (s0, s1):
+                                x = ax + s_ * (bx - ax)
+                                t_lo = min(t_lo, x)
+                                t_hi = max(t_hi, x)
+                        if t_lo <= t_hi:
+                            i_lo = math.floor(max((t_lo - margin - x0) / wx - GRID_PAD, -1.0))
+                            i_hi = math.floor(min((t_hi + margin - x0) / wx + GRID_PAD, float(size)))
+                            for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
+                                g[j, i, 1] |= bit
+                        # in: the x range where the band lies inside every edge and the box by the margin
+                        if n_e < 3 or band_lo < b_y_lo + margin or band_hi > b_y_hi - margin:
+                            continue
+                        x_in_lo = b_x_lo + margin
+                        x_in_hi = b_x_hi - margin
+                        for e in range(n_e):
+                            f = e + 1 if e + 1 < n_e else 0
+                            ax, ay = verts[c, r, e, 0], verts[c, r, e, 1]
+                            nx = verts[c, r, f, 1] - ay
+                            ny = -(verts[c, r, f, 0] - ax)
+                            # nx x + ny y <= nx ax + ny ay - margin (|nx| + |ny|) for y in the band
+                            rhs = nx * ax + ny * ay - margin * (abs(nx) + abs(ny)) - max(ny * band_lo, ny * band_hi)
+                            if nx > 0.0:
+                                x_in_hi = min(x_in_hi, rhs / nx)
+                            elif nx < 0.0:
+                                x_in_lo = max(x_in_lo, rhs / nx)
+                            elif rhs < 0.0:
+                                x_in_hi = -np.inf
+                        if not x_in_lo < x_in_hi:
+                            continue
+                        i_lo = math.ceil(max((x_in_lo - x0) / wx + GRID_PAD, -1.0))
+                        i_hi = math.floor(min((x_in_hi - x0) / wx - 1.0 - GRID_PAD, float(size)))
+                        for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
+                            g[j, i, 0] |= bit
+    return frame, grid
+
 def support_directions(count: int = 16) -> np.ndarray:
     """``(D, 2)`` unit directions of the stored support values: ``count`` even angles, the axes left out.
 
@@ -750,10 +883,76 @@ def _quick_answer(lane, k, so, o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w, l
     return -1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx, cy, ob_bbox, so):
+    """Step 0 of :func:`lookup_bounds` for obstacle ``o`` and the sets of cells ``lo..hi_cell``, pieces ``p_lo..p_hi - 1``.
+
+    Returns masks ``(meets, touch)`` of grid points: ``meets`` bit ``k``, a set of grid point ``k`` meets the
+    obstacle (its grid's ``in`` mask at an obstacle vertex, an edge's midpoint or the vertex mean ``(cx, cy)``);
+    ``touch`` bit ``k`` clear: every one of those sets is apart from it (their grids' ``touch`` masks under the
+    obstacle's box).
+    """
+    size = grid.shape[3]
+    every = ~np.uint64(0)
+    meets = np.uint64(0)
+    touch = np.uint64(0)
+    for cell in range(lo, hi_cell + 1):
+        for piece in range(p_lo, p_hi):
+            x0 = grid_frame[cell, step, piece, 0]
+            y0 = grid_frame[cell, step, piece, 1]
+            if not (grid_frame[cell, step, piece, 2] > 0.0 and so <= grid_frame[cell, step, piece, 4]):
+                touch = every                       # no grid answer for this set: it may touch
+                continue
+            ix = grid_frame[cell, step, piece, 5]
+            iy = grid_frame[cell, step, piece, 6]
+            cells = grid[cell, step, piece]
+            for w in range(2 * n_w + 1):           # the vertices, the edges' midpoints, the vertex mean
+                if w < n_w:
+                    px = ob[o, w, 0]
+                    py = ob[o, w, 1]
+                elif w < 2 * n_w:
+                    nxt = w - n_w + 1 if w - n_w + 1 < n_w else 0
+                    px = 0.5 * (ob[o, w - n_w, 0] + ob[o, nxt, 0])
+                    py = 0.5 * (ob[o, w - n_w, 1] + ob[o, nxt, 1])
+                else:
+                    px = cx
+                    py = cy
+                fx = (px - x0) * ix
+                fy = (py - y0) * iy
+                if 0.0 <= fx < size and 0.0 <= fy < size:
+                    meets |= cells[int(fy), int(fx), 0]
+            if touch == every:
+                continue                            # every grid point may touch already
+            i0 = max(math.floor(max((ob_bbox[o, 0] - x0) * ix, -1.0)), 0)
+            i1 = min(math.floor(min((ob_bbox[o, 2] - x0) * ix, float(size))), size - 1)
+            j0 = max(math.floor(max((ob_bbox[o, 1] - y0) * iy, -1.0)), 0)
+            j1 = min(math.floor(min((ob_bbox[o, 3] - y0) * iy, float(size))), size - 1)
+            if i0 > i1 or j0 > j1:                 # the obstacle's box beyond the grid: apart from every polygon
+                continue
+            if (i1 - i0 + 1) * (j1 - j0 + 1) > GRID_TOUCH_CELLS:
+                touch = every
+                continue
+            for j in range(j0, j1 + 1):
+                for i in range(i0, i1 + 1):
+                    touch |= cells[j, i, 1]
+    return meets, touch
+
 @njit(cache=True, nogil=True)
 def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                  directions, polygon_dirs, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
                  piece_weights, at_steps, n_within, at, within, counters):
+    """:func:`lookup_bounds` without lookup grids (the same bounds; every grid point searched one by one)."""
+    n_s, n_steps, n_p = ubox.shape[0], ubox.shape[1], ubox.shape[2]
+    lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes, directions,
+                  polygon_dirs, np.zeros((n_s, n_steps, n_p, 7)), np.zeros((n_s, n_steps, n_p, 1, 1, 2), dtype=np.uint64),
+                  k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights,
+                  at_steps, n_within, at, within, counters)
+
+
+@njit(cache=True, nogil=True)
+def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
+                  directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, rows, c0, c1,
+                  x0, y0, cs, sn, grow, sine, piece_weights, at_steps, n_within, at, within, counters):
     """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
 
     Parameters
@@ -764,6 +963,9 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
         (:attr:`premonitor.table.TablePredictor.set_arrays`).
     edges : numpy.ndarray
         ``(S, R)`` edge count of each set (:func:`edge_counts`).
+    grid_frame, grid : numpy.ndarray
+        Per cell, step and piece, the lookup grid of the grid points' sets
+        (:func:`set_grids`; ``grid_frame[..., 2] = 0``: none).
     ubox, uscale, unscale : numpy.ndarray
         Per cell, step and piece, the union box of the grid points' sets and the
         largest tolerance scales (:func:`step_unions`).
@@ -802,13 +1004,25 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     at, within : numpy.ndarray
         ``(V, Ha, O)`` and ``(V, n_within, O)`` outputs.
     counters : numpy.ndarray
-        ``(5,)`` int64, incremented: vehicle-obstacle pairs near any step's union
+        ``(5,)`` or ``(7,)`` int64, incremented: vehicle-obstacle pairs near any step's union
         box, step-obstacle pairs near it, set-obstacle pairs given the exact test
-        (:func:`meets_rows`), pairs answered "meets" by the inner rectangle, pairs
-        answered "apart" by a support value.
+        (:func:`meets_rows`), pairs answered "meets" by a witness, pairs
+        answered "apart" by a support value; and, if there, (grid point, step,
+        obstacle) answers "meets" and "apart" given by the grid (step 0 below).
 
     Notes
     -----
+    Per grid point, step and obstacle first (each answer sound on its own):
+
+    0. the lookup grid (:func:`set_grids`), read at the obstacle's vertices and
+       vertex mean (its ``in`` runs: those grid points meet, the point being a
+       common point of obstacle and set by the margin, so that no certificate
+       can hold: the answer the steps below give) and under the obstacle's box
+       (grid points outside every cell's ``touch`` run are apart: the obstacle
+       is apart from their polygons by the margin, a certificate like the
+       support one below, under the same tie rule).  A grid point the grid
+       leaves undecided goes on to the tests per set:
+
     Per set and obstacle, in order (each answer sound on its own):
 
     1. the box certificate (obstacle outside the set's box by more than the tie
@@ -876,6 +1090,9 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     lazy = np.zeros(n_sets_most, dtype=np.bool_)
     gap = np.empty(k_count)
     asked = np.zeros(k_count, dtype=np.bool_)
+    centre_x = np.empty(n_o)
+    centre_y = np.empty(n_o)
+    grid_counts = counters.shape[0] >= 7
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
     on0 = np.empty((n_o, n_w0, 2))
@@ -943,6 +1160,8 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                     cy += ob[o, w, 1]
                 cx /= n_w
                 cy /= n_w
+                centre_x[o] = cx
+                centre_y[o] = cy
                 for d in range(n_pd):            # the obstacle's vertex mean (a point of it), projected
                     centre_projection[o, d] = polygon_dirs[d, 0] * cx + polygon_dirs[d, 1] * cy
         for o in range(n_o):
@@ -984,6 +1203,31 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                         asked[k] = needed
                         if needed:
                             k_hi = k
+                    # 0. the lookup grid: runs of grid points that meet, and the grid points that may touch
+                    if k_hi >= 0:
+                        meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o,
+                                                             n_w, centre_x[o], centre_y[o], ob_bbox, so)
+                        last_asked = -1
+                        for k in range(k_hi + 1):
+                            if not asked[k]:
+                                continue
+                            bit = np.uint64(1) << np.uint64(k)
+                            if meets_mask & bit:
+                                asked[k] = False
+                                hit[k, g] = True
+                                if first[k, g] < 0:
+                                    first[k, g] = step
+                                if grid_counts:
+                                    counters[5] += 1
+                            elif not touch_mask & bit:
+                                asked[k] = False
+                                if nested and g == groups - 1:
+                                    outer_apart[k] = True
+                                if grid_counts:
+                                    counters[6] += 1
+                            else:
+                                last_asked = k
+                        k_hi = last_asked
                     # the quick answers of every set of this step and group, grid points side by side (branch-free
                     # loops over k): box certificate, inner-rectangle witness, support certificate
                     per_cell = p_hi - p_lo

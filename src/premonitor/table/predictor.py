@@ -25,9 +25,9 @@ from numba import njit
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
-from premonitor.table.kernels import (batch_bounds, edge_counts, polygon_directions, prepare_sets, set_inner_polygons,
-                                      set_lanes, set_supports, set_witnesses, step_unions, support_directions,
-                                      table_hits)
+from premonitor.table.kernels import (GRID_SIZE, edge_counts, lookup_bounds, polygon_directions, prepare_sets,
+                                      set_grids, set_inner_polygons, set_lanes, set_supports, set_witnesses,
+                                      step_unions, support_directions, table_hits)
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -85,6 +85,14 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray,
     polygon = polygon.reshape(lead + (polygon_dirs.shape[0],))
     lanes = set_lanes(bbox, scale, set_arrays[5], inner, support, polygon, n, k, p)
     return lanes, directions, polygon_dirs
+
+
+def _lookup_grids(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, int],
+                  size: int = GRID_SIZE) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's lookup grids (:func:`~premonitor.table.kernels.set_grids`) of ``set_arrays`` ``(S, R, ...)``."""
+    verts, _, _, bbox, scale, _ = set_arrays
+    n, k, p = shape
+    return set_grids(verts, edges, bbox, scale, n, k, p, int(size))
 
 
 def _position_hull(forward_model, hull_low, hull_high):
@@ -194,10 +202,12 @@ class TablePredictor:
         self._edges_of = edge_counts(self.set_arrays[1].reshape(-1, v, 2)).reshape(s, n * k * p)
         self._table_args = (*self.set_arrays, self._edges_of, *self._unions,
                             *_quick_answers(self.set_arrays, self._edges_of, (n, k, p)))
+        #: the lookup grids (:func:`~premonitor.table.kernels.set_grids`): whole runs of grid points decided at once
+        self._grid_args = _lookup_grids(self.set_arrays, self._edges_of, (n, k, p))
         self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
         self._aranges: dict[int, np.ndarray] = {}
-        #: kernel counters (:func:`~premonitor.table.kernels.batch_bounds`), accumulated over calls
-        self.counters = np.zeros(5, dtype=np.int64)
+        #: kernel counters (:func:`~premonitor.table.kernels.lookup_bounds`), accumulated over calls
+        self.counters = np.zeros(7, dtype=np.int64)
 
     # ------------------------------------------------------------------ helpers
     def _cell_arrays(self, speed: float):
@@ -363,16 +373,17 @@ class TablePredictor:
             # vehicles of one speed cell one after another: their sets stay in cache (answers do not depend on order)
             go = go[np.argsort(c0[go], kind="stable")]
         if go.size and n_o:
-            batch_bounds(*self._table_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights, steps,
-                         int(n_within), at, within, self.counters)
+            lookup_bounds(*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1,
+                          x0, y0, cs, sn, grow, sine, piece_weights, steps, int(n_within), at, within, self.counters)
         for r, lo_online, hi_online in online:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
             if n_o:
                 edges_online = edge_counts(arrays[1][0]).reshape(1, -1)
-                batch_bounds(*arrays, edges_online, *unions, *_quick_answers(arrays, edges_online, self._shape), k, p, q > 0, q > 0 and self._nested, world,
-                             np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine, piece_weights,
-                             steps, int(n_within), at, within, self.counters)
+                lookup_bounds(*arrays, edges_online, *unions, *_quick_answers(arrays, edges_online, self._shape),
+                              *_lookup_grids(arrays, edges_online, self._shape), k, p, q > 0, q > 0 and self._nested,
+                              world, np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine,
+                              piece_weights, steps, int(n_within), at, within, self.counters)
         if not n_o:
             done = [r for r in rows.tolist() if status[r] in (P_OK, P_FALLBACK)]
             at[done] = 0.0
