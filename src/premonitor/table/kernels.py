@@ -883,12 +883,40 @@ def _quick_answer(lane, k, so, o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w, l
     return -1
 
 
+def _de_bruijn_table() -> np.ndarray:
+    """Index of the lowest set bit of a 64-bit word from its isolated bit times :data:`_DE_BRUIJN` (top 6 bits)."""
+    table = np.zeros(64, dtype=np.int64)
+    for i in range(64):
+        table[(((1 << i) * 0x03F79D71B4CB0A89) % (1 << 64)) >> 58] = i
+    assert sorted(table.tolist()) == list(range(64))
+    return table
+
+
+_DE_BRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_LOWEST_BIT = _de_bruijn_table()
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _lowest_bit(x):
+    """Index of the lowest set bit of the nonzero uint64 ``x``."""
+    return _LOWEST_BIT[((x & (~x + np.uint64(1))) * _DE_BRUIJN) >> np.uint64(58)]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _bit_count(x):
+    """Set bits of the uint64 ``x``."""
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return int((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx, cy, ob_bbox, so):
     """Step 0 of :func:`lookup_bounds` for obstacle ``o`` and the sets of cells ``lo..hi_cell``, pieces ``p_lo..p_hi - 1``.
 
     Returns masks ``(meets, touch)`` of grid points: ``meets`` bit ``k``, a set of grid point ``k`` meets the
-    obstacle (its grid's ``in`` mask at an obstacle vertex, an edge's midpoint or the vertex mean ``(cx, cy)``);
+    obstacle (its grid's ``in`` mask at an obstacle vertex or the vertex mean ``(cx, cy)``);
     ``touch`` bit ``k`` clear: every one of those sets is apart from it (their grids' ``touch`` masks under the
     obstacle's box).
     """
@@ -906,19 +934,9 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
             ix = grid_frame[cell, step, piece, 5]
             iy = grid_frame[cell, step, piece, 6]
             cells = grid[cell, step, piece]
-            for w in range(2 * n_w + 1):           # the vertices, the edges' midpoints, the vertex mean
-                if w < n_w:
-                    px = ob[o, w, 0]
-                    py = ob[o, w, 1]
-                elif w < 2 * n_w:
-                    nxt = w - n_w + 1 if w - n_w + 1 < n_w else 0
-                    px = 0.5 * (ob[o, w - n_w, 0] + ob[o, nxt, 0])
-                    py = 0.5 * (ob[o, w - n_w, 1] + ob[o, nxt, 1])
-                else:
-                    px = cx
-                    py = cy
-                fx = (px - x0) * ix
-                fy = (py - y0) * iy
+            for w in range(n_w + 1):               # the vertices and the vertex mean
+                fx = ((cx if w == n_w else ob[o, w, 0]) - x0) * ix
+                fy = ((cy if w == n_w else ob[o, w, 1]) - y0) * iy
                 if 0.0 <= fx < size and 0.0 <= fy < size:
                     meets |= cells[int(fy), int(fx), 0]
             if touch == every:
@@ -1092,6 +1110,14 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     asked = np.zeros(k_count, dtype=np.bool_)
     centre_x = np.empty(n_o)
     centre_y = np.empty(n_o)
+    projected = np.zeros(n_o, dtype=np.bool_)
+    # grid points as bits of a word (k_count <= 64): which are asked about, met, not yet met, apart (outer piece)
+    masked = k_count <= 64
+    every_point = (np.uint64(1) << np.uint64(k_count)) - np.uint64(1) if k_count < 64 else ~np.uint64(0)
+    hit_mask = np.zeros(groups, dtype=np.uint64)
+    unmet = np.zeros(groups, dtype=np.uint64)
+    outer_apart_mask = np.uint64(0)
+    changes = np.zeros(max(n_within, 1), dtype=np.bool_)
     grid_counts = counters.shape[0] >= 7
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
@@ -1144,26 +1170,16 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                         any_near[o] = True
                         counters[1] += 1
         for o in range(n_o):
+            projected[o] = False
             if any_near[o]:
                 counters[0] += 1
-                for d in range(n_d):
-                    dx = directions[d, 0]
-                    dy = directions[d, 1]
-                    low = np.inf
-                    for w in range(n_w):
-                        low = min(low, dx * ob[o, w, 0] + dy * ob[o, w, 1])
-                    lowest_support[o, d] = low
                 cx = 0.0
                 cy = 0.0
                 for w in range(n_w):
                     cx += ob[o, w, 0]
                     cy += ob[o, w, 1]
-                cx /= n_w
-                cy /= n_w
-                centre_x[o] = cx
-                centre_y[o] = cy
-                for d in range(n_pd):            # the obstacle's vertex mean (a point of it), projected
-                    centre_projection[o, d] = polygon_dirs[d, 0] * cx + polygon_dirs[d, 1] * cy
+                centre_x[o] = cx / n_w
+                centre_y[o] = cy / n_w
         for o in range(n_o):
             if not any_near[o]:
                 continue
@@ -1171,14 +1187,21 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             so = ob_scale[o]
             sno = ob_nscale[o]
             first[:, :] = -1
+            for g in range(groups):
+                unmet[g] = every_point
             for step in range(last):
                 step_near = False
                 for g in range(groups):
                     step_near = step_near or near[step, o, g]
                 if not step_near:
                     continue
-                outer_apart[:] = False
-                hit[:, :] = False
+                if masked:
+                    outer_apart_mask = np.uint64(0)
+                    for g in range(groups):
+                        hit_mask[g] = np.uint64(0)
+                else:
+                    outer_apart[:] = False
+                    hit[:, :] = False
                 for g_index in range(groups):
                     # nested pieces (piece 1 holds piece 0): the outer one is tested first; where it is apart, so
                     # is the inner one (a subset), which is then not tested; the outer one is tested whenever
@@ -1188,51 +1211,87 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     p_hi = g + 1 if additive else p_count
                     # which grid points are asked about (the quick answers are computed only if any is)
                     k_hi = -1
-                    for k in range(k_count):
-                        needed = is_at[step] or (first[k, g] < 0 and step < n_within)
-                        if nested and g == groups - 1 and not needed:
+                    k_lo = 0
+                    still = np.uint64(0)
+                    if masked:
+                        # as masks of grid points (bit k); the same rules as the loop below
+                        wanted = every_point if is_at[step] else (unmet[g] if step < n_within else np.uint64(0))
+                        if nested and g == groups - 1 and step < n_within:
                             for g2 in range(groups - 1):
-                                if first[k, g2] < 0 and step < n_within:
-                                    needed = True
-                        if needed and nested and g < groups - 1 and outer_apart[k]:
-                            needed = False
-                        if needed and not near[step, o, g]:
+                                wanted |= unmet[g2]
+                        if nested and g < groups - 1:
+                            wanted &= ~outer_apart_mask
+                        if not near[step, o, g]:
                             if nested and g == groups - 1:
-                                outer_apart[k] = True
-                            needed = False
-                        asked[k] = needed
-                        if needed:
-                            k_hi = k
-                    # 0. the lookup grid: runs of grid points that meet, and the grid points that may touch
-                    if k_hi >= 0:
-                        meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o,
-                                                             n_w, centre_x[o], centre_y[o], ob_bbox, so)
-                        last_asked = -1
-                        for k in range(k_hi + 1):
-                            if not asked[k]:
-                                continue
-                            bit = np.uint64(1) << np.uint64(k)
-                            if meets_mask & bit:
-                                asked[k] = False
-                                hit[k, g] = True
-                                if first[k, g] < 0:
-                                    first[k, g] = step
-                                if grid_counts:
-                                    counters[5] += 1
-                            elif not touch_mask & bit:
-                                asked[k] = False
+                                outer_apart_mask |= wanted
+                            wanted = np.uint64(0)
+                        if wanted != np.uint64(0):
+                            # 0. the lookup grid: grid points that meet, grid points that may touch
+                            meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob,
+                                                                 o, n_w, centre_x[o], centre_y[o], ob_bbox, so)
+                            met = wanted & meets_mask
+                            apart = wanted & ~meets_mask & ~touch_mask
+                            still = wanted & ~meets_mask & touch_mask
+                            hit_mask[g] |= met
+                            newly = met & unmet[g]
+                            unmet[g] &= ~met
+                            while newly != np.uint64(0):
+                                first[_lowest_bit(newly), g] = step
+                                newly &= newly - np.uint64(1)
+                            if nested and g == groups - 1:
+                                outer_apart_mask |= apart
+                            if grid_counts:
+                                counters[5] += _bit_count(met)
+                                counters[6] += _bit_count(apart)
+                            if still != np.uint64(0):
+                                # the rest goes to the tests per set, below (arrays over grid points)
+                                asked[:] = False
+                                k_lo = _lowest_bit(still)
+                                rest = still
+                                while rest != np.uint64(0):
+                                    k = _lowest_bit(rest)
+                                    asked[k] = True
+                                    hit[k, g] = False
+                                    outer_apart[k] = False
+                                    k_hi = k
+                                    rest &= rest - np.uint64(1)
+                    else:
+                        for k in range(k_count):
+                            needed = is_at[step] or (first[k, g] < 0 and step < n_within)
+                            if nested and g == groups - 1 and not needed:
+                                for g2 in range(groups - 1):
+                                    if first[k, g2] < 0 and step < n_within:
+                                        needed = True
+                            if needed and nested and g < groups - 1 and outer_apart[k]:
+                                needed = False
+                            if needed and not near[step, o, g]:
                                 if nested and g == groups - 1:
                                     outer_apart[k] = True
-                                if grid_counts:
-                                    counters[6] += 1
-                            else:
-                                last_asked = k
-                        k_hi = last_asked
+                                needed = False
+                            asked[k] = needed
+                            if needed:
+                                k_hi = k
+                    if k_hi >= 0 and not projected[o]:
+                        # the obstacle's lowest values in the support directions, and its vertex mean (a point of
+                        # it) projected on the inner polygons' directions
+                        projected[o] = True
+                        for d in range(n_d):
+                            dx = directions[d, 0]
+                            dy = directions[d, 1]
+                            low = np.inf
+                            for w in range(n_w):
+                                low = min(low, dx * ob[o, w, 0] + dy * ob[o, w, 1])
+                            lowest_support[o, d] = low
+                        for d in range(n_pd):
+                            centre_projection[o, d] = polygon_dirs[d, 0] * centre_x[o] + polygon_dirs[d, 1] * centre_y[o]
                     # the quick answers of every set of this step and group, grid points side by side (branch-free
                     # loops over k): box certificate, inner-rectangle witness, support certificate
                     per_cell = p_hi - p_lo
                     n_sets = (hi_cell - lo + 1) * per_cell
-                    for idx in range(n_sets if k_hi >= 0 else 0):
+                    # few grid points left (by the grid): their sets' box certificate and quick answers one by one in
+                    # the loop below (the answers of the side-by-side loops, which would take this lazy path too)
+                    compact = masked and _bit_count(still) <= LAZY_SETS
+                    for idx in range(n_sets if k_hi >= 0 and not compact else 0):
                         lane = lanes[lo + idx // per_cell, step, p_lo + idx % per_cell]
                         n_in = 0
                         for k in range(k_count):
@@ -1278,16 +1337,25 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             for k in range(k_count):
                                 beyond[idx, k] = beyond[idx, k] | (low > lane[LANE_SUPPORT + d, k] + tols[idx, k])
                     m = 0
-                    for k in range(k_hi + 1):
+                    for k in range(k_lo, k_hi + 1):
                         if not asked[k]:
                             continue
                         start = m
                         base = (step * k_count + k) * p_count
                         known = False
                         for idx in range(n_sets):
-                            if not box_in[idx, k]:             # 1. the box certificate
+                            if compact:
+                                lane = lanes[lo + idx // per_cell, step, p_lo + idx % per_cell]
+                                tol = TIE4 * max(lane[4, k], so) * max(lane[5, k], sno)
+                                tols[idx, k] = tol
+                                if not ((lane[0, k] <= o_x_hi + tol) & (o_x_lo <= lane[2, k] + tol) &
+                                        (lane[1, k] <= o_y_hi + tol) & (o_y_lo <= lane[3, k] + tol)):
+                                    continue                   # 1. the box certificate
+                                answer = _quick_answer(lane, k, so, o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w,
+                                                       lowest_support, centre_projection, lane_polygon, tol)
+                            elif not box_in[idx, k]:           # 1. the box certificate
                                 continue
-                            if lazy[idx]:
+                            elif lazy[idx]:
                                 answer = _quick_answer(lanes[lo + idx // per_cell, step, p_lo + idx % per_cell], k, so,
                                                        o_x_lo, o_y_lo, o_x_hi, o_y_hi, on, oo, o, n_w,
                                                        lowest_support, centre_projection, lane_polygon, tols[idx, k])
@@ -1329,13 +1397,40 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                                 first[k, g] = step
                         elif nested and g == groups - 1:
                             outer_apart[k] = True
+                    if masked and still != np.uint64(0):
+                        rest = still
+                        while rest != np.uint64(0):
+                            k = _lowest_bit(rest)
+                            bit = rest & (~rest + np.uint64(1))
+                            if hit[k, g]:
+                                hit_mask[g] |= bit
+                                unmet[g] &= ~bit
+                            elif outer_apart[k]:
+                                outer_apart_mask |= bit
+                            rest &= rest - np.uint64(1)
                 if is_at[step]:
                     hi = at_index[step]
-                    for k in range(k_count):       # grid points ascending, groups in test order
-                        for g_index in range(groups):
-                            g = groups - 1 - g_index if nested else g_index
-                            if hit[k, g]:
-                                at[v, hi, o] += piece_weights[v, k, g]
+                    acc = at[v, hi, o]
+                    # grid points ascending, groups in test order
+                    if masked:
+                        rest = np.uint64(0)
+                        for g in range(groups):
+                            rest |= hit_mask[g]
+                        while rest != np.uint64(0):
+                            k = _lowest_bit(rest)
+                            bit = rest & (~rest + np.uint64(1))
+                            for g_index in range(groups):
+                                g = groups - 1 - g_index if nested else g_index
+                                if hit_mask[g] & bit:
+                                    acc += piece_weights[v, k, g]
+                            rest &= rest - np.uint64(1)
+                    else:
+                        for k in range(k_count):
+                            for g_index in range(groups):
+                                g = groups - 1 - g_index if nested else g_index
+                                if hit[k, g]:
+                                    acc += piece_weights[v, k, g]
+                    at[v, hi, o] = acc
             # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0;
             # it changes only at a step where some grid point first meets (else the same terms in the same order)
             lowest = last
@@ -1344,18 +1439,18 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     if 0 <= first[k, g] < lowest:
                         lowest = first[k, g]
             for n in range(lowest, n_within):
-                changed = n == lowest
-                if not changed:
-                    for k in range(k_count):
-                        for g in range(groups):
-                            if first[k, g] == n:
-                                changed = True
+                changes[n] = n == lowest
+            for k in range(k_count):
+                for g in range(groups):
+                    if lowest <= first[k, g] < n_within:
+                        changes[first[k, g]] = True
+            for n in range(lowest, n_within):
+                changed = changes[n]
                 if not changed:
                     within[v, n, o] = within[v, n - 1, o]
                     continue
                 acc = 0.0
                 for k in range(k_count):
                     for g in range(groups):
-                        if 0 <= first[k, g] <= n:
-                            acc += piece_weights[v, k, g]
+                        acc += piece_weights[v, k, g] if 0 <= first[k, g] <= n else 0.0
                 within[v, n, o] = acc
