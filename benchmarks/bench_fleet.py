@@ -118,7 +118,7 @@ def time_single(table, obs, config, data, v):
 def memory(table, obs, config, data, v):
     """(shared bytes, per-vehicle state bytes, tick peak bytes) of a fleet of ``v``."""
     fleet = FleetMonitor(table, obs, config, vehicles=v)
-    shared = sum(a.nbytes for a in fleet.predictor._table_args)
+    shared = sum(a.nbytes for a in (*fleet.predictor._table_args, *getattr(fleet.predictor, "_grid_args", ())))
     filt = fleet.filter
     state = sum(a.nbytes for a in (fleet._active, filt.has_anchor, filt.anchor_t, filt.anchor_state,
                                    filt.posterior, filt.prior, fleet._index))

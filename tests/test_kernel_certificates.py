@@ -2,8 +2,11 @@
 
 Each quick answer must agree with an exact (Fraction) test of the polygons:
 a witness says "meets" only where the set and the obstacle share a point, a
-support value bounds the set from outside.  Tampered quick answers (a support
-value pulled in, a rectangle pushed out) must be caught by the same checks.
+support value bounds the set from outside, a lookup grid's ``in`` cell lies
+inside its sets and its ``touch`` mask covers every set that meets the cell.
+Tampered quick answers (a support value pulled in, a rectangle pushed out, a
+grid mask changed) must be caught by the same checks, and the kernel with its
+lookup grids gives bit for bit the bounds of the kernel without them.
 """
 
 from __future__ import annotations
@@ -14,10 +17,10 @@ import numpy as np
 import pytest
 
 from premonitor.geometry.predicates import convex_hull_ccw, convex_polygons_meet_exact
-from premonitor.table.kernels import (LANE_SUPPORT, batch_bounds, edge_counts, polygon_directions,
-                                      set_inner_polygons, set_supports, set_witnesses, step_unions,
-                                      support_directions)
-from premonitor.table.predictor import _quick_answers, _set_arrays
+from premonitor.table.kernels import (GRID_PAD, LANE_SUPPORT, batch_bounds, edge_counts, lookup_bounds,
+                                      polygon_directions, set_grids, set_inner_polygons, set_supports, set_witnesses,
+                                      step_unions, support_directions)
+from premonitor.table.predictor import _lookup_grids, _quick_answers, _set_arrays
 
 
 def random_sets(rng, count, offset=0.0, size=30.0, vertices=24):
@@ -273,3 +276,145 @@ def test_tampered_quick_answers_are_caught():
 
     invented = kernel_hits(verts, world, polygon_out)[0]
     assert np.any(invented & ~exact)
+
+
+def grid_cell(frame, j, i, pad):
+    """Exact corners (Fractions, CCW) of grid cell ``(j, i)`` of ``frame`` dilated by ``pad`` widths."""
+    x0, y0, wx, wy = (Fraction(float(v)) for v in frame[:4])
+    xl, xh = x0 + (i - pad) * wx, x0 + (i + 1 + pad) * wx
+    yl, yh = y0 + (j - pad) * wy, y0 + (j + 1 + pad) * wy
+    return [(xl, yl), (xh, yl), (xh, yh), (xl, yh)]
+
+
+@pytest.mark.parametrize("offset", [0.0, 4e3])
+def test_grid_cells_lie_inside_and_touch_covers_their_sets_exactly(offset):
+    """``in`` cells (dilated by the lookup's 0.01 widths) inside polygon and box; no ``touch`` bit: apart, exactly."""
+    rng = np.random.default_rng(6)
+    k, size = 14, 12
+    verts = random_sets(rng, k, offset, size=20.0)
+    low = verts.min(axis=1) + rng.uniform(0, 4, (k, 2))          # hull boxes that cut some polygons
+    high = verts.max(axis=1) - rng.uniform(0, 4, (k, 2))
+    arrays = tuple(a[None] for a in _set_arrays(verts, low, high))
+    edges = edge_counts(arrays[1][0]).reshape(1, -1)
+    frame, grid = set_grids(arrays[0], edges, arrays[3], arrays[4], 1, k, 1, size)
+    frame, grid = frame[0, 0, 0], grid[0, 0, 0]
+    assert frame[2] > 0 and GRID_PAD >= 0.02
+    pad = Fraction(1, 100)
+    n_in = n_apart = 0
+    for r in range(k):
+        poly = fractions(distinct(arrays[0][0, r]))
+        box = [Fraction(float(b)) for b in arrays[3][0, r]]
+        bit = np.uint64(1) << np.uint64(r)
+        for j in range(size):
+            for i in range(size):
+                cell = grid_cell(frame, j, i, pad)
+                if grid[j, i, 0] & bit:
+                    n_in += 1
+                    assert grid[j, i, 1] & bit                        # in implies touch
+                    for corner in cell:
+                        assert exact_inside(corner, poly), (r, j, i)
+                        assert box[0] <= corner[0] <= box[2] and box[1] <= corner[1] <= box[3]
+                elif not grid[j, i, 1] & bit:
+                    n_apart += 1
+                    if (i + j + r) % 3 == 0:                          # (a third of them: exact tests are slow)
+                        assert not convex_polygons_meet_exact(poly, cell), (r, j, i)
+        # every vertex's cell has the touch bit
+        x0, y0, wx, wy = frame[:4]
+        for x, y in distinct(arrays[0][0, r]):
+            i, j = int((x - x0) / wx), int((y - y0) / wy)
+            assert grid[j, i, 1] & bit
+    assert n_in > 100 and n_apart > 300                  # both answers are given for real sets
+
+
+def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested=False, c0=0, c1=0, n_within=0,
+                edit=None, with_grids=True, size=32):
+    """``(at, within)`` from :func:`lookup_bounds` (or :func:`batch_bounds`: ``with_grids=False``).
+
+    ``verts (cells, steps * K * pieces, V, 2)``, rows ``(step, k, piece)``; one vehicle at 0, heading 0; grid point
+    ``k`` and piece ``p`` weigh ``2^-(k * pieces + p + 1)``.
+    """
+    k = verts.shape[1] // (steps * pieces)
+    arrays = _set_arrays(verts)
+    edges = edge_counts(arrays[1].reshape(-1, *arrays[1].shape[-2:])).reshape(verts.shape[:2])
+    unions = step_unions(arrays[3], arrays[4], arrays[5], steps, k * pieces, pieces)
+    quick = _quick_answers(arrays, edges, (steps, k, pieces))
+    frame, grid = _lookup_grids(arrays, edges, (steps, k, pieces), size)
+    if edit is not None:
+        grid = edit(grid.copy())
+    groups = pieces if additive else 1
+    weights = 2.0 ** -np.arange(1, k * groups + 1).reshape(1, k, groups)
+    n_o = world.shape[0]
+    zero = np.zeros(1)
+    at = np.zeros((1, steps, n_o))
+    within = np.zeros((1, n_within, n_o))
+    counters = np.zeros(7, dtype=np.int64)
+    rest = (k, pieces, additive, nested, np.ascontiguousarray(world), np.zeros(1, dtype=np.int64),
+            np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
+            np.arange(1, steps + 1), n_within, at, within)
+    if with_grids:
+        lookup_bounds(*arrays, edges, *unions, *quick, frame, grid, *rest, counters)
+    else:
+        batch_bounds(*arrays, edges, *unions, *quick, *rest, counters[:5].copy())
+    return at, within, counters
+
+
+def test_kernel_with_grids_equals_the_exact_test_and_the_kernel_without():
+    rng = np.random.default_rng(7)
+    counters = np.zeros(7, dtype=np.int64)
+    for trial in range(6):
+        verts = random_sets(rng, 12, 0.0)
+        world = obstacles_around(rng, verts, 10, 0.0)
+        at, _, c = grid_kernel(verts[None], world, size=8 + 8 * (trial % 3))
+        counters += c
+        assert np.array_equal(at, grid_kernel(verts[None], world, with_grids=False)[0])
+        for o in range(len(world)):
+            rest = Fraction(at[0, 0, o])
+            for i in range(len(verts)):
+                exact = convex_polygons_meet_exact(fractions(distinct(verts[i])), fractions(world[o]))
+                assert (rest >= Fraction(1, 2 ** (i + 1))) == exact, (trial, i, o)
+                if exact:
+                    rest -= Fraction(1, 2 ** (i + 1))
+            assert rest == 0
+    assert counters[5] > 50 and counters[6] > 50 and counters[2] > 5   # the grid answered both ways; some left
+
+
+@pytest.mark.parametrize("additive,nested", [(False, False), (True, False), (True, True)])
+def test_kernel_with_grids_is_bitwise_the_kernel_without(additive, nested):
+    """Speed-cell ranges, pieces (joined, weighted, nested), both questions: the same bounds, bit for bit."""
+    rng = np.random.default_rng(8 + additive + 2 * nested)
+    cells, steps, k, pieces = 3, 3, 10, 2
+    for trial in range(4):
+        sets = random_sets(rng, cells * steps * k * pieces, 0.0, size=25.0).reshape(cells, steps * k * pieces, -1, 2)
+        sets[..., 0] += np.repeat(np.arange(steps) * 20.0, k * pieces)[None, :, None]   # steps move on
+        world = obstacles_around(rng, sets.reshape(-1, *sets.shape[-2:]), 12, 0.0)
+        c0, c1 = sorted(rng.integers(0, cells, 2))
+        args = dict(cells=cells, steps=steps, pieces=pieces, additive=additive, nested=nested, c0=c0, c1=c1,
+                    n_within=steps)
+        at, within, c = grid_kernel(sets, world, **args)
+        at_old, within_old, _ = grid_kernel(sets, world, with_grids=False, **args)
+        assert np.array_equal(at, at_old) and np.array_equal(within, within_old), trial
+        assert c[5] + c[6] > 0
+
+
+def test_tampered_grids_are_caught():
+    """A touch mask cleared (the grid "apart" everywhere) misses meetings; in masks set everywhere invent them."""
+    rng = np.random.default_rng(9)
+    verts = random_sets(rng, 12)
+    world = obstacles_around(rng, verts, 30, 0.0)
+    exact = np.array([[convex_polygons_meet_exact(fractions(distinct(verts[k])), fractions(world[o]))
+                       for k in range(len(verts))] for o in range(len(world))])
+    truth = (exact * 2.0 ** -np.arange(1, 13)).sum(axis=1)
+    assert np.array_equal(grid_kernel(verts[None], world)[0][0, 0], truth)
+
+    def no_touch(grid):
+        grid[..., 1] = 0
+        grid[..., 0] = 0
+        return grid
+
+    def all_in(grid):
+        grid[..., 0] = ~np.uint64(0)
+        grid[..., 1] = ~np.uint64(0)
+        return grid
+
+    assert np.any(grid_kernel(verts[None], world, edit=no_touch)[0][0, 0] < truth)      # missed: caught
+    assert np.any(grid_kernel(verts[None], world, edit=all_in)[0][0, 0] > truth)        # invented: caught
