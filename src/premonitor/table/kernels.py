@@ -461,21 +461,29 @@ def step_unions(bbox, scale, nscale, steps, per_step, p_count):
 
 
 GRID_SIZE = 32
-"""Cells per side of the per-step lookup grids (:func:`set_grids`)."""
+"""Most cells per side of the per-step lookup grids (:func:`set_grids`; fewer where the table is large)."""
 GRID_PAD = 0.02
 """Each grid cell is classified dilated by this fraction of its width (a lookup's rounding is far below)."""
 GRID_TOUCH_CELLS = 64
 """At most this many grid cells under an obstacle's box are read for the "apart" answer, else it is not used."""
 
 
+def set_grids(verts, edges, bbox, scale, steps: int, k_count: int, p_count: int, size: int):
+    """:func:`set_grids_into` new arrays: ``(frame, grid)``, masks uint32 for at most 32 grid points, else uint64."""
+    dtype = np.uint32 if k_count <= 32 else np.uint64
+    grid = np.zeros((verts.shape[0], steps, p_count, size, size, 2), dtype=dtype)
+    return set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid), grid
+
+
 @njit(cache=True, nogil=True)
-def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
+def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid):
     """Per cell, step and piece: a ``size x size`` grid over the sets' polygons, two masks of grid points per grid cell.
 
-    Returns ``frame (S, N, P, 7)`` (origin ``x0, y0``, cell widths ``wx, wy``, the
-    largest obstacle coordinate scale for which a lookup holds, ``1 / wx``,
-    ``1 / wy``; ``wx = 0``: no grid) and ``grid (S, N, P, size, size, 2)`` uint64
-    masks ``(in, touch)`` (bit ``k``: grid point ``k``), rows ``y``, columns ``x``.
+    Fills ``grid (S, N, P, size, size, 2)`` (zeros; unsigned integers of at least
+    ``k_count`` bits): masks ``(in, touch)`` (bit ``k``: grid point ``k``), rows
+    ``y``, columns ``x``; returns ``frame (S, N, P, 7)`` (origin ``x0, y0``, cell
+    widths ``wx, wy``, the largest obstacle coordinate scale for which a lookup
+    holds, ``1 / wx``, ``1 / wy``; ``wx = 0``: no grid).
     Grid cell ``(j, i)`` is ``[x0 + i wx, x0 + (i + 1) wx] x [y0 + j wy, ...]``,
     classified dilated by :data:`GRID_PAD` widths on every side:
 
@@ -493,11 +501,11 @@ def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
     ``tests/test_kernel_certificates.py``.
     """
     n_s = verts.shape[0]
+    size = grid.shape[3]
     frame = np.zeros((n_s, steps, p_count, 7))
-    grid = np.zeros((n_s, steps, p_count, size, size, 2), dtype=np.uint64)
     eps = 2.220446049250313e-16
-    if k_count > 64:
-        return frame, grid
+    if k_count > 64 or k_count > 8 * grid.itemsize:
+        return frame
     for c in range(n_s):
         for step in range(steps):
             for piece in range(p_count):
@@ -530,7 +538,7 @@ def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
                 frame[c, step, piece, 5] = 1.0 / wx
                 frame[c, step, piece, 6] = 1.0 / wy
                 for k in range(k_count):
-                    bit = np.uint64(1) << np.uint64(k)
+                    bit = grid.dtype.type(1) << grid.dtype.type(k)
                     r = (step * k_count + k) * p_count + piece
                     n_e = edges[c, r]
                     n_v = max(n_e, 1)
@@ -566,7 +574,7 @@ def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
                             i_lo = math.floor(max((t_lo - margin - x0) / wx - GRID_PAD, -1.0))
                             i_hi = math.floor(min((t_hi + margin - x0) / wx + GRID_PAD, float(size)))
                             for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
-                                g[j, i, 1] |= bit
+                                g[j, i, 1] = g[j, i, 1] | bit
                         # in: the x range where the band lies inside every edge and the box by the margin
                         if n_e < 3 or band_lo < b_y_lo + margin or band_hi > b_y_hi - margin:
                             continue
@@ -590,8 +598,8 @@ def set_grids(verts, edges, bbox, scale, steps, k_count, p_count, size):
                         i_lo = math.ceil(max((x_in_lo - x0) / wx + GRID_PAD, -1.0))
                         i_hi = math.floor(min((x_in_hi - x0) / wx - 1.0 - GRID_PAD, float(size)))
                         for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
-                            g[j, i, 0] |= bit
-    return frame, grid
+                            g[j, i, 0] = g[j, i, 0] | bit
+    return frame
 
 def support_directions(count: int = 16) -> np.ndarray:
     """``(D, 2)`` unit directions of the stored support values: ``count`` even angles, the axes left out.

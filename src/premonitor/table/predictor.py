@@ -87,11 +87,23 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray,
     return lanes, directions, polygon_dirs
 
 
+GRID_SHARE = 1 / 3
+"""The lookup grids take at most this share of the bytes of the kernel's other shared arrays."""
+
+
 def _lookup_grids(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, int],
-                  size: int = GRID_SIZE) -> tuple[np.ndarray, np.ndarray]:
-    """The kernel's lookup grids (:func:`~premonitor.table.kernels.set_grids`) of ``set_arrays`` ``(S, R, ...)``."""
+                  size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's lookup grids (:func:`~premonitor.table.kernels.set_grids`) of ``set_arrays`` ``(S, R, ...)``.
+
+    ``size`` (cells per side): by default :data:`~premonitor.table.kernels.GRID_SIZE`, or fewer (at least 8) so
+    that the grids take at most :data:`GRID_SHARE` of the bytes of the set arrays (the lanes about as many again).
+    """
     verts, _, _, bbox, scale, _ = set_arrays
     n, k, p = shape
+    if size is None:
+        per_cell = verts.shape[0] * n * p * 2 * (4 if k <= 32 else 8)       # bytes per grid cell
+        budget = GRID_SHARE * 2 * sum(a.nbytes for a in set_arrays)
+        size = int(min(GRID_SIZE, max(8, math.isqrt(int(budget // per_cell)))))
     return set_grids(verts, edges, bbox, scale, n, k, p, int(size))
 
 
