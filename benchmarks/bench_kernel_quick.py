@@ -1,5 +1,7 @@
 """The lookup kernel's quick answers, on and off, in one run (prints figures; not a test).
 
+Without the lookup grids (:func:`~premonitor.table.kernels.batch_bounds`; with them: ``bench_kernel_grid.py``).
+
 Usage: ``python benchmarks/bench_kernel_quick.py [--vehicles 10000] [--layout dense] [--repeat 5]``
 
 One tick of the :mod:`bench_fleet` scenario (its table, obstacles and vehicles, after five
@@ -43,20 +45,22 @@ def capture(layout: str, vehicles: int, ticks: int = 6):
                          vehicles=vehicles)
     data = bench_fleet.scenario(vehicles, ticks, side)
     captured = []
-    real = kernels.batch_bounds
+    real = kernels.lookup_bounds
 
     def spy(*args):
         captured.append(args)
         return real(*args)
 
     import premonitor.table.predictor as predictor_module
-    predictor_module.batch_bounds = spy
+    predictor_module.lookup_bounds = spy
     try:
         for i in range(ticks):
             fleet.update(*[data[k][i] for k in ("t", "x", "y", "vx", "vy")])
     finally:
-        predictor_module.batch_bounds = real
-    return list(captured[-1])
+        predictor_module.lookup_bounds = real
+    args = list(captured[-1])
+    args[-1] = np.zeros(5, dtype=np.int64)
+    return args[:13] + args[15:]                  # batch_bounds' arguments: without the lookup grids
 
 
 def main() -> None:

@@ -1,0 +1,109 @@
+"""The lookup kernel with and without its lookup grids, in one run (prints figures; not a test).
+
+Usage: ``python benchmarks/bench_kernel_grid.py [--vehicles 10000] [--layout dense] [--repeat 5]``
+
+One tick of the :mod:`bench_fleet` scenario (its table, obstacles and vehicles, after five ticks of
+the filter) is captured and, alternating, on one core, timed in CPU time (``time.thread_time``,
+less disturbed by other processes than wall time):
+
+* ``grids``: :func:`~premonitor.table.kernels.lookup_bounds` with the predictor's lookup grids
+  (what ``predict_batch`` runs);
+* ``no grids``: :func:`~premonitor.table.kernels.batch_bounds`, the same kernel without them (every
+  grid point to the tests per set).
+
+For each, both questions (``at``: the horizon steps; ``at+within``: every step), the best time,
+the median of the per-pair ratios, the decisions per vehicle (exact tests, witness "meets",
+support "apart", grid "meets", grid "apart") and whether the bounds are bit for bit the same.
+To compare with another checkout's kernel, run ``bench_fleet.py`` with that checkout's ``src``
+first on ``PYTHONPATH``, alternating with this one.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import bench_fleet  # noqa: E402
+import premonitor.table.predictor as predictor_module  # noqa: E402
+from premonitor.fleet import FleetConfig, FleetMonitor  # noqa: E402
+from premonitor.table import kernels  # noqa: E402
+
+N_WITHIN = 31            # position of n_within in lookup_bounds' arguments
+GRIDS = slice(13, 15)    # grid_frame, grid
+
+
+def capture(layout: str, vehicles: int, ticks: int = 6) -> list:
+    """The kernel arguments of the last of ``ticks`` fleet ticks (both questions)."""
+    table = bench_fleet.bench_table()
+    side = bench_fleet.LAYOUTS[layout]
+    fleet = FleetMonitor(table, bench_fleet.obstacles(side), FleetConfig(questions=("at", "within")),
+                         vehicles=vehicles)
+    data = bench_fleet.scenario(vehicles, ticks, side)
+    captured = []
+    real = predictor_module.lookup_bounds
+    predictor_module.lookup_bounds = lambda *args: (captured.append(args), real(*args))[1]
+    try:
+        for i in range(ticks):
+            fleet.update(*[data[k][i] for k in ("t", "x", "y", "vx", "vy")])
+    finally:
+        predictor_module.lookup_bounds = real
+    return list(captured[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--vehicles", type=int, default=10000)
+    ap.add_argument("--layout", default="dense", choices=list(bench_fleet.LAYOUTS))
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    base = capture(args.layout, args.vehicles)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    grid_mb = sum(a.nbytes for a in base[GRIDS]) / 1e6
+    print(f"{args.layout} layout, V = {args.vehicles}, one captured tick, one core, CPU time, best of {args.repeat} "
+          f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); grids {grid_mb:.0f} MB, "
+          f"{base[GRIDS][1].shape[3]} x {base[GRIDS][1].shape[4]} cells")
+    print(f"{'questions':>9} {'variant':>8} {'ms':>8} {'x no grids':>10} {'exact/veh':>9} {'witness':>8} "
+          f"{'support':>8} {'grid in':>8} {'grid out':>8} {'identical':>9}")
+    for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
+        calls = {}
+        for name in ("no grids", "grids"):
+            a = list(base)
+            a[N_WITHIN] = n_within
+            a[-3] = np.zeros_like(base[-3])                                           # at
+            a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))        # within
+            a[-1] = np.zeros(7, dtype=np.int64)
+            if name == "no grids":
+                a = a[:GRIDS.start] + a[GRIDS.stop:]
+                a[-1] = np.zeros(5, dtype=np.int64)
+                f = kernels.batch_bounds
+            else:
+                f = kernels.lookup_bounds
+            f(*a)                                        # warm (compiled, cached)
+            calls[name] = (f, a)
+        times = {name: [] for name in calls}
+        for _ in range(args.repeat):
+            for name, (f, a) in calls.items():
+                a[-1][:] = 0
+                start = time.thread_time()
+                f(*a)
+                times[name].append(time.thread_time() - start)
+        ref = calls["no grids"][1]
+        for name, (f, a) in calls.items():
+            same = np.array_equal(a[-3], ref[-3]) and np.array_equal(a[-2], ref[-2])
+            ratio = float(np.median(np.array(times["no grids"]) / np.array(times[name])))
+            c = np.zeros(7)
+            c[:len(a[-1])] = a[-1] / args.vehicles
+            print(f"{questions:>9} {name:>8} {min(times[name]) * 1e3:>8.1f} {ratio:>10.2f} {c[2]:>9.1f} {c[3]:>8.1f} "
+                  f"{c[4]:>8.1f} {c[5]:>8.1f} {c[6]:>8.1f} {str(same):>9}")
+
+
+if __name__ == "__main__":
+    main()
