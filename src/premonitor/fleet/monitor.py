@@ -8,7 +8,7 @@ Per tick, for all vehicles at once:
    batch of one);
 2. the reach-table lookup and intersection test of every vehicle with a
    prediction in one kernel call (:meth:`~premonitor.table.TablePredictor.predict_batch`,
-   :func:`~premonitor.table.kernels.batch_bounds`, the one lookup kernel):
+   :func:`~premonitor.table.kernels.lookup_bounds`, the one lookup kernel):
    speed-cell ranges, obstacles grown by the measurement error
    (``noise_k > 0``), mode pieces weighted by ``q`` (fixed-wing tables), and,
    with ``online_fallback=True``, sets computed online for a speed outside the

@@ -13,16 +13,20 @@ only on a separation certificate, each sound on its own:
 With ``B`` ignored this is exactly the SAT test of ``P`` and ``O``; with it,
 sets are tighter at long horizons, where the polygon is looser than the hull.
 
-Before that exact test, :func:`batch_bounds` gives *quick answers* from shapes
+Before that exact test, :func:`lookup_bounds` gives *quick answers* from shapes
 derived once per table (:func:`set_witnesses`, :func:`set_inner_polygons`,
 :func:`set_supports`, packed by :func:`set_lanes`): "meets" where the obstacle
 meets a rectangle, or its vertex mean lies in a polygon, stored inside the set
 (by a margin: a common point, so no certificate could hold), "apart" where the
 obstacle lies beyond a stored support value in a fixed direction (a sound
-certificate).  They are checked against exact rational arithmetic in
+certificate).  First of all, per obstacle and step, the lookup grids
+(:func:`set_grids`) decide whole runs of grid points at once: bit masks of the
+grid points whose set contains a grid cell ("meets" for an obstacle point in it)
+and of those whose polygon may touch it ("apart" for the others under the
+obstacle's box).  They are checked against exact rational arithmetic in
 ``tests/test_kernel_certificates.py``.
-Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  :func:`batch_bounds` is
-the one lookup kernel: V vehicles (a single monitor is a batch of one), speed-cell
+Ties use :func:`premonitor.geometry.tests.tie_tolerance`.  :func:`lookup_bounds` is
+the one lookup kernel (:func:`batch_bounds`: the same without lookup grids, the former arguments): V vehicles (a single monitor is a batch of one), speed-cell
 ranges, obstacles grown for measurement noise, mode pieces, both questions.  Loops stop at the
 first certificate and skip pairs already known to meet.  Obstacles are moved
 into the body frame here, once per obstacle.  The cross-check against the numpy version is in
