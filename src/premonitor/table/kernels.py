@@ -1123,8 +1123,9 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     centre_x = np.empty(n_o)
     centre_y = np.empty(n_o)
     projected = np.zeros(n_o, dtype=np.bool_)
-    # grid points as bits of a word (k_count <= 64): which are asked about, met, not yet met, apart (outer piece)
-    masked = k_count <= 64
+    # grid points as bits of a word (k_count <= 64, with grids): which are asked about, met, not yet met, apart
+    # (outer piece); else (batch_bounds) arrays over grid points, one by one
+    masked = k_count <= 64 and grid.shape[3] > 1
     every_point = (np.uint64(1) << np.uint64(k_count)) - np.uint64(1) if k_count < 64 else ~np.uint64(0)
     hit_mask = np.zeros(groups, dtype=np.uint64)
     unmet = np.zeros(groups, dtype=np.uint64)
