@@ -425,6 +425,7 @@ class BatchGridFilter:
         self._omega = np.ascontiguousarray(grid.points[:, 0]) if self._ct else None
         self._coef: dict[float, np.ndarray] = {}
         self._coef1: dict[float, np.ndarray] = {}          # (1, 4, K) of one dt, for a batch of one
+        self._one: _OneBuffers | None = None               # update_one's work arrays
         n = len(model.state_names)
         k = len(grid)
         self.posterior = np.empty((0, k))
@@ -597,31 +598,79 @@ class BatchGridFilter:
                 mc[j] = float(np.min(chi2[j]))
         return chi2, mc, ok
 
-    def _bayes(self, rows, chi2, t, state, event) -> np.ndarray:
+    def _bayes(self, rows, chi2, t, state, event, buffers: "_OneBuffers | None" = None) -> np.ndarray:
         """Bayes rule and the epsilon mix for ``rows``; returns the rows updated (all, unless the normaliser
-        was not finite, which cannot happen for a prior with a positive entry and finite chi-squares)."""
+        was not finite, which cannot happen for a prior with a positive entry and finite chi-squares).
+
+        ``buffers``: the work arrays of a batch of one (:meth:`update_one`), written in place of fresh ones
+        (the same ufuncs and kernels on the same values: the same results)."""
         n, k = chi2.shape
         prior = self.prior if n == self.prior.shape[0] else self.prior[rows]      # rows ascending: all of them
+        b = buffers
         if _has_zero(prior):
             with np.errstate(divide="ignore"):
-                log_prior = np.log(prior)
+                log_prior = np.log(prior) if b is None else np.log(prior, out=b.log_prior)
         else:
-            log_prior = np.log(prior)
-        log_post = np.empty((n, k))
-        shifted = np.empty((n, k))
-        a_max = np.empty(n)
-        count = np.empty(n)
+            log_prior = np.log(prior) if b is None else np.log(prior, out=b.log_prior)
+        if b is None:
+            log_post, shifted, a_max, count = np.empty((n, k)), np.empty((n, k)), np.empty(n), np.empty(n)
+        else:
+            log_post, shifted, a_max, count = b.log_post, b.shifted, b.a_max, b.count
         _log_posterior(log_prior, chi2, log_post, shifted, a_max, count)
         # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
-        ok = _normalise(log_post, np.log1p(_sum(np.exp(shifted), axis=-1) / count), np.log(count), a_max)
+        terms = np.exp(shifted) if b is None else np.exp(shifted, out=b.terms)
+        ok = _normalise(log_post, np.log1p(_sum(terms, axis=-1) / count), np.log(count), a_max)
         if not _all(ok):      # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
             bad = np.flatnonzero(~ok)
             log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
             log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
-        post = np.exp(log_post)
+        post = np.exp(log_post) if b is None else np.exp(log_post, out=b.post)
         _store(rows.astype(np.int64, copy=False), post, _sum(post, axis=-1), float(self.config.epsilon),
                self.grid.base, self.posterior, self.prior, t, state, event, self.anchor_t, self.anchor_state)
         return rows
+
+    # ------------------------------------------------------------------ a batch of one
+    def update_one(self, t: float, state: np.ndarray, sigma: np.ndarray) -> tuple[int, float, float]:
+        """:meth:`update` of a batch of one CT filter, its work arrays kept between calls.
+
+        ``t`` a float, ``state`` and ``sigma`` ``(1, 4)`` float arrays (read, not kept).  The same kernels
+        (:func:`_ct_front`, :meth:`_bayes`) and numpy calls on the same values as :meth:`update`, so the
+        same posterior, prior and anchor bit for bit (tested); what it saves is the per-call allocation and
+        argument conversion.  Returns ``(event code, dt, min_chi2)`` as Python numbers.
+        """
+        if self.size != 1 or not self._ct or self.innovation is not None:
+            raise ValueError("update_one needs a batch of one CT filter without innovation noise")
+        b = self._one
+        if b is None:
+            b = self._one = _OneBuffers(len(self.grid), state.shape[1])
+        b.t[0] = t
+        b.min_chi2[0] = np.nan
+        coef, which = self._front_coefficients(b.t, b.live)
+        rows = _ct_front(b.t, state, sigma, b.live, float(self.config.max_gap), float(self.config.mismatch_chi2),
+                         self.grid.base, coef, which, b.event, b.dt, b.min_chi2, self.posterior, self.prior,
+                         self.anchor_t, self.anchor_state, self.has_anchor, b.chi2)
+        if rows.size:
+            self._bayes(rows, b.chi2, b.t, state, b.event, b)
+        return int(b.event[0]), float(b.dt[0]), float(b.min_chi2[0])
+
+
+class _OneBuffers:
+    """Work arrays of :meth:`BatchGridFilter.update_one` (a batch of one, ``K`` grid points)."""
+
+    def __init__(self, k: int, n_state: int) -> None:
+        self.t = np.empty(1)
+        self.live = np.ones(1, dtype=np.bool_)
+        self.event = np.empty(1, dtype=np.int8)
+        self.dt = np.empty(1)
+        self.min_chi2 = np.empty(1)
+        self.chi2 = np.empty((1, k))
+        self.log_prior = np.empty((1, k))
+        self.log_post = np.empty((1, k))
+        self.shifted = np.empty((1, k))
+        self.terms = np.empty((1, k))
+        self.post = np.empty((1, k))
+        self.a_max = np.empty(1)
+        self.count = np.empty(1)
 
 
 class GridBayesFilter:

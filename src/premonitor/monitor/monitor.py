@@ -27,6 +27,7 @@ from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilte
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
+from premonitor.monitor.tick import NOT_SETTLED, SETTLED, reach_tick
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
@@ -187,12 +188,50 @@ class Monitor:
         self._batch_rows = np.array([self._batch_at.index(n) for n in self.steps], dtype=np.int64)
         self._batch_alert = np.array([self._batch_at.index(int(n)) + 1 if n and int(n) in at_steps else 0
                                       for n in self._alert_steps], dtype=np.int64)     # used for "at" only
+        self._fused = self._fused_arguments()
+
+    def _fused_arguments(self):
+        """The fixed arguments of :func:`~premonitor.monitor.tick.reach_tick`, or None where this monitor is not
+        a plain CT filter on a :class:`~premonitor.table.TablePredictor` covering its horizons with obstacles
+        to test (those ticks go the batch-of-one way: ``_filter_batch``, ``_predict_batch``, ``_with_alerts``).
+
+        The fused tick is the batch-of-one composition in one compiled call: the filter's
+        :meth:`~premonitor.estimation.grid.BatchGridFilter.update_one`, then ``reach_tick`` (``_prepare``,
+        ``batch_bounds``, ``_alert_step``: the functions ``predict_batch`` and ``AlertTracker.step`` call).
+        """
+        from premonitor.models.ct import CoordinatedTurn
+        from premonitor.table.predictor import TablePredictor
+        pred = self.predictor
+        if not (self._batch and self._plain and self._ct and type(pred) is TablePredictor and len(self.obstacles)
+                and type(pred.forward_model.model).pose is CoordinatedTurn.pose
+                and max(self._batch_at[-1], self._all_steps[-1]) <= pred.steps):
+            return None
+        _, k, p = pred._shape
+        q = pred._q_max
+        alerts = self.config.alerts
+        alert_within = alerts.question == "within"
+        self._st = np.empty((1, 4))                # the measured state and its standard deviations
+        self._sg = np.empty((1, 4))
+        self._sp1, self._sv1 = np.empty(1), np.empty(1)
+        world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
+        head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world, pred._piece_coef, q > 0)
+        middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
+                  pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
+                  float(pred.max_online_speed))
+        tail = (np.array(self._batch_at, dtype=np.int64), int(self._all_steps[-1]), pred.counters, np.zeros((6, 1)),
+                np.zeros((2, 1), dtype=np.int64), np.empty(1, dtype=np.int8), np.zeros(1, dtype=np.int64),
+                np.zeros((1, 4)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), alert_within,
+                self._alert_steps if alert_within else self._batch_alert, float(self.config.threshold), float(pred.h),
+                self._alerts._history, self._alerts._slot, self._alerts._last, self._alerts.level, self._t_alert,
+                alerts.raise_m, float(alerts.hold_s), alerts.escalate, self._batch_rows,
+                np.ascontiguousarray(self._rows, dtype=np.int64))
+        return head, middle, tail
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
         """Process one ENU measurement and return the tick's result, alert levels included."""
         result = self._predict_tick(t, x, y, vx, vy, sigma_position, sigma_velocity)
-        return self._with_alerts(result)
+        return result if result.alert is not None else self._with_alerts(result)      # (the fused tick's are set)
 
     def _with_alerts(self, result: TickResult) -> TickResult:
         """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
@@ -218,7 +257,8 @@ class Monitor:
 
     def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,
                       sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
-        """Filter update and prediction of one measurement (no alert state)."""
+        """Filter update and prediction of one measurement (alert fields None, but where the fused tick
+        filled them: ``reach_tick`` runs the alert step, see :meth:`_fused_arguments`)."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
         base = dict(index=index, t=float(t), **self._base)
@@ -229,14 +269,24 @@ class Monitor:
             return TickResult(status=Status.SKIPPED, reason=implausible, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
-        if self._ct:                      # the CT conversions (state x, vx, y, vy), without broadcasting
+        if self._fused is not None:       # the CT conversions into the fused tick's (1, 4) arrays
+            state, noise = self._st, self._sg
+            state[0] = (x, vx, y, vy)
+            noise[0] = (sp, sv, sp, sv)
+        elif self._ct:                    # the CT conversions (state x, vx, y, vy), without broadcasting
             state = np.array((x, vx, y, vy), dtype=float)
             noise = np.array((sp, sv, sp, sv), dtype=float)
         else:
             state = model.state_from_track(x, y, vx, vy)
             noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy)
                                            else 1.0)
-        if self._plain:                   # the batch of one directly (no per-measurement record)
+        if self._fused is not None:       # the batch of one with its work arrays kept (update_one)
+            batch = self.filter.batch
+            code, dt, min_chi2 = batch.update_one(base["t"], state, noise)
+            status = _STATUS_OF_CODE[code]
+            filter_reason = "" if code == EV_UPDATED else event_reason(code, dt, min_chi2, batch.config)
+            weights = batch.posterior[0].copy()
+        elif self._plain:                 # the batch of one directly (no per-measurement record)
             status, filter_reason, weights = self._filter_batch(float(t), state, noise)
         else:
             update = self.filter.update(float(t), state, noise)
@@ -248,6 +298,8 @@ class Monitor:
         points = self.filter.grid.points
         mode = tuple(points[int(weights.argmax())].tolist())
         mean = tuple((weights @ points).tolist())
+        if self._fused is not None:
+            return self._fused_predict(base, status, filter_reason, state, weights, mode, mean, sp, sv)
         if self._batch:
             return self._predict_batch(base, status, filter_reason, state, weights, mode, mean, sp, sv)
         try:
@@ -269,6 +321,29 @@ class Monitor:
         self._at_steps, self._at_batch = prediction.at_horizon, False
         return self._result(base, status, filter_reason, prediction.detail, at, prediction.within_horizon[self._rows],
                             prediction.within_horizon, mode, mean, label, weights)
+
+    def _fused_predict(self, base, status, filter_reason, state, weights, mode, mean, sp, sv) -> TickResult:
+        """Lookup, bounds and alert step of the fused tick (:func:`~premonitor.monitor.tick.reach_tick`); a tick
+        it does not settle is answered by :meth:`_predict_batch` (and then ``_with_alerts``)."""
+        head, middle, tail = self._fused
+        self._sp1[0], self._sv1[0] = sp, sv
+        self._t_alert[0] = base["t"]
+        # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views of the (1, 4) state
+        heading, speed = np.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
+        code, at_all, within_steps, at, within, alarm, alarm_within, level, raw, ttv = reach_tick(
+            *head, state, heading, speed, self._sp1, self._sv1, *middle, self.filter.batch.posterior, *tail)
+        if code == NOT_SETTLED:           # a speed outside the table, a bad sigma...: the batch way
+            return self._predict_batch(base, status, filter_reason, state[0], weights, mode, mean, sp, sv)
+        name = self.predictor.name
+        if code != SETTLED:               # non-finite bounds (as _predict_batch: UNKNOWN, alerts not advanced)
+            return TickResult(status=Status.UNKNOWN, reason="non-finite prediction", probability=None,
+                              probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
+                              input_mean=mean, predictor=f"{name}:unknown", posterior=weights, **base)
+        self._at_steps, self._at_batch = at_all, True
+        result = _tick_result(base["index"], base["t"], status, filter_reason, base["horizons"], base["obstacles"],
+                              at, within, alarm, alarm_within, mode, mean, name, weights, within_steps)
+        result.__dict__.update(alert=level, alert_raw=raw, time_to_violation=ttv)
+        return result
 
     def _filter_batch(self, t: float, state: np.ndarray, noise: np.ndarray):
         """:meth:`GridBayesFilter.update` of the plain filter, without its record: ``(status, reason, posterior)``."""

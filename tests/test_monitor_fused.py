@@ -1,0 +1,147 @@
+"""The fused reach tick (:mod:`premonitor.monitor.tick`) gives the batch-of-one composition's records bit for bit."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
+from premonitor.geometry.obstacles import ObstacleSet, square
+from premonitor.models import CoordinatedTurn
+from premonitor.monitor import Monitor, MonitorConfig, Status
+from premonitor.monitor.alerts import AlertConfig
+from premonitor.monitor.base import TickResult
+from premonitor.table import TablePredictor, precompute, preset
+
+
+@pytest.fixture(scope="module")
+def table():
+    return precompute(preset("small-ct"), workers=1)                 # speeds 5-25 m/s
+
+
+@pytest.fixture(scope="module")
+def fixed_wing_table():
+    """Two pieces weighted by q (the manoeuvre piece holds the steady one), noise-aware (noise_k = 3)."""
+    from premonitor.table import TableSpec
+    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
+                     forward_kind="fixed-wing", noise_k=3.0,
+                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
+                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
+                              ("velocity_disturbance", 0.05)))
+    return precompute(spec, workers=1)
+
+
+def _pair(table, obstacles, alerts=AlertConfig(), **predictor_options):
+    """A monitor on the fused tick and one on the batch-of-one composition (``_fused`` None), same settings."""
+    def make():
+        predictor = TablePredictor(table, **predictor_options)
+        grid = InputGrid(table.grid_points)
+        return Monitor(GridBayesFilter(CoordinatedTurn(), grid, FilterConfig()), predictor, obstacles,
+                       MonitorConfig(alerts=alerts))
+    fused, reference = make(), make()
+    assert fused._fused is not None
+    reference._fused = None
+    return fused, reference
+
+
+def _ticks(seed, n=160, speeds=(8.0, 22.0)):
+    """One vehicle's measurements, randomized, with every kind of bad tick mixed in."""
+    rng = np.random.default_rng(seed)
+    model = CoordinatedTurn()
+    speed, heading = rng.uniform(*speeds), rng.uniform(-np.pi, np.pi)
+    state = np.array([[rng.uniform(-50, 50), speed * np.cos(heading), rng.uniform(-50, 50), speed * np.sin(heading)]])
+    t, omega, out = 0.0, rng.uniform(-0.4, 0.4), []
+    for i in range(n):
+        if rng.random() < 0.1:
+            omega = rng.uniform(-0.5, 0.5)
+        t += 0.4
+        z = (state[0] + rng.normal(size=4) * [0.5, 0.2, 0.5, 0.2]).tolist()
+        row = dict(t=t, x=z[0], y=z[2], vx=z[1], vy=z[3], sp=None, sv=None)
+        kind = rng.integers(0, 24)
+        if kind == 0:
+            row[rng.choice(["x", "y", "vx", "vy"])] = np.nan          # NaN measurement
+        elif kind == 1:
+            row["vy"] = np.inf                                          # infinite velocity
+        elif kind == 2:
+            row["t"] = np.nan                                           # NaN time
+        elif kind == 3:
+            row["t"] = t - 0.4                                          # repeated timestamp
+        elif kind == 4:
+            row["t"] = t - 1.2                                          # earlier timestamp
+        elif kind == 5:
+            t += 3.0                                                    # a gap > max_gap: reset
+            row["t"] = t
+        elif kind == 6:
+            row["x"] += 150.0                                           # a jump no turn rate explains
+        elif kind == 7:
+            row["sp"], row["sv"] = -1.0, 0.5                            # invalid noise
+        elif kind == 8:
+            row["sv"] = np.nan
+        elif kind == 9:
+            row["x"] = 1e9                                              # non-physical position
+        elif kind == 10:
+            row["vx"], row["vy"] = z[1] * 1.8, z[3] * 1.8               # a speed outside the table
+        elif kind == 12:
+            row["vx"], row["vy"] = 150.0 * np.cos(heading), 150.0 * np.sin(heading)   # beyond any online sets
+        elif kind == 11:
+            row["sp"], row["sv"] = 2.0, 0.3                             # other (valid) sigmas
+        out.append(row)
+        state = model.step(state, np.array([[omega]]), 0.4)
+    return out
+
+
+def _assert_same(a: TickResult, b: TickResult):
+    for f in dataclasses.fields(TickResult):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(y, np.ndarray) or isinstance(x, np.ndarray):
+            assert isinstance(x, np.ndarray) and isinstance(y, np.ndarray), f.name
+            assert x.dtype == y.dtype and x.shape == y.shape, f.name
+            np.testing.assert_array_equal(x, y, err_msg=f.name)          # bit for bit (NaN where NaN)
+        elif isinstance(x, tuple) and isinstance(y, tuple):
+            assert len(x) == len(y) and all(map(_same, x, y)), (f.name, x, y)
+        else:
+            assert _same(x, y), (f.name, x, y)
+
+
+def _same(u, v) -> bool:
+    """Equal, or both NaN (of the same type)."""
+    return type(u) is type(v) and (u == v or (isinstance(u, float) and u != u and v != v))
+
+
+@pytest.mark.parametrize("case", ["plain", "at-question", "noise-aware", "no-fallback", "fixed-wing"])
+def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table, case):
+    """Every field of every record, the filter's posterior included, and the kernel counters: bit for bit."""
+    rng = np.random.default_rng(7)
+    # ten obstacles about the track, and one holding every set (so NaN weights give NaN bounds)
+    obstacles = ObstacleSet(tuple(square(*rng.uniform(-120, 120, 2), rng.uniform(5, 30), f"o{i}") for i in range(10))
+                            + (square(0.0, 0.0, 5000.0, "everywhere"),))
+    options = {"plain": {}, "at-question": {}, "noise-aware": {"noise_k": 2.0}, "no-fallback": {"online_fallback": False},
+               "fixed-wing": {"online_fallback": False}}        # noise_k 3, q = 0.1 from the spec
+    if case == "fixed-wing":
+        table = fixed_wing_table
+    alerts = AlertConfig(question="at") if case == "at-question" else AlertConfig(raise_m=1, raise_n=2, hold_s=0.8)
+    seen, levels, fractional, unknown = set(), set(), 0, set()
+    for seed in range(3):
+        fused, reference = _pair(table, obstacles, alerts, **options[case])
+        if case == "fixed-wing":
+            assert fused.predictor._q_max > 0 and fused.predictor.noise_k > 0
+        for i, row in enumerate(_ticks(seed, speeds=(13.0, 17.0) if case == "fixed-wing" else (8.0, 22.0))):
+            if i == 120:           # a corrupted filter state: non-finite weights must read UNKNOWN, never SAFE
+                fused.filter.batch.prior[:] = np.nan
+                reference.filter.batch.prior[:] = np.nan
+            args = (row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+            a, b = fused.update(*args), reference.update(*args)
+            _assert_same(a, b)
+            seen.add((a.status, a.predictor.split(":")[-1]))
+            if a.status is Status.UNKNOWN:
+                unknown.add("speed" if a.reason.startswith("speed") else a.reason)
+            if a.alert is not None:
+                levels |= set(a.alert.tolist())
+            if a.probability is not None:
+                fractional += int(np.sum((a.probability > 0) & (a.probability < 1)))
+        np.testing.assert_array_equal(fused.predictor.counters, reference.predictor.counters)
+    statuses = {s for s, _ in seen}
+    assert statuses == set(Status), seen
+    assert {"non-finite prediction", "speed"} <= unknown, unknown   # NaN bounds; a speed beyond the table
+    assert any(label == "online_fallback" for _, label in seen) == options[case].get("online_fallback", True), seen
+    assert fractional > 20 and len(levels) > 1, (fractional, levels)
