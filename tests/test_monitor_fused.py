@@ -91,6 +91,7 @@ def _ticks(seed, n=160, speeds=(8.0, 22.0)):
 
 
 def _assert_same(a: TickResult, b: TickResult):
+    assert list(vars(a)) == list(vars(b)) == [f.name for f in dataclasses.fields(TickResult)]   # fields in order
     for f in dataclasses.fields(TickResult):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if isinstance(y, np.ndarray) or isinstance(x, np.ndarray):

@@ -38,16 +38,18 @@ _new = object.__new__
 
 
 def _tick_result(index, t, status, reason, horizons, obstacles, probability, probability_within, alarm, alarm_within,
-                 input_mode, input_mean, predictor, posterior, within_steps) -> TickResult:
-    """``TickResult(...)`` of a predicted tick (alert fields None, filled by ``_with_alerts``), its fields set in
-    their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field, every tick).
+                 input_mode, input_mean, predictor, posterior, within_steps, alert=None, alert_raw=None,
+                 time_to_violation=None) -> TickResult:
+    """``TickResult(...)`` of a predicted tick (alert fields None unless given, then ``_with_alerts`` fills them),
+    its fields set in their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per
+    field, every tick).
     TickResult has no ``__post_init__``; ``test_monitor`` checks the record equals one built by ``__init__``."""
     result = _new(TickResult)
     result.__dict__.update(index=index, t=t, status=status, reason=reason, horizons=horizons, obstacles=obstacles,
                            probability=probability, probability_within=probability_within, alarm=alarm,
                            alarm_within=alarm_within, input_mode=input_mode, input_mean=input_mean,
-                           predictor=predictor, posterior=posterior, alert=None, alert_raw=None,
-                           time_to_violation=None, within_steps=within_steps)
+                           predictor=predictor, posterior=posterior, alert=alert, alert_raw=alert_raw,
+                           time_to_violation=time_to_violation, within_steps=within_steps)
     return result
 
 
@@ -218,9 +220,7 @@ class Monitor:
         middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
                   pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
                   float(pred.max_online_speed))
-        tail = (np.array(self._batch_at, dtype=np.int64), int(self._all_steps[-1]), pred.counters, np.zeros((6, 1)),
-                np.zeros((2, 1), dtype=np.int64), np.empty(1, dtype=np.int8), np.zeros(1, dtype=np.int64),
-                np.zeros((1, 4)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), alert_within,
+        tail = (np.array(self._batch_at, dtype=np.int64), int(self._all_steps[-1]), pred.counters, alert_within,
                 self._alert_steps if alert_within else self._batch_alert, float(self.config.threshold), float(pred.h),
                 self._alerts._history, self._alerts._slot, self._alerts._last, self._alerts.level, self._t_alert,
                 alerts.raise_m, float(alerts.hold_s), alerts.escalate, self._batch_rows,
@@ -330,8 +330,12 @@ class Monitor:
         self._t_alert[0] = base["t"]
         # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views of the (1, 4) state
         heading, speed = np.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
-        code, at_all, within_steps, at, within, alarm, alarm_within, level, raw, ttv = reach_tick(
-            *head, state, heading, speed, self._sp1, self._sv1, *middle, self.filter.batch.posterior, *tail)
+        n_h, n_o = len(self.steps), len(self.obstacles)
+        values = np.empty((2 * n_h + self._all_steps[-1] + 1, n_o))   # the record's arrays, side by side
+        flags = np.empty((2 * n_h, n_o), dtype=np.bool_)
+        levels = np.empty((2, n_o), dtype=np.int8)
+        code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, self.filter.batch.posterior,
+                          *tail, values, flags, levels)
         if code == NOT_SETTLED:           # a speed outside the table, a bad sigma...: the batch way
             return self._predict_batch(base, status, filter_reason, state[0], weights, mode, mean, sp, sv)
         name = self.predictor.name
@@ -339,11 +343,9 @@ class Monitor:
             return TickResult(status=Status.UNKNOWN, reason="non-finite prediction", probability=None,
                               probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
                               input_mean=mean, predictor=f"{name}:unknown", posterior=weights, **base)
-        self._at_steps, self._at_batch = at_all, True
-        result = _tick_result(base["index"], base["t"], status, filter_reason, base["horizons"], base["obstacles"],
-                              at, within, alarm, alarm_within, mode, mean, name, weights, within_steps)
-        result.__dict__.update(alert=level, alert_raw=raw, time_to_violation=ttv)
-        return result
+        return _tick_result(base["index"], base["t"], status, filter_reason, base["horizons"], base["obstacles"],
+                            values[:n_h], values[n_h:2 * n_h], flags[:n_h], flags[n_h:], mode, mean, name, weights,
+                            values[2 * n_h:-1], levels[0], levels[1], values[-1])
 
     def _filter_batch(self, t: float, state: np.ndarray, noise: np.ndarray):
         """:meth:`GridBayesFilter.update` of the plain filter, without its record: ``(status, reason, posterior)``."""

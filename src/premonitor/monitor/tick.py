@@ -45,44 +45,41 @@ SETTLED, NOT_SETTLED, NONFINITE = 0, 1, 2
 def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
                polygon_dirs, k_count, p_count, additive, nested, world, piece_coef, mode_weighted,
                state, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback,
-               max_online, weights, at_steps, n_within, counters, scratch, cells, status, why, numbers, row, origin,
-               alert_within, level_steps, threshold, h, history, slot, last, level, t, raise_m, hold, escalate,
-               at_rows, within_rows):
+               max_online, weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h, history, slot, last, level, t, raise_m, hold, escalate,
+               at_rows, within_rows, values, flags, levels):
     """One vehicle's lookup, bounds and alert step (see the module docstring).
 
     The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``batch_bounds``;
     ``piece_coef`` its ``(K, G)`` piece coefficients and ``mode_weighted`` ``q > 0``; ``state (1, 4)``,
     ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them; ``weights (1, K)``
-    its posterior; ``at_steps``/``n_within`` the questions; ``scratch (6, 1)``, ``cells (2, 1)``, ``status``,
-    ``why``, ``numbers (1, 4)``, ``origin (1, 2)`` work arrays, ``row`` ``[0]``.  The alert arguments are
+    its posterior; ``at_steps``/``n_within`` the questions.  The alert arguments are
     :meth:`AlertTracker.step`'s (``alert_within``: the raw level reads the within-horizon bounds, else the
     at-horizon ones at ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
 
-    Returns ``(code, at (Ha, O), within (N, O), probability (H, O), probability_within (H, O), alarm,
-    alarm_within, level (O,), raw (O,), time_to_violation (O,))``; the arrays are fresh (the record keeps
-    them) and meaningful for :data:`SETTLED` only (``at``/``within`` for :data:`NONFINITE` too).
+    ``values (2H + N + 1, O)``, ``flags (2H, O)`` bool and ``levels (2, O)`` int8 receive the record's arrays:
+    the at- and within-horizon probabilities of the ``H`` horizons, the within bounds of the ``N`` steps and
+    the time to violation; the alarms of both questions; the reported and raw alert levels.  Returns the code
+    (the outputs are written for :data:`SETTLED` only).
     """
     n_o = world.shape[0]
-    # predict_batch's per-call arrays, as it makes them for one row
-    status[0] = P_IDLE
-    scratch[:] = 0.0
-    cells[:] = 0
-    why[0] = 0
-    numbers[:] = 0.0
+    # predict_batch's per-call arrays, as it makes them for one row (the origin: CoordinatedTurn.pose's)
+    row = np.zeros(1, dtype=np.int64)
+    status = np.full(1, P_IDLE, dtype=np.int8)
+    scratch = np.zeros((6, 1))                 # x0, y0, cos, sin, grow, sine
+    cells = np.zeros((2, 1), dtype=np.int64)
+    why = np.zeros(1, dtype=np.int64)
+    numbers = np.zeros((1, 4))
+    origin = np.empty((1, 2))
     origin[0, 0], origin[0, 1] = state[0, 0], state[0, 2]
     at = np.empty((1, at_steps.shape[0], n_o))
     at.fill(np.nan)
-    within = np.empty((1, n_within, n_o))
-    within.fill(np.nan)
     n_h = at_rows.shape[0]
-    empty_h = np.empty((0, n_o))
-    empty_b = np.empty((0, n_o), dtype=np.bool_)
-    empty_o = np.empty(0, dtype=np.int8)
+    within = values[2 * n_h:2 * n_h + n_within].reshape((1, n_within, n_o))     # the record's within_steps
+    within.fill(np.nan)
     if _prepare(row, state, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell,
                 online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
                 cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
-        return (NOT_SETTLED, at[0], within[0], empty_h, empty_h, empty_b, empty_b, empty_o, empty_o,
-                np.empty(0))
+        return NOT_SETTLED
     k = weights.shape[1]
     g = piece_coef.shape[1] if mode_weighted else 1
     piece_weights = np.empty((1, k, g))
@@ -98,26 +95,23 @@ def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, usc
                  within, counters)
     for x in at.ravel():
         if not np.isfinite(x):
-            return (NONFINITE, at[0], within[0], empty_h, empty_h, empty_b, empty_b, empty_o, empty_o, np.empty(0))
+            return NONFINITE
     for x in within.ravel():
         if not np.isfinite(x):
-            return (NONFINITE, at[0], within[0], empty_h, empty_h, empty_b, empty_b, empty_o, empty_o, np.empty(0))
-    raw = np.zeros((1, n_o), dtype=np.int8)
-    ttv = np.empty((1, n_o))
+            return NONFINITE
+    raw = levels[1:2]
+    raw[:] = 0
+    ttv = values[2 * n_h + n_within:2 * n_h + n_within + 1]
     predicted = np.ones(1, dtype=np.bool_)
     _alert_step(within if alert_within else at, level_steps, threshold, within, ttv, h, history, slot, last, level, t,
                 predicted, raw, raise_m, hold, escalate)
-    probability = np.empty((n_h, n_o))
-    probability_within = np.empty((n_h, n_o))
-    alarm = np.empty((n_h, n_o), dtype=np.bool_)
-    alarm_within = np.empty((n_h, n_o), dtype=np.bool_)
+    levels[0] = level[0]
     for i in range(n_h):
         for o in range(n_o):
             a = at[0, at_rows[i], o]
             w = within[0, within_rows[i], o]
-            probability[i, o] = a
-            probability_within[i, o] = w
-            alarm[i, o] = a >= threshold
-            alarm_within[i, o] = w >= threshold
-    return (SETTLED, at[0], within[0], probability, probability_within, alarm, alarm_within, level[0].copy(), raw[0],
-            ttv[0])
+            values[i, o] = a
+            values[n_h + i, o] = w
+            flags[i, o] = a >= threshold
+            flags[n_h + i, o] = w >= threshold
+    return SETTLED
