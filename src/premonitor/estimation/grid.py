@@ -620,7 +620,8 @@ class BatchGridFilter:
         # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
         terms = np.exp(shifted) if b is None else np.exp(shifted, out=b.terms)
         ok = _normalise(log_post, np.log1p(_sum(terms, axis=-1) / count), np.log(count), a_max)
-        if not _all(ok):      # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
+        # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
+        if not (_all(ok) if b is None else ok[0]):
             bad = np.flatnonzero(~ok)
             log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
             log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)

@@ -214,6 +214,7 @@ class Monitor:
         alert_within = alerts.question == "within"
         self._st = np.empty((1, 4))                # the measured state and its standard deviations
         self._sg = np.empty((1, 4))
+        self._st_row, self._sg_row = self._st[0], self._sg[0]
         self._sp1, self._sv1 = np.empty(1), np.empty(1)
         world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
         head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world, pred._piece_coef, q > 0)
@@ -270,9 +271,9 @@ class Monitor:
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
         if self._fused is not None:       # the CT conversions into the fused tick's (1, 4) arrays
-            state, noise = self._st, self._sg
-            state[0] = (x, vx, y, vy)
-            noise[0] = (sp, sv, sp, sv)
+            state, noise, z, zs = self._st, self._sg, self._st_row, self._sg_row
+            z[0] = x; z[1] = vx; z[2] = y; z[3] = vy                      # noqa: E702 (item by item: cheaper)
+            zs[0] = sp; zs[1] = sv; zs[2] = sp; zs[3] = sv                # noqa: E702
         elif self._ct:                    # the CT conversions (state x, vx, y, vy), without broadcasting
             state = np.array((x, vx, y, vy), dtype=float)
             noise = np.array((sp, sv, sp, sv), dtype=float)
