@@ -12,6 +12,9 @@ predictor (the reach table) is asked through ``predict_batch`` with one row
 (at-horizon question at the horizon steps, within-horizon question at every
 step), and the alert logic is :mod:`premonitor.monitor.alerts` over ``(1, O)``;
 :class:`~premonitor.fleet.FleetMonitor` runs the same code for V vehicles.
+With the plain CT filter on a reach table that composition runs as the fused tick
+(:meth:`Monitor._fused_arguments`): the filter's ``update_one``, then one compiled
+call of the lookup, bounds and alert kernels (:mod:`premonitor.monitor.tick`).
 """
 
 from __future__ import annotations
