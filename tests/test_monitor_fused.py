@@ -146,3 +146,30 @@ def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table,
     assert {"non-finite prediction", "speed"} <= unknown, unknown   # NaN bounds; a speed beyond the table
     assert any(label == "online_fallback" for _, label in seen) == options[case].get("online_fallback", True), seen
     assert fractional > 20 and len(levels) > 1, (fractional, levels)
+
+
+@pytest.mark.parametrize("epsilon,zero_base", [(0.3, False), (0.0, True)])
+def test_update_one_is_update_bit_for_bit(epsilon, zero_base):
+    """The filter's batch of one with kept work arrays: events, numbers, posterior, prior and anchor as update's."""
+    from premonitor.estimation.grid import EV_MISMATCH, EV_NONFINITE, EV_NOT_LATER, EV_UPDATED, BatchGridFilter
+    base = np.linspace(1.0, 2.0, 21)
+    if zero_base:
+        base[::4] = 0.0                               # log(0) on the prior: the errstate branch
+    grid = InputGrid(np.linspace(-0.6, 0.6, 21)[:, None], base)
+    one, ref = (BatchGridFilter(CoordinatedTurn(), grid, FilterConfig(epsilon=epsilon)) for _ in range(2))
+    events = set()
+    for i, row in enumerate(_ticks(5, n=200)):
+        if i == 150:                                  # a corrupted prior: the normaliser is not finite
+            one.prior[:] = np.nan
+            ref.prior[:] = np.nan
+        state = np.array([[row["x"], row["vx"], row["y"], row["vy"]]])
+        sp, sv = (1.0 if row["sp"] is None else row["sp"]), (0.5 if row["sv"] is None else row["sv"])
+        sigma = np.array([[sp, sv, sp, sv]])
+        code, dt, min_chi2 = one.update_one(row["t"], state, sigma)
+        out = ref.update(np.array([row["t"]]), state, sigma)
+        assert code == int(out.event[0])
+        assert _same(dt, float(out.dt[0])) and _same(min_chi2, float(out.min_chi2[0]))
+        for name in ("posterior", "prior", "anchor_t", "anchor_state", "has_anchor"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(ref, name), err_msg=name)
+        events.add(code)
+    assert {EV_UPDATED, EV_MISMATCH, EV_NONFINITE, EV_NOT_LATER} <= events, events
