@@ -109,6 +109,7 @@ def _same(u, v) -> bool:
     return type(u) is type(v) and (u == v or (isinstance(u, float) and u != u and v != v))
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")     # the corrupted prior's NaN arithmetic
 @pytest.mark.parametrize("case", ["plain", "at-question", "noise-aware", "no-fallback", "fixed-wing"])
 def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table, case):
     """Every field of every record, the filter's posterior included, and the kernel counters: bit for bit."""
@@ -148,6 +149,7 @@ def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table,
     assert fractional > 20 and len(levels) > 1, (fractional, levels)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 @pytest.mark.parametrize("epsilon,zero_base", [(0.3, False), (0.0, True)])
 def test_update_one_is_update_bit_for_bit(epsilon, zero_base):
     """The filter's batch of one with kept work arrays: events, numbers, posterior, prior and anchor as update's."""
