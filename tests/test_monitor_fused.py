@@ -117,7 +117,8 @@ def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table,
     # ten obstacles about the track, and one holding every set (so NaN weights give NaN bounds)
     obstacles = ObstacleSet(tuple(square(*rng.uniform(-120, 120, 2), rng.uniform(5, 30), f"o{i}") for i in range(10))
                             + (square(0.0, 0.0, 5000.0, "everywhere"),))
-    options = {"plain": {}, "at-question": {}, "noise-aware": {"noise_k": 2.0}, "no-fallback": {"online_fallback": False},
+    options = {"plain": {}, "at-question": {}, "noise-aware": {"noise_k": 2.0},
+               "no-fallback": {"online_fallback": False},
                "fixed-wing": {"online_fallback": False}}        # noise_k 3, q = 0.1 from the spec
     if case == "fixed-wing":
         table = fixed_wing_table

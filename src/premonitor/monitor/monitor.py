@@ -220,7 +220,7 @@ class Monitor:
         self._st_row, self._sg_row = self._st[0], self._sg[0]
         self._sp1, self._sv1 = np.empty(1), np.empty(1)
         world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
-        head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world, pred._piece_coef, q > 0)
+        head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world)
         middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
                   pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
                   float(pred.max_online_speed))
@@ -338,8 +338,9 @@ class Monitor:
         values = np.empty((2 * n_h + self._all_steps[-1] + 1, n_o))   # the record's arrays, side by side
         flags = np.empty((2 * n_h, n_o), dtype=np.bool_)
         levels = np.empty((2, n_o), dtype=np.int8)
-        code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, self.filter.batch.posterior,
-                          *tail, values, flags, levels)
+        piece_weights = self.predictor._piece_weights(self.filter.batch.posterior)    # predict_batch's own
+        code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, piece_weights, *tail, values,
+                          flags, levels)
         if code == NOT_SETTLED:           # a speed outside the table, a bad sigma...: the batch way
             return self._predict_batch(base, status, filter_reason, state[0], weights, mode, mean, sp, sv)
         name = self.predictor.name

@@ -3,15 +3,16 @@
 :class:`~premonitor.monitor.Monitor` on a :class:`~premonitor.table.TablePredictor`
 answers each tick as a batch of one.  Asked through
 :meth:`~premonitor.table.TablePredictor.predict_batch` and
-:meth:`~premonitor.monitor.alerts.AlertTracker.step`, that is five compiled calls
-with some ninety arguments and a few dozen small numpy calls around them, most of
-the tick's time on the bundled flight.  :func:`reach_tick` is those same compiled
-functions called one after the other from one compiled function:
+:meth:`~premonitor.monitor.alerts.AlertTracker.step`, that is three compiled calls
+with 77 arguments and a few dozen small numpy calls and allocations around them,
+much of the tick's time on the bundled flight.  :func:`reach_tick` is those same
+compiled functions called one after the other from one compiled function:
 
 1. :func:`premonitor.table.predictor._prepare` (body frame, speed cells, obstacle
    growth, or why not);
 2. :func:`premonitor.table.kernels.batch_bounds` (the one lookup and intersection
-   kernel, which the fleet calls for V vehicles);
+   kernel, which the fleet calls for V vehicles), on the piece weights of
+   ``TablePredictor._piece_weights``;
 3. the finiteness check of the bounds, then
    :func:`premonitor.monitor.alerts._alert_step` (raw levels, time to violation,
    persistence and hold, which the fleet calls for V vehicles);
@@ -19,10 +20,11 @@ functions called one after the other from one compiled function:
 
 Nothing is computed differently: the same kernels on the same values in the same
 order, so the records are bit for bit those of the batch-of-one composition
-(``tests/test_monitor.py`` compares them on randomized ticks).  A tick the fused
-call does not settle (a speed outside the table, online fallback, a non-finite
-state or bound) is handed back (code :data:`NOT_SETTLED` or :data:`NONFINITE`) and the
-monitor answers it the batch way.
+(``tests/test_monitor_fused.py`` compares them on randomized ticks).  A tick that
+``_prepare`` does not settle (a speed outside the table: online fallback or UNKNOWN;
+a bad standard deviation) comes back as :data:`NOT_SETTLED` with nothing done, and
+the monitor asks ``predict_batch``; non-finite bounds come back as :data:`NONFINITE`
+(alert step not run), an UNKNOWN tick.
 """
 
 from __future__ import annotations
@@ -43,18 +45,18 @@ SETTLED, NOT_SETTLED, NONFINITE = 0, 1, 2
 
 @njit(cache=True, nogil=True)
 def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-               polygon_dirs, k_count, p_count, additive, nested, world, piece_coef, mode_weighted,
-               state, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback,
-               max_online, weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h, history, slot, last, level, t, raise_m, hold, escalate,
-               at_rows, within_rows, values, flags, levels):
+               polygon_dirs, k_count, p_count, additive, nested, world, state, heading, speed, sp, sv, noisy, k_noise,
+               box, verr, speed_edges, speed_cell, online_fallback, max_online, piece_weights, at_steps, n_within,
+               counters, alert_within, level_steps, threshold, h, history, slot, last, level, t, raise_m, hold,
+               escalate, at_rows, within_rows, values, flags, levels):
     """One vehicle's lookup, bounds and alert step (see the module docstring).
 
     The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``batch_bounds``;
-    ``piece_coef`` its ``(K, G)`` piece coefficients and ``mode_weighted`` ``q > 0``; ``state (1, 4)``,
-    ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them; ``weights (1, K)``
-    its posterior; ``at_steps``/``n_within`` the questions.  The alert arguments are
-    :meth:`AlertTracker.step`'s (``alert_within``: the raw level reads the within-horizon bounds, else the
-    at-horizon ones at ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
+    ``state (1, 4)``, ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them;
+    ``piece_weights (1, K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
+    ``at_steps``/``n_within`` the questions.  The alert arguments are :meth:`AlertTracker.step`'s
+    (``alert_within``: the raw level reads the within-horizon bounds, else the at-horizon ones at
+    ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
 
     ``values (2H + N + 1, O)``, ``flags (2H, O)`` bool and ``levels (2, O)`` int8 receive the record's arrays:
     the at- and within-horizon probabilities of the ``H`` horizons, the within bounds of the ``N`` steps and
@@ -80,15 +82,6 @@ def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, usc
                 online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
                 cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
         return NOT_SETTLED
-    k = weights.shape[1]
-    g = piece_coef.shape[1] if mode_weighted else 1
-    piece_weights = np.empty((1, k, g))
-    for j in range(k):
-        if mode_weighted:
-            for c in range(g):
-                piece_weights[0, j, c] = weights[0, j] * piece_coef[j, c]
-        else:
-            piece_weights[0, j, 0] = weights[0, j]
     batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
                  polygon_dirs, k_count, p_count, additive, nested, world, row, cells[0], cells[1], scratch[0],
                  scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], piece_weights, at_steps, n_within, at,
