@@ -143,6 +143,7 @@ def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table,
             if a.probability is not None:
                 fractional += int(np.sum((a.probability > 0) & (a.probability < 1)))
         np.testing.assert_array_equal(fused.predictor.counters, reference.predictor.counters)
+        assert fused._fused is not None                  # still the fused tick (it never fell back)
     statuses = {s for s, _ in seen}
     assert statuses == set(Status), seen
     assert {"non-finite prediction", "speed"} <= unknown, unknown   # NaN bounds; a speed beyond the table
@@ -176,3 +177,25 @@ def test_update_one_is_update_bit_for_bit(epsilon, zero_base):
             np.testing.assert_array_equal(getattr(one, name), getattr(ref, name), err_msg=name)
         events.add(code)
     assert {EV_UPDATED, EV_MISMATCH, EV_NONFINITE, EV_NOT_LATER} <= events, events
+
+
+def test_a_fused_tick_that_does_not_fit_the_kernels_falls_back_loudly(table, monkeypatch):
+    """A kernel whose arguments changed under the fused tick (refused at dispatch): a warning, then the batch way,
+    the same records."""
+    import premonitor.monitor.monitor as monitor_module
+    obstacles = ObstacleSet((square(30.0, 0.0, 20.0, "a"), square(-40.0, 10.0, 10.0, "b")))
+    fused, reference = _pair(table, obstacles)
+    ticks = _ticks(1, n=30)
+    for row in ticks[:10]:
+        args = (row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+        _assert_same(fused.update(*args), reference.update(*args))
+    assert fused._fused is not None
+
+    def changed(*args):
+        raise TypeError("missing a required argument: 'new'")
+    monkeypatch.setattr(monitor_module, "reach_tick", changed)
+    with pytest.warns(RuntimeWarning, match="fused reach tick does not fit"):
+        for row in ticks[10:]:
+            args = (row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+            _assert_same(fused.update(*args), reference.update(*args))
+    assert fused._fused is None

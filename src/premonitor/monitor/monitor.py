@@ -20,10 +20,12 @@ call of the lookup, bounds and alert kernels (:mod:`premonitor.monitor.tick`).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaError
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
@@ -339,8 +341,14 @@ class Monitor:
         flags = np.empty((2 * n_h, n_o), dtype=np.bool_)
         levels = np.empty((2, n_o), dtype=np.int8)
         piece_weights = self.predictor._piece_weights(self.filter.batch.posterior)    # predict_batch's own
-        code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, piece_weights, *tail, values,
-                          flags, levels)
+        try:
+            code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, piece_weights, *tail,
+                              values, flags, levels)
+        except (TypeError, NumbaError) as exc:   # refused at dispatch (nothing ran): a kernel's arguments changed
+            warnings.warn(f"the fused reach tick does not fit the kernels ({type(exc).__name__}: {exc}); this "
+                          f"monitor answers the batch-of-one way from now on", RuntimeWarning, stacklevel=2)
+            self._fused = None
+            code = NOT_SETTLED
         if code == NOT_SETTLED:           # a speed outside the table, a bad sigma...: the batch way
             return self._predict_batch(base, status, filter_reason, state[0], weights, mode, mean, sp, sv)
         name = self.predictor.name
