@@ -199,3 +199,16 @@ def test_a_fused_tick_that_does_not_fit_the_kernels_falls_back_loudly(table, mon
             args = (row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
             _assert_same(fused.update(*args), reference.update(*args))
     assert fused._fused is None
+
+
+def test_reach_tick_cache_key_follows_the_sources_it_compiles_in(tmp_path, monkeypatch):
+    """numba checks only tick.py's time stamp before loading reach_tick's cached code; the fingerprint of the
+    kernels' sources is a closure constant of reach_tick (in numba's cache key), and an edit changes it."""
+    from pathlib import Path
+    import premonitor.monitor.tick as tick
+    before = tick._sources_fingerprint()
+    assert [c.cell_contents for c in tick.reach_tick.py_func.__closure__] == [before]
+    edited = tmp_path / "kernels.py"
+    edited.write_bytes(Path(tick._kernels_module.__file__).read_bytes() + b"\n# edited\n")
+    monkeypatch.setattr(tick._kernels_module, "__file__", str(edited))
+    assert tick._sources_fingerprint() != before

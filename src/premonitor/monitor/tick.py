@@ -29,9 +29,15 @@ the monitor asks ``predict_batch``; non-finite bounds come back as :data:`NONFIN
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from numba import njit
 
+import premonitor.monitor.alerts as _alerts_module
+import premonitor.prediction.base as _prediction_module
+import premonitor.table.kernels as _kernels_module
+import premonitor.table.predictor as _predictor_module
 from premonitor.monitor.alerts import _alert_step
 from premonitor.prediction.base import P_IDLE, P_OK
 from premonitor.table.kernels import batch_bounds
@@ -43,68 +49,96 @@ from premonitor.table.predictor import _prepare
 SETTLED, NOT_SETTLED, NONFINITE = 0, 1, 2
 
 
-@njit(cache=True, nogil=True)
-def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-               polygon_dirs, k_count, p_count, additive, nested, world, state, heading, speed, sp, sv, noisy, k_noise,
-               box, verr, speed_edges, speed_cell, online_fallback, max_online, piece_weights, at_steps, n_within,
-               counters, alert_within, level_steps, threshold, h, history, slot, last, level, t, raise_m, hold,
-               escalate, at_rows, within_rows, values, flags, levels):
-    """One vehicle's lookup, bounds and alert step (see the module docstring).
+def _sources_fingerprint() -> int:
+    """A hash of the sources of the modules whose compiled functions and constants :func:`reach_tick` uses.
 
-    The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``batch_bounds``;
-    ``state (1, 4)``, ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them;
-    ``piece_weights (1, K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
-    ``at_steps``/``n_within`` the questions.  The alert arguments are :meth:`AlertTracker.step`'s
-    (``alert_within``: the raw level reads the within-horizon bounds, else the at-horizon ones at
-    ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
-
-    ``values (2H + N + 1, O)``, ``flags (2H, O)`` bool and ``levels (2, O)`` int8 receive the record's arrays:
-    the at- and within-horizon probabilities of the ``H`` horizons, the within bounds of the ``N`` steps and
-    the time to violation; the alarms of both questions; the reported and raw alert levels.  Returns the code
-    (the outputs are written for :data:`SETTLED` only).
+    Numba compiles those functions into ``reach_tick`` and, with ``cache=True``, checks only this file's
+    time stamp before loading the cached machine code, so an edit of ``kernels.py`` (a merge, say) would
+    leave a stale ``batch_bounds`` inside it.  The fingerprint is a closure constant of ``reach_tick``, which
+    numba's cache key includes: other sources, another cache entry.
     """
-    n_o = world.shape[0]
-    # predict_batch's per-call arrays, as it makes them for one row (the origin: CoordinatedTurn.pose's)
-    row = np.zeros(1, dtype=np.int64)
-    status = np.full(1, P_IDLE, dtype=np.int8)
-    scratch = np.zeros((6, 1))                 # x0, y0, cos, sin, grow, sine
-    cells = np.zeros((2, 1), dtype=np.int64)
-    why = np.zeros(1, dtype=np.int64)
-    numbers = np.zeros((1, 4))
-    origin = np.empty((1, 2))
-    origin[0, 0], origin[0, 1] = state[0, 0], state[0, 2]
-    at = np.empty((1, at_steps.shape[0], n_o))
-    at.fill(np.nan)
-    n_h = at_rows.shape[0]
-    within = values[2 * n_h:2 * n_h + n_within].reshape((1, n_within, n_o))     # the record's within_steps
-    within.fill(np.nan)
-    if _prepare(row, state, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell,
-                online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
-        return NOT_SETTLED
-    batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                 polygon_dirs, k_count, p_count, additive, nested, world, row, cells[0], cells[1], scratch[0],
-                 scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], piece_weights, at_steps, n_within, at,
-                 within, counters)
-    for x in at.ravel():
-        if not np.isfinite(x):
-            return NONFINITE
-    for x in within.ravel():
-        if not np.isfinite(x):
-            return NONFINITE
-    raw = levels[1:2]
-    raw[:] = 0
-    ttv = values[2 * n_h + n_within:2 * n_h + n_within + 1]
-    predicted = np.ones(1, dtype=np.bool_)
-    _alert_step(within if alert_within else at, level_steps, threshold, within, ttv, h, history, slot, last, level, t,
-                predicted, raw, raise_m, hold, escalate)
-    levels[0] = level[0]
-    for i in range(n_h):
-        for o in range(n_o):
-            a = at[0, at_rows[i], o]
-            w = within[0, within_rows[i], o]
-            values[i, o] = a
-            values[n_h + i, o] = w
-            flags[i, o] = a >= threshold
-            flags[n_h + i, o] = w >= threshold
-    return SETTLED
+    digest = hashlib.sha256()
+    for module in (_kernels_module, _predictor_module, _alerts_module, _prediction_module):
+        try:
+            with open(module.__file__, "rb") as source:
+                digest.update(source.read())
+        except (OSError, TypeError):      # no readable source file: its name
+            digest.update(module.__name__.encode())
+    return int.from_bytes(digest.digest()[:7], "big")
+
+
+def _make_reach_tick(sources: int):
+    """:func:`reach_tick` with ``sources`` (:func:`_sources_fingerprint`) in its cache key."""
+
+    @njit(cache=True, nogil=True)
+    def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
+                   directions, polygon_dirs, k_count, p_count, additive, nested, world, state, heading, speed, sp,
+                   sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback, max_online,
+                   piece_weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h, history,
+                   slot, last, level, t, raise_m, hold, escalate, at_rows, within_rows, values, flags, levels):
+        """One vehicle's lookup, bounds and alert step (see the module docstring).
+
+        The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``batch_bounds``;
+        ``state (1, 4)``, ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them;
+        ``piece_weights (1, K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
+        ``at_steps``/``n_within`` the questions.  The alert arguments are :meth:`AlertTracker.step`'s
+        (``alert_within``: the raw level reads the within-horizon bounds, else the at-horizon ones at
+        ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
+
+        ``values (2H + N + 1, O)``, ``flags (2H, O)`` bool and ``levels (2, O)`` int8 receive the record's arrays:
+        the at- and within-horizon probabilities of the ``H`` horizons, the within bounds of the ``N`` steps and
+        the time to violation; the alarms of both questions; the reported and raw alert levels.  Returns the code
+        (the outputs are written for :data:`SETTLED` only).
+        """
+        if sources < 0:                        # never: ``sources`` only keys the cache (see _make_reach_tick)
+            return NOT_SETTLED
+        n_o = world.shape[0]
+        # predict_batch's per-call arrays, as it makes them for one row (the origin: CoordinatedTurn.pose's)
+        row = np.zeros(1, dtype=np.int64)
+        status = np.full(1, P_IDLE, dtype=np.int8)
+        scratch = np.zeros((6, 1))                 # x0, y0, cos, sin, grow, sine
+        cells = np.zeros((2, 1), dtype=np.int64)
+        why = np.zeros(1, dtype=np.int64)
+        numbers = np.zeros((1, 4))
+        origin = np.empty((1, 2))
+        origin[0, 0], origin[0, 1] = state[0, 0], state[0, 2]
+        at = np.empty((1, at_steps.shape[0], n_o))
+        at.fill(np.nan)
+        n_h = at_rows.shape[0]
+        within = values[2 * n_h:2 * n_h + n_within].reshape((1, n_within, n_o))     # the record's within_steps
+        within.fill(np.nan)
+        if _prepare(row, state, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell,
+                    online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
+                    cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
+            return NOT_SETTLED
+        batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                     polygon_dirs, k_count, p_count, additive, nested, world, row, cells[0], cells[1], scratch[0],
+                     scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], piece_weights, at_steps, n_within, at,
+                     within, counters)
+        for x in at.ravel():
+            if not np.isfinite(x):
+                return NONFINITE
+        for x in within.ravel():
+            if not np.isfinite(x):
+                return NONFINITE
+        raw = levels[1:2]
+        raw[:] = 0
+        ttv = values[2 * n_h + n_within:2 * n_h + n_within + 1]
+        predicted = np.ones(1, dtype=np.bool_)
+        _alert_step(within if alert_within else at, level_steps, threshold, within, ttv, h, history, slot, last,
+                    level, t, predicted, raw, raise_m, hold, escalate)
+        levels[0] = level[0]
+        for i in range(n_h):
+            for o in range(n_o):
+                a = at[0, at_rows[i], o]
+                w = within[0, within_rows[i], o]
+                values[i, o] = a
+                values[n_h + i, o] = w
+                flags[i, o] = a >= threshold
+                flags[n_h + i, o] = w >= threshold
+        return SETTLED
+
+    return reach_tick
+
+
+reach_tick = _make_reach_tick(_sources_fingerprint())
