@@ -12,21 +12,27 @@ predictor (the reach table) is asked through ``predict_batch`` with one row
 (at-horizon question at the horizon steps, within-horizon question at every
 step), and the alert logic is :mod:`premonitor.monitor.alerts` over ``(1, O)``;
 :class:`~premonitor.fleet.FleetMonitor` runs the same code for V vehicles.
+With the plain CT filter on a reach table that composition runs as the fused tick
+(:meth:`Monitor._fused_arguments`): the filter's ``update_one``, then one compiled
+call of the lookup, bounds and alert kernels (:mod:`premonitor.monitor.tick`).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaError
 
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker
 from premonitor.monitor.base import Status, TickResult
+from premonitor.monitor.tick import NOT_SETTLED, SETTLED, reach_tick
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
 
@@ -37,16 +43,18 @@ _new = object.__new__
 
 
 def _tick_result(index, t, status, reason, horizons, obstacles, probability, probability_within, alarm, alarm_within,
-                 input_mode, input_mean, predictor, posterior, within_steps) -> TickResult:
-    """``TickResult(...)`` of a predicted tick (alert fields None, filled by ``_with_alerts``), its fields set in
-    their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field, every tick).
+                 input_mode, input_mean, predictor, posterior, within_steps, alert=None, alert_raw=None,
+                 time_to_violation=None) -> TickResult:
+    """``TickResult(...)`` of a predicted tick (alert fields None unless given, then ``_with_alerts`` fills them),
+    its fields set in their order without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` per
+    field, every tick).
     TickResult has no ``__post_init__``; ``test_monitor`` checks the record equals one built by ``__init__``."""
     result = _new(TickResult)
     result.__dict__.update(index=index, t=t, status=status, reason=reason, horizons=horizons, obstacles=obstacles,
                            probability=probability, probability_within=probability_within, alarm=alarm,
                            alarm_within=alarm_within, input_mode=input_mode, input_mean=input_mean,
-                           predictor=predictor, posterior=posterior, alert=None, alert_raw=None,
-                           time_to_violation=None, within_steps=within_steps)
+                           predictor=predictor, posterior=posterior, alert=alert, alert_raw=alert_raw,
+                           time_to_violation=time_to_violation, within_steps=within_steps)
     return result
 
 
@@ -187,12 +195,49 @@ class Monitor:
         self._batch_rows = np.array([self._batch_at.index(n) for n in self.steps], dtype=np.int64)
         self._batch_alert = np.array([self._batch_at.index(int(n)) + 1 if n and int(n) in at_steps else 0
                                       for n in self._alert_steps], dtype=np.int64)     # used for "at" only
+        self._fused = self._fused_arguments()
+
+    def _fused_arguments(self):
+        """The fixed arguments of :func:`~premonitor.monitor.tick.reach_tick`, or None where this monitor is not
+        a plain CT filter on a :class:`~premonitor.table.TablePredictor` covering its horizons with obstacles
+        to test (those ticks go the batch-of-one way: ``_filter_batch``, ``_predict_batch``, ``_with_alerts``).
+
+        The fused tick is the batch-of-one composition in one compiled call: the filter's
+        :meth:`~premonitor.estimation.grid.BatchGridFilter.update_one`, then ``reach_tick`` (``_prepare``,
+        ``batch_bounds``, ``_alert_step``: the functions ``predict_batch`` and ``AlertTracker.step`` call).
+        """
+        from premonitor.models.ct import CoordinatedTurn
+        from premonitor.table.predictor import TablePredictor
+        pred = self.predictor
+        if not (self._batch and self._plain and self._ct and type(pred) is TablePredictor and len(self.obstacles)
+                and type(pred.forward_model.model).pose is CoordinatedTurn.pose
+                and max(self._batch_at[-1], self._all_steps[-1]) <= pred.steps):
+            return None
+        _, k, p = pred._shape
+        q = pred._q_max
+        alerts = self.config.alerts
+        alert_within = alerts.question == "within"
+        self._st = np.empty((1, 4))                # the measured state and its standard deviations
+        self._sg = np.empty((1, 4))
+        self._st_row, self._sg_row = self._st[0], self._sg[0]
+        self._sp1, self._sv1 = np.empty(1), np.empty(1)
+        world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
+        head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world)
+        middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
+                  pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
+                  float(pred.max_online_speed))
+        tail = (np.array(self._batch_at, dtype=np.int64), int(self._all_steps[-1]), pred.counters, alert_within,
+                self._alert_steps if alert_within else self._batch_alert, float(self.config.threshold), float(pred.h),
+                self._alerts._history, self._alerts._slot, self._alerts._last, self._alerts.level, self._t_alert,
+                alerts.raise_m, float(alerts.hold_s), alerts.escalate, self._batch_rows,
+                np.ascontiguousarray(self._rows, dtype=np.int64))
+        return head, middle, tail
 
     def update(self, t: float, x: float, y: float, vx: float, vy: float,
                sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
         """Process one ENU measurement and return the tick's result, alert levels included."""
         result = self._predict_tick(t, x, y, vx, vy, sigma_position, sigma_velocity)
-        return self._with_alerts(result)
+        return result if result.alert is not None else self._with_alerts(result)      # (the fused tick's are set)
 
     def _with_alerts(self, result: TickResult) -> TickResult:
         """``result`` with the alert fields of :mod:`premonitor.monitor.alerts` (a batch of one vehicle)."""
@@ -218,7 +263,8 @@ class Monitor:
 
     def _predict_tick(self, t: float, x: float, y: float, vx: float, vy: float,
                       sigma_position: float | None = None, sigma_velocity: float | None = None) -> TickResult:
-        """Filter update and prediction of one measurement (no alert state)."""
+        """Filter update and prediction of one measurement (alert fields None, but where the fused tick
+        filled them: ``reach_tick`` runs the alert step, see :meth:`_fused_arguments`)."""
         model = self.filter.model
         index, self._index = self._index, self._index + 1
         base = dict(index=index, t=float(t), **self._base)
@@ -229,14 +275,24 @@ class Monitor:
             return TickResult(status=Status.SKIPPED, reason=implausible, probability=None, probability_within=None,
                               alarm=None, alarm_within=None, input_mode=None, input_mean=None,
                               predictor=self.predictor.name, **base)
-        if self._ct:                      # the CT conversions (state x, vx, y, vy), without broadcasting
+        if self._fused is not None:       # the CT conversions into the fused tick's (1, 4) arrays
+            state, noise, z, zs = self._st, self._sg, self._st_row, self._sg_row
+            z[0] = x; z[1] = vx; z[2] = y; z[3] = vy                      # noqa: E702 (item by item: cheaper)
+            zs[0] = sp; zs[1] = sv; zs[2] = sp; zs[3] = sv                # noqa: E702
+        elif self._ct:                    # the CT conversions (state x, vx, y, vy), without broadcasting
             state = np.array((x, vx, y, vy), dtype=float)
             noise = np.array((sp, sv, sp, sv), dtype=float)
         else:
             state = model.state_from_track(x, y, vx, vy)
             noise = model.noise_from_track(sp, sv, math.hypot(vx, vy) if math.isfinite(vx) and math.isfinite(vy)
                                            else 1.0)
-        if self._plain:                   # the batch of one directly (no per-measurement record)
+        if self._fused is not None:       # the batch of one with its work arrays kept (update_one)
+            batch = self.filter.batch
+            code, dt, min_chi2 = batch.update_one(base["t"], state, noise)
+            status = _STATUS_OF_CODE[code]
+            filter_reason = "" if code == EV_UPDATED else event_reason(code, dt, min_chi2, batch.config)
+            weights = batch.posterior[0].copy()
+        elif self._plain:                 # the batch of one directly (no per-measurement record)
             status, filter_reason, weights = self._filter_batch(float(t), state, noise)
         else:
             update = self.filter.update(float(t), state, noise)
@@ -248,6 +304,8 @@ class Monitor:
         points = self.filter.grid.points
         mode = tuple(points[int(weights.argmax())].tolist())
         mean = tuple((weights @ points).tolist())
+        if self._fused is not None:
+            return self._fused_predict(base, status, filter_reason, state, weights, mode, mean, sp, sv)
         if self._batch:
             return self._predict_batch(base, status, filter_reason, state, weights, mode, mean, sp, sv)
         try:
@@ -269,6 +327,38 @@ class Monitor:
         self._at_steps, self._at_batch = prediction.at_horizon, False
         return self._result(base, status, filter_reason, prediction.detail, at, prediction.within_horizon[self._rows],
                             prediction.within_horizon, mode, mean, label, weights)
+
+    def _fused_predict(self, base, status, filter_reason, state, weights, mode, mean, sp, sv) -> TickResult:
+        """Lookup, bounds and alert step of the fused tick (:func:`~premonitor.monitor.tick.reach_tick`); a tick
+        it does not settle is answered by :meth:`_predict_batch` (and then ``_with_alerts``)."""
+        head, middle, tail = self._fused
+        self._sp1[0], self._sv1[0] = sp, sv
+        self._t_alert[0] = base["t"]
+        # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views of the (1, 4) state
+        heading, speed = np.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
+        n_h, n_o = len(self.steps), len(self.obstacles)
+        values = np.empty((2 * n_h + self._all_steps[-1] + 1, n_o))   # the record's arrays, side by side
+        flags = np.empty((2 * n_h, n_o), dtype=np.bool_)
+        levels = np.empty((2, n_o), dtype=np.int8)
+        piece_weights = self.predictor._piece_weights(self.filter.batch.posterior)    # predict_batch's own
+        try:
+            code = reach_tick(*head, state, heading, speed, self._sp1, self._sv1, *middle, piece_weights, *tail,
+                              values, flags, levels)
+        except (TypeError, NumbaError) as exc:   # refused at dispatch (nothing ran): a kernel's arguments changed
+            warnings.warn(f"the fused reach tick does not fit the kernels ({type(exc).__name__}: {exc}); this "
+                          f"monitor answers the batch-of-one way from now on", RuntimeWarning, stacklevel=2)
+            self._fused = None
+            code = NOT_SETTLED
+        if code == NOT_SETTLED:           # a speed outside the table, a bad sigma...: the batch way
+            return self._predict_batch(base, status, filter_reason, state[0], weights, mode, mean, sp, sv)
+        name = self.predictor.name
+        if code != SETTLED:               # non-finite bounds (as _predict_batch: UNKNOWN, alerts not advanced)
+            return TickResult(status=Status.UNKNOWN, reason="non-finite prediction", probability=None,
+                              probability_within=None, alarm=None, alarm_within=None, input_mode=mode,
+                              input_mean=mean, predictor=f"{name}:unknown", posterior=weights, **base)
+        return _tick_result(base["index"], base["t"], status, filter_reason, base["horizons"], base["obstacles"],
+                            values[:n_h], values[n_h:2 * n_h], flags[:n_h], flags[n_h:], mode, mean, name, weights,
+                            values[2 * n_h:-1], levels[0], levels[1], values[-1])
 
     def _filter_batch(self, t: float, state: np.ndarray, noise: np.ndarray):
         """:meth:`GridBayesFilter.update` of the plain filter, without its record: ``(status, reason, posterior)``."""
