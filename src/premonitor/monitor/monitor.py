@@ -204,7 +204,7 @@ class Monitor:
 
         The fused tick is the batch-of-one composition in one compiled call: the filter's
         :meth:`~premonitor.estimation.grid.BatchGridFilter.update_one`, then ``reach_tick`` (``_prepare``,
-        ``batch_bounds``, ``_alert_step``: the functions ``predict_batch`` and ``AlertTracker.step`` call).
+        ``lookup_bounds``, ``_alert_step``: the functions ``predict_batch`` and ``AlertTracker.step`` call).
         """
         from premonitor.models.ct import CoordinatedTurn
         from premonitor.table.predictor import TablePredictor
@@ -222,7 +222,7 @@ class Monitor:
         self._st_row, self._sg_row = self._st[0], self._sg[0]
         self._sp1, self._sv1 = np.empty(1), np.empty(1)
         world = np.ascontiguousarray(self.obstacles.vertices, dtype=float)
-        head = (*pred._table_args, k, p, q > 0, q > 0 and pred._nested, world)
+        head = (*pred._table_args, *pred._grid_args, k, p, q > 0, q > 0 and pred._nested, world)
         middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
                   pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
                   float(pred.max_online_speed))

@@ -10,7 +10,7 @@ compiled functions called one after the other from one compiled function:
 
 1. :func:`premonitor.table.predictor._prepare` (body frame, speed cells, obstacle
    growth, or why not);
-2. :func:`premonitor.table.kernels.batch_bounds` (the one lookup and intersection
+2. :func:`premonitor.table.kernels.lookup_bounds` (the one lookup and intersection
    kernel, which the fleet calls for V vehicles), on the piece weights of
    ``TablePredictor._piece_weights``;
 3. the finiteness check of the bounds, then
@@ -40,7 +40,7 @@ import premonitor.table.kernels as _kernels_module
 import premonitor.table.predictor as _predictor_module
 from premonitor.monitor.alerts import _alert_step
 from premonitor.prediction.base import P_IDLE, P_OK
-from premonitor.table.kernels import batch_bounds
+from premonitor.table.kernels import lookup_bounds
 from premonitor.table.predictor import _prepare
 
 #: :func:`reach_tick` codes: the tick is answered (bounds and alert step done); the lookup did not settle it
@@ -54,7 +54,7 @@ def _sources_fingerprint() -> int:
 
     Numba compiles those functions into ``reach_tick`` and, with ``cache=True``, checks only this file's
     time stamp before loading the cached machine code, so an edit of ``kernels.py`` (a merge, say) would
-    leave a stale ``batch_bounds`` inside it.  The fingerprint is a closure constant of ``reach_tick``, which
+    leave a stale ``lookup_bounds`` inside it.  The fingerprint is a closure constant of ``reach_tick``, which
     numba's cache key includes: other sources, another cache entry.
     """
     digest = hashlib.sha256()
@@ -72,13 +72,13 @@ def _make_reach_tick(sources: int):
 
     @njit(cache=True, nogil=True)
     def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
-                   directions, polygon_dirs, k_count, p_count, additive, nested, world, state, heading, speed, sp,
-                   sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback, max_online,
-                   piece_weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h, history,
-                   slot, last, level, t, raise_m, hold, escalate, at_rows, within_rows, values, flags, levels):
+                   directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, state,
+                   heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback,
+                   max_online, piece_weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h,
+                   history, slot, last, level, t, raise_m, hold, escalate, at_rows, within_rows, values, flags, levels):
         """One vehicle's lookup, bounds and alert step (see the module docstring).
 
-        The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``batch_bounds``;
+        The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``lookup_bounds``;
         ``state (1, 4)``, ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them;
         ``piece_weights (1, K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
         ``at_steps``/``n_within`` the questions.  The alert arguments are :meth:`AlertTracker.step`'s
@@ -111,10 +111,10 @@ def _make_reach_tick(sources: int):
                     online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
                     cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
             return NOT_SETTLED
-        batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                     polygon_dirs, k_count, p_count, additive, nested, world, row, cells[0], cells[1], scratch[0],
-                     scratch[1], scratch[2], scratch[3], scratch[4], scratch[5], piece_weights, at_steps, n_within, at,
-                     within, counters)
+        lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
+                      directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
+                      cells[0], cells[1], scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
+                      piece_weights, at_steps, n_within, at, within, counters)
         for x in at.ravel():
             if not np.isfinite(x):
                 return NONFINITE
