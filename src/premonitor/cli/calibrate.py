@@ -27,7 +27,13 @@ def register(subparsers) -> None:
     parser.add_argument("--levels", type=_levels, default=None, metavar="C1,C2,...",
                         help="graded table (opt-in): fit a nested steady level at each of these ascending "
                              "coverages in one run (the last replaces --coverage), each with its held-out "
-                             "coverage and manoeuvre probability (docs/forward-model.md, 'Graded bound')")
+                             "coverage and manoeuvre probability (docs/forward-model.md, 'Graded bound'); 'auto': "
+                             "choose --level-count of --level-pool by a surrogate criterion on the --folds inner "
+                             "held-out flights of --data only (premonitor.models.levels)")
+    parser.add_argument("--level-pool", type=_levels, default=None, metavar="C1,C2,...",
+                        help="with --levels auto: candidate coverages (default 0.3,0.5,0.7,0.8,0.9,0.95,0.99)")
+    parser.add_argument("--level-count", type=positive_int, default=None,
+                        help="with --levels auto: levels per candidate (default 3)")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -44,8 +50,10 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _levels(text: str) -> tuple[float, ...]:
+def _levels(text: str) -> tuple[float, ...] | str:
     import argparse
+    if text.strip().lower() == "auto":
+        return "auto"
     try:
         levels = tuple(float(c) for c in text.split(","))
     except ValueError:
@@ -66,7 +74,15 @@ def run(args) -> int:
 
     if not 0.0 < args.coverage < 1.0:
         raise InputError("--coverage", f"{args.coverage!r} is not in (0, 1)")
-    if args.levels is not None and (not all(0.0 < c < 1.0 for c in args.levels)
+    auto = args.levels == "auto"
+    if (args.level_pool is not None or args.level_count is not None) and not auto:
+        raise InputError("--level-pool/--level-count", "only with --levels auto")
+    if args.level_pool == "auto" or (args.level_pool is not None and (
+            not all(0.0 < c < 1.0 for c in args.level_pool) or len(set(args.level_pool)) != len(args.level_pool))):
+        raise InputError("--level-pool", "need distinct coverages in (0, 1)")
+    if auto and args.mode_aware:
+        raise InputError("--levels", "graded levels and --mode-aware do not combine")
+    if args.levels is not None and not auto and (not all(0.0 < c < 1.0 for c in args.levels)
                                     or any(b <= a for a, b in zip(args.levels, args.levels[1:]))):
         raise InputError("--levels", f"{','.join(map(str, args.levels))}: need ascending coverages in (0, 1)")
     if args.levels is not None and args.mode_aware:
@@ -101,6 +117,8 @@ def run(args) -> int:
                    mode_aware=args.mode_aware)
 
     folds = folds_of(len(flights), args.folds)
+    if auto:
+        args.levels = _choose_levels(args, flights, grid, steps, limits)
 
     def calibrate_level(coverage):
         """Fit at ``coverage`` on all flights, print the folds' held-out coverage; the fitted parameters."""
@@ -195,7 +213,41 @@ def run(args) -> int:
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())),
                      steady_levels=levels, level_forward=inner)
     what = f"coverage {args.coverage}" if not levels else f"steady levels {', '.join(f'{c:g}' for c in levels)}"
+    if auto:
+        what += " (chosen by --levels auto on inner held-out flights)"
     write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, {what}")
     print(f"spec written to {args.out} ({spec.cells} cells x {len(levels) + 1 if levels else 2} pieces); build it with "
           f"'premonitor precompute --spec {args.out} --out TABLE.npz'", file=sys.stderr)
     return 0
+
+
+def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
+    """``--levels auto``: the level set chosen on the inner held-out flights of ``--data`` (printed)."""
+    from premonitor.io.errors import InputError
+    from premonitor.models.levels import DEFAULT_COUNT, DEFAULT_POOL, FALSE_ALARM_CAP, choose_levels
+
+    pool = tuple(sorted(args.level_pool)) if args.level_pool is not None else DEFAULT_POOL
+    count = args.level_count if args.level_count is not None else DEFAULT_COUNT
+    if count > len(pool):
+        raise InputError("--level-count", f"{count} levels from a pool of {len(pool)}")
+    try:
+        choice = choose_levels(flights, grid, steps, limits, pool=pool, count=count, folds=args.folds)
+    except ValueError as exc:
+        raise InputError("--levels auto", str(exc)) from None
+    ranked = sorted(choice.candidates, key=lambda c: -round(c.score, 9))
+    print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} on {choice.folds} inner folds "
+          f"of the {len(flights)} --data flights ({choice.windows} held-out windows) ==")
+    print(f"criterion: mean over 2/4/6 s of the surrogate operating curve's area up to {FALSE_ALARM_CAP:.0%} false "
+          f"alarms (normalised); refused: a level's q refuted by the held-out windows (Wilson lower bound above q)")
+    print("levels              score   2s/4s/6s               q (inner mean)        held-out left         "
+          "refuted  surrogate recall/FA at 0.95")
+    for c in ranked[:10] + [c for c in ranked[10:] if c.levels == choice.levels]:
+        print(f"{','.join(f'{v:g}' for v in c.levels):<18}  {c.score:.4f}  "
+              f"{'/'.join(f'{v:.3f}' for v in c.per_horizon):<21}  {'/'.join(f'{v:.3f}' for v in c.probabilities):<20}  "
+              f"{'/'.join(f'{v:.3f}' for v in c.held_out_left):<20}  {','.join(f'{v:g}' for v in c.refuted) or '-':<7}  "
+              f"{c.recall_095:.3f}/{c.false_alarm_095:.3f}")
+    refused = sum(1 for c in choice.candidates if c.refuted)
+    note = " (every candidate refused: chosen among all)" if choice.all_refuted else ""
+    print(f"{len(choice.candidates)} candidates, {refused} refused{note}; chosen: "
+          f"{', '.join(f'{v:g}' for v in choice.levels)}")
+    return choice.levels

@@ -158,11 +158,15 @@ class Windows:
     heading: np.ndarray    # h sum_{m <= n} (Omega_{i0+m-1} - Omega_0) (rad, signed): heading turned beyond the constant turn
     distance: np.ndarray   # |h sum_{m <= n} (v_{i0+m} - v_{i0})| (m): distance flown beyond the initial speed's
     grid_point: np.ndarray  # (W,) Omega_0 (rad/s)
+    initial_speed: np.ndarray | None = None   # (W,) v_{i0} (m/s)
+    ground_speed: np.ndarray | None = None    # (W, N) v_{i0+n} (m/s)
 
     @staticmethod
     def concatenate(parts: list["Windows"]) -> "Windows":
-        return Windows(*(np.concatenate([getattr(w, f) for w in parts])
-                         for f in ("turn", "speed", "heading", "distance", "grid_point")))
+        names = ["turn", "speed", "heading", "distance", "grid_point"]
+        if all(w.ground_speed is not None for w in parts):
+            names += ["initial_speed", "ground_speed"]
+        return Windows(*(np.concatenate([getattr(w, f) for w in parts]) for f in names))
 
     def heading_sides(self, turning: float) -> tuple[np.ndarray, np.ndarray]:
         """Heading deviations ``(W, N)`` away from the turn (outer) and towards it (inner), >= 0; a grid
@@ -195,7 +199,7 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     n_win = omega.size - horizon
     if n_win <= 0:
         empty = np.zeros((0, horizon))
-        return Windows(empty, empty, empty, empty, np.zeros(0))
+        return Windows(empty, empty, empty, empty, np.zeros(0), np.zeros(0), empty)
     # window i0 = j + 1: Omega_0 from step j (ending at i0), future steps j + 1 .. j + horizon
     idx = np.arange(1, n_win + 1)
     last = omega[idx - 1]
@@ -207,8 +211,9 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     ok = np.isfinite(last) & np.all(np.isfinite(signed), axis=1) & np.all(np.isfinite(dspeed), axis=1)
     signed, dspeed = signed[ok], dspeed[ok]
     h = steps.h
+    future_speed = np.stack([speed[idx + n] for n in range(1, horizon + 1)], axis=1)[ok]
     return Windows(np.abs(signed), np.abs(dspeed), np.cumsum(signed, axis=1) * h,
-                   np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok])
+                   np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok], speed[idx][ok], future_speed)
 
 
 def band_profile(dev: np.ndarray, coverage: float) -> tuple[float, float, float]:
