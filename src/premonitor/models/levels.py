@@ -158,6 +158,12 @@ def obstacle_hits(windows, params: FixedWingParameters, h: float, horizon_steps:
     return np.stack(pos), np.stack(neg)
 
 
+def refuted_levels(levels, left, windows: int, stated) -> tuple[float, ...]:
+    """The levels whose stated probability of leaving (``stated``) the held-out count refutes: ``left`` of
+    ``windows`` held-out windows left the level, and the Wilson 95 % lower bound of that rate is above it."""
+    return tuple(c for c, k, q in zip(levels, left, stated) if wilson_bounds(int(k), int(windows))[0] > q)
+
+
 def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, limits: FixedWingParameters,
                   pool: tuple[float, ...] = DEFAULT_POOL, count: int = DEFAULT_COUNT, folds: int = 5,
                   cap: float = FALSE_ALARM_CAP) -> LevelChoice:
@@ -221,7 +227,7 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
             n_sum += n_win
         per_h = tuple(partial_auc(np.concatenate(p), np.concatenate(ng), cap) for p, ng in zip(pos_rows, neg_rows))
         stated = q_sum / n_sum
-        refuted = tuple(c for c, k, qj in zip(levels, left, stated) if wilson_bounds(int(k), n_sum)[0] > qj)
+        refuted = refuted_levels(levels, left, n_sum, stated)
         all_pos = np.concatenate([np.concatenate(p) for p in pos_rows])
         all_neg = np.concatenate([np.concatenate(ng) for ng in neg_rows])
         scores.append(CandidateScore(tuple(levels), float(np.mean(per_h)), per_h, tuple(float(v) for v in stated),

@@ -1,0 +1,112 @@
+"""``calibrate --levels auto``: the graded table's levels chosen on inner held-out training flights only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from premonitor.io.resample import resample
+from premonitor.models.calibration import fit, flight_steps, window_deviations
+from premonitor.models.fixedwing import FixedWingParameters
+from premonitor.models.levels import choose_levels, obstacle_hits, partial_auc, refuted_levels, surrogate_boxes
+from test_calibration import synthetic_flight
+
+GRID = np.linspace(-0.6, 0.6, 21)
+LIMITS = FixedWingParameters(velocity_disturbance=0.0)
+
+
+def _flights(seeds, seconds=300.0, **kw):
+    return [flight_steps(resample(synthetic_flight(s, seconds=seconds, sigma_p=0.05, sigma_v=0.02, **kw)[0], 0.4), 0.4,
+                         name=f"synthetic-{s}") for s in seeds]
+
+
+@pytest.fixture(scope="module")
+def training():
+    return _flights(range(50, 55))
+
+
+def test_partial_auc_of_known_curves():
+    assert partial_auc([1.0, 1.0], [0.0, 0.0]) == pytest.approx(1.0)      # perfect ranking
+    assert partial_auc([0.0, 0.0], [1.0, 1.0]) == pytest.approx(0.0)
+    assert partial_auc([0.5] * 3, [0.5] * 4) == pytest.approx(0.25)        # all tied: the diagonal, area 1/8 of 1/2
+    # scores 1 for half the positives and a quarter of the negatives, else 0:
+    # curve (0, 0) -> (0.25, 0.5) -> (1, 1), at 0.5 false alarms recall 2/3
+    pos, neg = [1, 1, 0, 0], [1, 0, 0, 0]
+    assert partial_auc(pos, neg, cap=0.5) == pytest.approx((0.25 * 0.5 / 2 + 0.25 * (0.5 + 2 / 3) / 2) / 0.5)
+
+
+def test_refuted_levels():
+    # 300 of 1000 held-out windows left a level that claims 0.2 (refuted), 210 of 1000 one that claims 0.2 (not)
+    assert refuted_levels((0.8, 0.9), (300, 210), 1000, (0.2, 0.2)) == (0.8,)
+    assert refuted_levels((0.5,), (480, ), 1000, (0.5,)) == ()
+
+
+def test_surrogate_sets_nest_and_hold_a_path_inside_the_bands(training):
+    win = window_deviations(training[0], GRID, 15)
+    narrow = fit(training, GRID, 15, 0.5, LIMITS).parameters
+    wide = fit(training, GRID, 15, 0.95, LIMITS).parameters
+    b_n, b_w = surrogate_boxes(win, narrow, 0.4), surrogate_boxes(win, wide, 0.4)
+    assert np.all(b_w[0] <= b_n[0] + 1e-9) and np.all(b_w[1] >= b_n[1] - 1e-9)     # along
+    assert np.all(b_w[2] <= b_n[2] + 1e-9) and np.all(b_w[3] >= b_n[3] - 1e-9)     # lateral
+    pos, neg = obstacle_hits(win, wide, 0.4, [5, 10, 15])
+    steady = win.steady(wide, 0.4)
+    # a window inside the level's bands has its true position in the surrogate set: its COLLISION obstacle meets it
+    for s, n in enumerate([5, 10, 15]):
+        assert np.all(pos[s][steady[:, n - 1]])
+    # the obstacles 200 m beside the true position at 2 s are out of reach of every steady set
+    assert not neg[0].reshape(win.count, 2, 6)[:, :, -1].any()
+    assert pos.mean() > neg.mean()
+
+
+def test_choice_is_deterministic_a_function_of_the_flights_given_and_the_best_admissible(training):
+    a = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.5, 0.7, 0.9), count=2, folds=5)
+    b = choose_levels(list(training), GRID, 15, LIMITS, pool=(0.9, 0.7, 0.5, 0.3), count=2, folds=5)
+    assert a == b and len(a.candidates) == 6 and a.windows > 500
+    admissible = [c for c in a.candidates if not c.refuted] or list(a.candidates)
+    assert a.levels == max(admissible, key=lambda c: round(c.score, 9)).levels
+    # exchangeable synthetic flights: each level's inner held-out exceedance is near its stated q
+    for c in a.candidates:
+        for q, left in zip(c.probabilities, c.held_out_left):
+            assert abs(q - left) < 0.12
+    # the choice depends on the flights it is given (and only on them): other training flights, other scores
+    other = choose_levels(_flights(range(70, 75), roll_rate=60.0, bank_max=45.0), GRID, 15, LIMITS,
+                          pool=(0.3, 0.5, 0.7, 0.9), count=2, folds=5)
+    assert [c.score for c in other.candidates] != [c.score for c in a.candidates]
+
+
+def test_choose_levels_refuses_bad_arguments(training):
+    with pytest.raises(ValueError, match="count"):
+        choose_levels(training, GRID, 15, LIMITS, pool=(0.5, 0.9), count=3)
+    with pytest.raises(ValueError, match="two flights"):
+        choose_levels(training[:1], GRID, 15, LIMITS, pool=(0.5, 0.9), count=1)
+
+
+def test_calibrate_cli_levels_auto_writes_the_chosen_levels(tmp_path, capsys):
+    from premonitor.cli.main import main
+    from premonitor.evaluation.protocol import load_tracks
+    from premonitor.io.track import write_track
+    from premonitor.table.spec import TableSpec
+    paths = []
+    for seed in range(4):
+        track, _ = synthetic_flight(80 + seed, seconds=300, sigma_p=0.05, sigma_v=0.02, dt=0.2)
+        write_track(track, tmp_path / f"flight{seed}.csv")
+        paths.append(tmp_path / f"flight{seed}.csv")
+    out = tmp_path / "spec.toml"
+    args = ["calibrate", "--data", *map(str, paths), "--out", str(out), "--folds", "4", "--levels", "auto",
+            "--level-pool", "0.4,0.6,0.8,0.95", "--level-count", "2"]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    spec = TableSpec.from_toml(out)
+    # what the CLI chose is what choose_levels gives on exactly the --data flights
+    flights = [flight_steps(t, 0.4, name=str(p)) for t, p in zip(load_tracks(paths, 0.4, "auto"), paths)]
+    grid = spec.input_grid().points[:, 0]
+    choice = choose_levels(flights, grid, 15, FixedWingParameters(bank_limit=50.0, roll_rate=70.0,
+                                                                  velocity_disturbance=0.0),
+                           pool=(0.4, 0.6, 0.8, 0.95), count=2, folds=4)
+    assert spec.steady_levels == choice.levels and len(spec.steady_levels) == 2
+    assert f"chosen: {', '.join(f'{v:g}' for v in choice.levels)}" in text and "criterion" in text
+    assert main(args) == 0 and TableSpec.from_toml(out) == spec                 # deterministic
+    capsys.readouterr()
+    # --level-pool without --levels auto, and a count above the pool, are one-line errors
+    assert main(["calibrate", "--data", *map(str, paths), "--out", str(out), "--level-pool", "0.5,0.9"]) == 2
+    assert main(args[:-1] + ["5"]) == 2
