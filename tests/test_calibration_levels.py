@@ -77,8 +77,8 @@ def test_choice_is_deterministic_a_function_of_the_flights_given_and_the_best_ad
 def test_choose_levels_refuses_bad_arguments(training):
     with pytest.raises(ValueError, match="count"):
         choose_levels(training, GRID, 15, LIMITS, pool=(0.5, 0.9), count=3)
-    with pytest.raises(ValueError, match="two flights"):
-        choose_levels(training[:1], GRID, 15, LIMITS, pool=(0.5, 0.9), count=1)
+    with pytest.raises(ValueError, match="two inner folds"):
+        choose_levels(training[:1], GRID, 15, LIMITS, pool=(0.5, 0.9), count=1, folds=1)
 
 
 def test_calibrate_cli_levels_auto_writes_the_chosen_levels(tmp_path, capsys):
@@ -110,3 +110,14 @@ def test_calibrate_cli_levels_auto_writes_the_chosen_levels(tmp_path, capsys):
     # --level-pool without --levels auto, and a count above the pool, are one-line errors
     assert main(["calibrate", "--data", *map(str, paths), "--out", str(out), "--level-pool", "0.5,0.9"]) == 2
     assert main(args[:-1] + ["5"]) == 2
+
+
+def test_one_flight_is_split_into_time_blocks(training):
+    from premonitor.models.levels import split_flight
+    one = training[0]
+    blocks = split_flight(one, 4)
+    assert len(blocks) == 4 and sum(b.speed.size for b in blocks) == one.speed.size
+    assert all(b.turn_rate.size == b.speed.size - 1 and b.roll_rate.size == b.speed.size - 2 for b in blocks)
+    assert np.array_equal(np.concatenate([b.speed for b in blocks]), one.speed)
+    choice = choose_levels([one], GRID, 15, LIMITS, pool=(0.5, 0.9), count=1, folds=4)
+    assert choice.blocks and choice.folds == 4 and choice.levels in ((0.5,), (0.9,))

@@ -235,8 +235,10 @@ def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
     except ValueError as exc:
         raise InputError("--levels auto", str(exc)) from None
     ranked = sorted(choice.candidates, key=lambda c: -round(c.score, 9))
-    print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} on {choice.folds} inner folds "
-          f"of the {len(flights)} --data flights ({choice.windows} held-out windows) ==")
+    unit = (f"contiguous time blocks of the one --data flight (no second flight to split by)" if choice.blocks
+            else f"inner folds of the {len(flights)} --data flights")
+    print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} on {choice.folds} {unit} "
+          f"({choice.windows} held-out windows) ==")
     print(f"criterion: mean over 2/4/6 s of the surrogate operating curve's area up to {FALSE_ALARM_CAP:.0%} false "
           f"alarms (normalised); refused: a level's q refuted by the held-out windows (Wilson lower bound above q)")
     print("levels              score   2s/4s/6s               q (inner mean)        held-out left         "

@@ -79,6 +79,7 @@ class LevelChoice:
     folds: int
     windows: int
     all_refuted: bool
+    blocks: bool = False                   # one flight, split into time blocks
 
 
 def partial_auc(positive: np.ndarray, negative: np.ndarray, cap: float = FALSE_ALARM_CAP) -> float:
@@ -158,6 +159,17 @@ def obstacle_hits(windows, params: FixedWingParameters, h: float, horizon_steps:
     return np.stack(pos), np.stack(neg)
 
 
+def split_flight(steps: FlightSteps, blocks: int) -> list[FlightSteps]:
+    """``blocks`` contiguous time blocks of one flight, each a :class:`FlightSteps` of its own (windows that
+    would cross a block edge are lost)."""
+    n = steps.speed.size
+    edges = np.linspace(0, n, blocks + 1).round().astype(int)
+    return [FlightSteps(f"{steps.name}[{a}:{b}]", steps.turn_rate[a:max(b - 1, a)], steps.speed[a:b],
+                        steps.bank[a:max(b - 1, a)], steps.roll_rate[a:max(b - 2, a)],
+                        steps.velocity_change[a:max(b - 1, a)], steps.h)
+            for a, b in zip(edges[:-1], edges[1:])]
+
+
 def refuted_levels(levels, left, windows: int, stated) -> tuple[float, ...]:
     """The levels whose stated probability of leaving (``stated``) the held-out count refutes: ``left`` of
     ``windows`` held-out windows left the level, and the Wilson 95 % lower bound of that rate is above it."""
@@ -170,16 +182,21 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
     """The level set (``count`` of ``pool``) with the best surrogate criterion on inner held-out flights.
 
     Only ``flights`` (the training flights) are read; they are dealt round-robin into ``folds`` inner folds
-    (:func:`~premonitor.models.calibration.folds_of`).  See the module docstring for the criterion.
+    (:func:`~premonitor.models.calibration.folds_of`); a single flight is cut into ``folds`` contiguous time
+    blocks (:func:`split_flight`) that stand in for flights.  See the module docstring for the criterion.
     """
     pool = tuple(sorted(float(c) for c in pool))
     if count < 1 or count > len(pool):
         raise ValueError(f"need 1 <= count <= {len(pool)} pool coverages, got {count}")
     if len(set(pool)) != len(pool) or not all(0.0 < c < 1.0 for c in pool):
         raise ValueError("pool coverages must be distinct and in (0, 1)")
+    blocks = len(flights) == 1 and folds >= 2
+    if blocks:
+        # one training flight: its contiguous time blocks stand in for flights (stated in the output)
+        flights = split_flight(flights[0], folds)
     inner = folds_of(len(flights), folds)
     if len(inner) < 2:
-        raise ValueError("choosing levels needs at least two flights (inner folds split by flight)")
+        raise ValueError("choosing levels needs at least two inner folds (--folds >= 2)")
     h = flights[0].h
     horizon_steps = [round(t / h) for t in PROTOCOL_HORIZONS if 1 <= round(t / h) <= horizon]
     if not horizon_steps:
@@ -237,4 +254,4 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
     admissible = [s for s in scores if not s.refuted]
     all_refuted = not admissible
     best = max(admissible or scores, key=lambda s: round(s.score, 9))   # max keeps the first of equals
-    return LevelChoice(best.levels, tuple(scores), len(inner), total, all_refuted)
+    return LevelChoice(best.levels, tuple(scores), len(inner), total, all_refuted, blocks)
