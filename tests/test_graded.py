@@ -192,3 +192,46 @@ def test_calibrate_cli_levels(tmp_path, capsys):
     assert single.steady_levels == () and single.forward == spec.forward
     assert main(["calibrate", "--data", *paths, "--out", str(out), "--levels", "0.9,0.5"]) == 2
     assert main(["calibrate", "--data", *paths, "--out", str(out), "--levels", "0.5,0.9", "--mode-aware"]) == 2
+
+
+def test_batched_convex_hulls_are_qhulls():
+    """The join's batched hulls (monotone chain) have Qhull's vertex sets, counter-clockwise, on random sets with
+    repeated and collinear points, and the joined piece holds every vertex of both polygons."""
+    from scipy.spatial import ConvexHull
+    from premonitor.table.build import _enclosing, convex_hulls
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(400, 24, 2)) * rng.uniform(0.1, 100.0, size=(400, 1, 1))
+    pts[:, 12:16] = pts[:, :4]                                   # repeated points (the tables' padding)
+    pts[:100, :, 1] = np.round(pts[:100, :, 1])                  # many collinear points
+    hulls, counts = convex_hulls(pts)
+    for m in range(len(pts)):
+        expected = np.unique(pts[m][ConvexHull(pts[m]).vertices], axis=0)
+        got = hulls[m, :counts[m]]
+        assert np.array_equal(np.unique(got, axis=0), expected) and len(got) == len(expected)
+        x, y = got[:, 0], got[:, 1]
+        assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0          # counter-clockwise
+        assert np.all(hulls[m, counts[m]:] == got[-1])                            # padding repeats the last
+    # points put on segments by arithmetic (near-duplicates, near-collinear: where hull algorithms may keep
+    # either of two points a rounding apart): every point within rounding of the hull, vertices from the set
+    near = pts[100:150].copy()
+    near[:, 20:] = near[:, :1] + np.linspace(0, 1, 4)[:, None] * (near[:, 1:2] - near[:, :1])
+    hulls, counts = convex_hulls(near)
+    for m in range(len(near)):
+        got = hulls[m, :counts[m]]
+        assert all(np.any(np.all(v == near[m], axis=1)) for v in got)
+        e = np.roll(got, -1, axis=0) - got
+        side = e[:, None, 0] * (near[m][None, :, 1] - got[:, None, 1]) - e[:, None, 1] * (near[m][None, :, 0] - got[:, None, 0])
+        assert side.min() >= -1e-12 * np.abs(near[m]).max() ** 2
+    # a line of points has no hull: refused as before
+    line = np.zeros((1, 5, 2))
+    line[0, :, 0] = np.arange(5.0)
+    with pytest.raises(Exception):
+        convex_hulls(line)
+    # _enclosing: squares whose corners poke out of the outer polygon get the hull, which holds both
+    def square(c, r):
+        return np.array([[c - r, -r], [c + r, -r], [c + r, r], [c - r, r]], dtype=float)
+    inner = np.stack([square(0.0, 1.0), square(0.5, 1.0)])[:, None]              # (B=2, N=1, V, 2)
+    outer = np.stack([square(0.0, 2.0), square(0.0, 1.2)])[:, None]
+    joined, vmax = _enclosing(inner, outer)
+    assert np.array_equal(joined[0, 0, :4], outer[0, 0]) and np.all(joined[0, 0, 4:] == outer[0, 0, -1])   # kept
+    assert _inside(joined[1:], inner[1:]).all() and _inside(joined[1:], outer[1:]).all()
