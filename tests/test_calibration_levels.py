@@ -121,3 +121,14 @@ def test_one_flight_is_split_into_time_blocks(training):
     assert np.array_equal(np.concatenate([b.speed for b in blocks]), one.speed)
     choice = choose_levels([one], GRID, 15, LIMITS, pool=(0.5, 0.9), count=1, folds=4)
     assert choice.blocks and choice.folds == 4 and choice.levels in ((0.5,), (0.9,))
+
+
+def test_when_every_candidate_is_refused_the_best_of_all_is_chosen(training, monkeypatch):
+    import premonitor.models.levels as levels
+    free = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5)
+    monkeypatch.setattr(levels, "refuted_levels", lambda lv, *a: tuple(lv))
+    refused = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5)
+    assert refused.all_refuted and not free.all_refuted
+    assert refused.levels == max(refused.candidates, key=lambda c: round(c.score, 9)).levels
+    # only the refusal flag changed: the scores are the same
+    assert [c.score for c in refused.candidates] == [c.score for c in free.candidates]
