@@ -235,7 +235,7 @@ def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
     except ValueError as exc:
         raise InputError("--levels auto", str(exc)) from None
     ranked = sorted(choice.candidates, key=lambda c: -round(c.score, 9))
-    unit = (f"contiguous time blocks of the one --data flight (no second flight to split by)" if choice.blocks
+    unit = ("contiguous time blocks of the one --data flight (no second flight to split by)" if choice.blocks
             else f"inner folds of the {len(flights)} --data flights")
     print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} on {choice.folds} {unit} "
           f"({choice.windows} held-out windows) ==")
