@@ -61,9 +61,12 @@ def test_surrogate_sets_nest_and_hold_a_path_inside_the_bands(training):
 def test_choice_is_deterministic_a_function_of_the_flights_given_and_the_best_admissible(training):
     a = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.5, 0.7, 0.9), count=2, folds=5)
     b = choose_levels(list(training), GRID, 15, LIMITS, pool=(0.9, 0.7, 0.5, 0.3), count=2, folds=5)
-    assert a == b and len(a.candidates) == 6 and a.windows > 500
+    assert a == b and len(a.candidates) == 6 + 4 and a.windows > 500       # six pairs and the four single levels
     admissible = [c for c in a.candidates if not c.refuted] or list(a.candidates)
-    assert a.levels == max(admissible, key=lambda c: round(c.score, 9)).levels
+    within = [c for c in admissible if c.worst_missed <= a.miss_target]
+    assert a.constraint_met == bool(within)
+    assert a.levels == (max(within, key=lambda c: round(c.score, 9)) if within else
+                        min(admissible, key=lambda c: (round(c.worst_missed, 9), -round(c.score, 9)))).levels
     # exchangeable synthetic flights: each level's inner held-out exceedance is near its stated q
     for c in a.candidates:
         for q, left in zip(c.probabilities, c.held_out_left):
@@ -110,6 +113,17 @@ def test_calibrate_cli_levels_auto_writes_the_chosen_levels(tmp_path, capsys):
     # --level-pool without --levels auto, and a count above the pool, are one-line errors
     assert main(["calibrate", "--data", *map(str, paths), "--out", str(out), "--level-pool", "0.5,0.9"]) == 2
     assert main(args[:-1] + ["5"]) == 2
+    # the constraint's options: only with --levels auto, checked, and passed through (a target nothing meets)
+    assert main(["calibrate", "--data", *map(str, paths), "--out", str(out), "--miss-target", "0.1"]) == 2
+    assert main(args + ["--alarm-threshold", "1.5"]) == 2
+    capsys.readouterr()
+    assert main(args + ["--miss-target", "0", "--alarm-threshold", "1"]) == 0
+    text = capsys.readouterr().out
+    strict = choose_levels(flights, grid, 15, FixedWingParameters(bank_limit=50.0, roll_rate=70.0,
+                                                                  velocity_disturbance=0.0),
+                           pool=(0.4, 0.6, 0.8, 0.95), count=2, folds=4, miss_target=0.0, threshold=1.0)
+    assert TableSpec.from_toml(out).steady_levels == strict.levels
+    assert ("none meets the missed-collision target" in text) == (not strict.constraint_met)
 
 
 def test_one_flight_is_split_into_time_blocks(training):
@@ -125,10 +139,56 @@ def test_one_flight_is_split_into_time_blocks(training):
 
 def test_when_every_candidate_is_refused_the_best_of_all_is_chosen(training, monkeypatch):
     import premonitor.models.levels as levels
-    free = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5)
+    free = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5, miss_target=1.0)
     monkeypatch.setattr(levels, "refuted_levels", lambda lv, *a: tuple(lv))
-    refused = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5)
+    refused = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=1, folds=5, miss_target=1.0)
     assert refused.all_refuted and not free.all_refuted
     assert refused.levels == max(refused.candidates, key=lambda c: round(c.score, 9)).levels
     # only the refusal flag changed: the scores are the same
     assert [c.score for c in refused.candidates] == [c.score for c in free.candidates]
+
+
+def test_missed_rate_at_the_threshold_is_the_bound_below_it(training):
+    """A single level's bound is 1 where its set meets the obstacle and q elsewhere: with q below the threshold its
+    missed rate is the fraction of COLLISION obstacles its set misses, so wider levels (nested sets) miss fewer;
+    at a threshold at or below every q nothing is missed."""
+    choice = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=2, folds=5, miss_target=1.0)
+    single = {c.levels[0]: c for c in choice.candidates if len(c.levels) == 1}
+    assert sorted(single) == [0.3, 0.6, 0.9] and len(choice.candidates) == 3 + 3
+    assert all(len(c.missed) == 3 for c in choice.candidates)
+    for s in range(3):
+        assert single[0.3].missed[s] >= single[0.6].missed[s] >= single[0.9].missed[s]
+    assert single[0.3].worst_missed > single[0.9].worst_missed
+    # a graded pair alarms at 0.95 only where a piece whose bound reaches 0.95 meets: with q_1 < 0.95 that is its
+    # innermost level, so the pair misses what its innermost level alone misses
+    pair = next(c for c in choice.candidates if c.levels == (0.3, 0.9))
+    assert pair.probabilities[0] < 0.95 and pair.missed == single[0.3].missed
+    low = choose_levels(training, GRID, 15, LIMITS, pool=(0.3, 0.6, 0.9), count=2, folds=5, miss_target=1.0,
+                        threshold=min(c.probabilities[-1] for c in choice.candidates) * 0.99)
+    assert all(c.worst_missed == 0.0 for c in low.candidates)
+
+
+def test_the_miss_constraint_changes_the_choice(training):
+    """Built for it: the best-area candidate misses more than the target, so the constraint moves the choice to the
+    best area among those within it; with a target below every candidate, the smallest worst miss is taken."""
+    kw = dict(pool=(0.3, 0.6, 0.9), count=2, folds=5)
+    free = choose_levels(training, GRID, 15, LIMITS, miss_target=1.0, **kw)
+    kept = [c for c in free.candidates if not c.refuted] or list(free.candidates)
+    best = max(kept, key=lambda c: round(c.score, 9))
+    assert free.levels == best.levels and free.constraint_met
+    lowest = min(c.worst_missed for c in kept)
+    assert best.worst_missed > lowest                       # the case: the area's choice misses more
+    target = (best.worst_missed + lowest) / 2
+    held = choose_levels(training, GRID, 15, LIMITS, miss_target=target, **kw)
+    within = [c for c in kept if c.worst_missed <= target]
+    assert held.constraint_met and held.levels != free.levels
+    assert held.levels == max(within, key=lambda c: round(c.score, 9)).levels
+    assert [c.score for c in held.candidates] == [c.score for c in free.candidates]      # only the choice moved
+    none = choose_levels(training, GRID, 15, LIMITS, miss_target=lowest / 2, **kw) if lowest > 0 else None
+    if none is not None:
+        assert not none.constraint_met
+        assert none.levels == min(kept, key=lambda c: (round(c.worst_missed, 9), -round(c.score, 9))).levels
+    # deterministic, and a function of the flights given only
+    assert choose_levels(list(training), GRID, 15, LIMITS, miss_target=target, **kw) == held
+    with pytest.raises(ValueError, match="threshold"):
+        choose_levels(training, GRID, 15, LIMITS, threshold=0.0, **kw)

@@ -33,7 +33,15 @@ def register(subparsers) -> None:
     parser.add_argument("--level-pool", type=_levels, default=None, metavar="C1,C2,...",
                         help="with --levels auto: candidate coverages (default 0.3,0.5,0.7,0.8,0.9,0.95,0.99)")
     parser.add_argument("--level-count", type=positive_int, default=None,
-                        help="with --levels auto: levels per candidate (default 3)")
+                        help="with --levels auto: levels per candidate (default 3; each single pool level is "
+                             "a candidate too)")
+    parser.add_argument("--alarm-threshold", type=float, default=None,
+                        help="with --levels auto: the monitor's alarm threshold theta at which the surrogate "
+                             "missed-collision rate is constrained (default 0.95)")
+    parser.add_argument("--miss-target", type=float, default=None,
+                        help="with --levels auto: largest surrogate missed-collision rate at --alarm-threshold "
+                             "on the inner held-out windows, at every horizon (default 0.02; 1 switches the "
+                             "constraint off); if no candidate meets it, the smallest worst-horizon rate is taken")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -75,8 +83,13 @@ def run(args) -> int:
     if not 0.0 < args.coverage < 1.0:
         raise InputError("--coverage", f"{args.coverage!r} is not in (0, 1)")
     auto = args.levels == "auto"
-    if (args.level_pool is not None or args.level_count is not None) and not auto:
-        raise InputError("--level-pool/--level-count", "only with --levels auto")
+    if (args.level_pool is not None or args.level_count is not None or args.alarm_threshold is not None
+            or args.miss_target is not None) and not auto:
+        raise InputError("--level-pool/--level-count/--alarm-threshold/--miss-target", "only with --levels auto")
+    if args.alarm_threshold is not None and not (0.0 < args.alarm_threshold <= 1.0):
+        raise InputError("--alarm-threshold", f"{args.alarm_threshold}: need a threshold in (0, 1]")
+    if args.miss_target is not None and not (args.miss_target >= 0.0):
+        raise InputError("--miss-target", f"{args.miss_target}: need a rate >= 0")
     if args.level_pool == "auto" or (args.level_pool is not None and (
             not all(0.0 < c < 1.0 for c in args.level_pool) or len(set(args.level_pool)) != len(args.level_pool))):
         raise InputError("--level-pool", "need distinct coverages in (0, 1)")
@@ -224,32 +237,51 @@ def run(args) -> int:
 def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
     """``--levels auto``: the level set chosen on the inner held-out flights of ``--data`` (printed)."""
     from premonitor.io.errors import InputError
-    from premonitor.models.levels import DEFAULT_COUNT, DEFAULT_POOL, FALSE_ALARM_CAP, choose_levels
+    from premonitor.models.levels import (DEFAULT_COUNT, DEFAULT_MISS_TARGET, DEFAULT_POOL, DEFAULT_THRESHOLD,
+                                          FALSE_ALARM_CAP, choose_levels)
 
     pool = tuple(sorted(args.level_pool)) if args.level_pool is not None else DEFAULT_POOL
     count = args.level_count if args.level_count is not None else DEFAULT_COUNT
+    theta = args.alarm_threshold if args.alarm_threshold is not None else DEFAULT_THRESHOLD
+    target = args.miss_target if args.miss_target is not None else DEFAULT_MISS_TARGET
     if count > len(pool):
         raise InputError("--level-count", f"{count} levels from a pool of {len(pool)}")
     try:
-        choice = choose_levels(flights, grid, steps, limits, pool=pool, count=count, folds=args.folds)
+        choice = choose_levels(flights, grid, steps, limits, pool=pool, count=count, folds=args.folds,
+                               threshold=theta, miss_target=target)
     except ValueError as exc:
         raise InputError("--levels auto", str(exc)) from None
-    ranked = sorted(choice.candidates, key=lambda c: -round(c.score, 9))
+
+    def meets(c):
+        return round(c.worst_missed, 9) <= target
+
+    ranked = sorted(choice.candidates, key=lambda c: (not meets(c), -round(c.score, 9)))
     unit = ("contiguous time blocks of the one --data flight (no second flight to split by)" if choice.blocks
             else f"inner folds of the {len(flights)} --data flights")
-    print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} on {choice.folds} {unit} "
-          f"({choice.windows} held-out windows) ==")
+    print(f"== choosing {count} steady levels of {', '.join(f'{c:g}' for c in pool)} (or one) on {choice.folds} "
+          f"{unit} ({choice.windows} held-out windows) ==")
     print(f"criterion: mean over 2/4/6 s of the surrogate operating curve's area up to {FALSE_ALARM_CAP:.0%} false "
-          f"alarms (normalised); refused: a level's q refuted by the held-out windows (Wilson lower bound above q)")
-    print("levels              score   2s/4s/6s               q (inner mean)        held-out left         "
-          "refuted  surrogate recall/FA at 0.95")
-    for c in ranked[:10] + [c for c in ranked[10:] if c.levels == choice.levels]:
+          f"alarms (normalised), among the candidates whose surrogate missed-collision rate at threshold {theta:g} "
+          f"is at most {target:.1%} at every horizon; refused: a level's q refuted by the held-out windows "
+          f"(Wilson lower bound above q)")
+    print(f"levels              score   2s/4s/6s               q (inner mean)        held-out left         "
+          f"refuted  missed at {theta:g} 2s/4s/6s  surrogate recall/FA at {theta:g}")
+    best_area = max([c for c in ranked if choice.all_refuted or not c.refuted], key=lambda c: round(c.score, 9))
+    shown = ranked[:10] + [c for c in ranked[10:] if c.levels in (choice.levels, best_area.levels)]
+    for c in shown:
         print(f"{','.join(f'{v:g}' for v in c.levels):<18}  {c.score:.4f}  "
               f"{'/'.join(f'{v:.3f}' for v in c.per_horizon):<21}  {'/'.join(f'{v:.3f}' for v in c.probabilities):<20}  "
               f"{'/'.join(f'{v:.3f}' for v in c.held_out_left):<20}  {','.join(f'{v:g}' for v in c.refuted) or '-':<7}  "
-              f"{c.recall_095:.3f}/{c.false_alarm_095:.3f}")
+              f"{'/'.join(f'{v:.3f}' for v in c.missed):<21}  {c.recall_at_threshold:.3f}/{c.false_alarm_at_threshold:.3f}")
     refused = sum(1 for c in choice.candidates if c.refuted)
     note = " (every candidate refused: chosen among all)" if choice.all_refuted else ""
-    print(f"{len(choice.candidates)} candidates, {refused} refused{note}; chosen: "
+    feasible = sum(1 for c in choice.candidates if meets(c) and (choice.all_refuted or not c.refuted))
+    if choice.constraint_met:
+        constraint = f"{feasible} meet the missed-collision target"
+    else:
+        constraint = (f"none meets the missed-collision target {target:.1%} at {theta:g}: the smallest worst-horizon "
+                      f"surrogate missed rate is taken")
+    print(f"{len(choice.candidates)} candidates, {refused} refused{note}; {constraint}; best area without the "
+          f"constraint: {', '.join(f'{v:g}' for v in best_area.levels)} ({best_area.score:.4f}); chosen: "
           f"{', '.join(f'{v:g}' for v in choice.levels)}")
     return choice.levels

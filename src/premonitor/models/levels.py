@@ -14,6 +14,17 @@ inner held-out windows refute one of its manoeuvre probabilities (the Wilson low
 fraction of windows leaving level ``j`` above the stated ``q_j``); if every candidate is refused, all
 are kept (and the output says so).  Ties go to the first candidate in the pool's order.
 
+**Operating-point constraint.**  The monitor alarms at a threshold ``theta`` (:data:`DEFAULT_THRESHOLD`, the
+paper's 0.95), and issue 10 asks for at most :data:`DEFAULT_MISS_TARGET` (2 %) missed collisions there at
+every horizon.  The area rewards the curve, not that point: with an innermost level at 0.3 (``q_1`` about
+0.7) the bound reaches 0.95 only where the 0.3 level's set meets the obstacle.  So the candidate's surrogate
+missed-collision rate at ``theta`` (COLLISION obstacles whose bound is below ``theta``) is computed at each
+horizon, and among the admissible candidates whose worst horizon is at most the target the area decides; if
+none meets it, the candidate with the smallest worst-horizon missed rate is taken (ties: the larger area),
+and :attr:`LevelChoice.constraint_met` says so.  Besides the ascending ``count``-subsets, each single pool
+level (a one-level table: one steady level plus the manoeuvre piece, the plain ``--coverage`` table) is a
+candidate, so that the constraint can fall back to a plain table when no graded one meets it.
+
 **Surrogate (no table is built, no filter is run).**  Each inner held-out window is a prediction at
 ``t0`` with all posterior weight on its grid point.  A level's set after step ``n`` is a box in the frame
 of the constant-turn path (along, lateral): lateral ``h sum_{m <= n} (v_0 + a_m) sin(psi)`` over the level's
@@ -53,6 +64,12 @@ DEFAULT_COUNT = 3
 PROTOCOL_HORIZONS = (2.0, 4.0, 6.0)
 PROTOCOL_DISTANCES = (0.0, 10.0, 20.0, 50.0, 70.0, 100.0, 200.0)
 OBSTACLE_SIDE = 5.0
+DEFAULT_THRESHOLD = 0.95
+"""The monitor's alarm threshold at which the surrogate missed-collision rate is constrained (the paper's)."""
+
+DEFAULT_MISS_TARGET = 0.02
+"""Largest surrogate missed-collision rate at :data:`DEFAULT_THRESHOLD`, at every horizon (issue 10's target)."""
+
 FALSE_ALARM_CAP = 0.5
 """Partial area under the surrogate operating curve up to this false-alarm rate (the paper's false-alarm
 figures are 34-58 %; the graded bound's gains were below 40 %)."""
@@ -68,8 +85,14 @@ class CandidateScore:
     probabilities: tuple[float, ...]       # q_j (mean over inner folds, after q_j := max(q_j, ..., q_L))
     held_out_left: tuple[float, ...]       # inner held-out fraction of windows leaving each level
     refuted: tuple[float, ...]             # levels whose q_j the held-out windows refute
-    recall_095: float                      # surrogate recall / false-alarm rate at threshold 0.95 (pooled horizons)
-    false_alarm_095: float
+    recall_at_threshold: float             # surrogate recall / false-alarm rate at the threshold (pooled horizons)
+    false_alarm_at_threshold: float
+    missed: tuple[float, ...] = ()         # surrogate missed-collision rate at the threshold, per horizon
+
+    @property
+    def worst_missed(self) -> float:
+        """The largest per-horizon surrogate missed-collision rate at the threshold."""
+        return max(self.missed) if self.missed else math.nan
 
 
 @dataclass(frozen=True)
@@ -80,6 +103,9 @@ class LevelChoice:
     windows: int
     all_refuted: bool
     blocks: bool = False                   # one flight, split into time blocks
+    constraint_met: bool = True            # some admissible candidate's worst missed rate is within the target
+    threshold: float = DEFAULT_THRESHOLD
+    miss_target: float = DEFAULT_MISS_TARGET
 
 
 def partial_auc(positive: np.ndarray, negative: np.ndarray, cap: float = FALSE_ALARM_CAP) -> float:
@@ -159,6 +185,28 @@ def obstacle_hits(windows, params: FixedWingParameters, h: float, horizon_steps:
     return np.stack(pos), np.stack(neg)
 
 
+def graded_bounds(probabilities, positive_hits, negative_hits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surrogate graded bound ``sum_j w_j [piece j meets O] + q_L`` of every obstacle.
+
+    ``probabilities`` are the levels' ``q_j`` (innermost first; made non-increasing, ``q_j := max(q_j..q_L)``),
+    ``positive_hits`` / ``negative_hits`` each level's :func:`obstacle_hits`; piece ``j`` is the union of levels
+    ``1..j``.  Returns ``(q, positive bound, negative bound)``.
+    """
+    q = np.asarray(probabilities, dtype=float)
+    q = np.array([q[j:].max() for j in range(q.size)])
+    weights = np.concatenate([[1.0 - q[0]], q[:-1] - q[1:]])
+    pos_any = np.zeros_like(positive_hits[0])
+    neg_any = np.zeros_like(negative_hits[0])
+    pos_bound = np.full(pos_any.shape, q[-1])
+    neg_bound = np.full(neg_any.shape, q[-1])
+    for w, pos, neg in zip(weights, positive_hits, negative_hits):
+        pos_any = pos_any | pos                   # piece j = union of levels 1..j (nested)
+        neg_any = neg_any | neg
+        pos_bound = pos_bound + w * pos_any
+        neg_bound = neg_bound + w * neg_any
+    return q, pos_bound, neg_bound
+
+
 def split_flight(steps: FlightSteps, blocks: int) -> list[FlightSteps]:
     """``blocks`` contiguous time blocks of one flight, each a :class:`FlightSteps` of its own (windows that
     would cross a block edge are lost)."""
@@ -178,7 +226,8 @@ def refuted_levels(levels, left, windows: int, stated) -> tuple[float, ...]:
 
 def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, limits: FixedWingParameters,
                   pool: tuple[float, ...] = DEFAULT_POOL, count: int = DEFAULT_COUNT, folds: int = 5,
-                  cap: float = FALSE_ALARM_CAP) -> LevelChoice:
+                  cap: float = FALSE_ALARM_CAP, threshold: float = DEFAULT_THRESHOLD,
+                  miss_target: float = DEFAULT_MISS_TARGET, singles: bool = True) -> LevelChoice:
     """The level set (``count`` of ``pool``) with the best surrogate criterion on inner held-out flights.
 
     Only ``flights`` (the training flights) are read; they are dealt round-robin into ``folds`` inner folds
@@ -190,6 +239,8 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
         raise ValueError(f"need 1 <= count <= {len(pool)} pool coverages, got {count}")
     if len(set(pool)) != len(pool) or not all(0.0 < c < 1.0 for c in pool):
         raise ValueError("pool coverages must be distinct and in (0, 1)")
+    if not 0.0 < threshold <= 1.0 or not miss_target >= 0.0:
+        raise ValueError("need a threshold in (0, 1] and a miss target >= 0")
     blocks = len(flights) == 1 and folds >= 2
     if blocks:
         # one training flight: its contiguous time blocks stand in for flights (stated in the output)
@@ -218,24 +269,18 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
     if not per_fold:
         raise ValueError("no prediction windows in the inner held-out flights")
     scores = []
-    for levels in itertools.combinations(pool, count):
+    candidates = list(itertools.combinations(pool, count))
+    if singles and count > 1:
+        candidates += [(c,) for c in pool]
+    for levels in candidates:
+        size = len(levels)
         pos_rows, neg_rows = [[] for _ in horizon_steps], [[] for _ in horizon_steps]
-        q_sum = np.zeros(count)
-        left = np.zeros(count)
+        q_sum = np.zeros(size)
+        left = np.zeros(size)
         n_sum = 0
         for n_win, entry in per_fold:
-            q = [entry[c][0] for c in levels]
-            q = np.array([max(q[j:]) for j in range(count)])
-            weights = np.concatenate([[1.0 - q[0]], q[:-1] - q[1:]])
-            pos_any = np.zeros_like(entry[levels[0]][2])
-            neg_any = np.zeros_like(entry[levels[0]][3])
-            pos_bound = np.full(pos_any.shape, q[-1])
-            neg_bound = np.full(neg_any.shape, q[-1])
-            for w, c in zip(weights, levels):
-                pos_any = pos_any | entry[c][2]       # piece j = union of levels 1..j (nested)
-                neg_any = neg_any | entry[c][3]
-                pos_bound = pos_bound + w * pos_any
-                neg_bound = neg_bound + w * neg_any
+            q, pos_bound, neg_bound = graded_bounds([entry[c][0] for c in levels], [entry[c][2] for c in levels],
+                                                    [entry[c][3] for c in levels])
             for s in range(len(horizon_steps)):
                 pos_rows[s].append(pos_bound[s])
                 neg_rows[s].append(neg_bound[s])
@@ -247,11 +292,19 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
         refuted = refuted_levels(levels, left, n_sum, stated)
         all_pos = np.concatenate([np.concatenate(p) for p in pos_rows])
         all_neg = np.concatenate([np.concatenate(ng) for ng in neg_rows])
+        # a COLLISION obstacle is missed when its bound is below the threshold (the alarm is bound >= threshold)
+        missed = tuple(float(np.mean(np.round(np.concatenate(p), 12) < threshold)) for p in pos_rows)
         scores.append(CandidateScore(tuple(levels), float(np.mean(per_h)), per_h, tuple(float(v) for v in stated),
                                      tuple(float(k / n_sum) for k in left), refuted,
-                                     float(np.mean(np.round(all_pos, 12) >= 0.95)),
-                                     float(np.mean(np.round(all_neg, 12) >= 0.95))))
+                                     float(np.mean(np.round(all_pos, 12) >= threshold)),
+                                     float(np.mean(np.round(all_neg, 12) >= threshold)), missed))
     admissible = [s for s in scores if not s.refuted]
     all_refuted = not admissible
-    best = max(admissible or scores, key=lambda s: round(s.score, 9))   # max keeps the first of equals
-    return LevelChoice(best.levels, tuple(scores), len(inner), total, all_refuted, blocks)
+    kept = admissible or scores
+    feasible = [s for s in kept if round(s.worst_missed, 9) <= miss_target]
+    if feasible:
+        best = max(feasible, key=lambda s: round(s.score, 9))        # max keeps the first of equals
+    else:   # no candidate meets the target: the smallest worst-horizon missed rate, then the larger area
+        best = min(kept, key=lambda s: (round(s.worst_missed, 9), -round(s.score, 9)))
+    return LevelChoice(best.levels, tuple(scores), len(inner), total, all_refuted, blocks, bool(feasible),
+                       float(threshold), float(miss_target))
