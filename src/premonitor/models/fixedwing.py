@@ -62,6 +62,9 @@ GRAVITY = 9.80665
 SPEED_FLOOR = 0.5
 """Speeds below this (m/s) are taken as this when bounding turn rates (bounds then are huge anyway)."""
 
+TIGHT_CANDIDATES = 96
+"""Candidate polygon directions of ``tight_sets`` (every 4th is one of the 24 uniform ones, bit for bit)."""
+
 
 @dataclass(frozen=True)
 class FixedWingParameters:
@@ -123,6 +126,12 @@ class FixedWingParameters:
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
         set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
         joined with the steady set, weighted by this probability at run time.
+    tight_sets : float
+        1 (opt-in): tighter sound sets (docs/forward-model.md, "Tighter sets"): the distance-banded support
+        bound sums by parts on the per-step cosine bounds themselves (each prefix length in its box), and the
+        engine asks the support bounds in :data:`TIGHT_CANDIDATES` directions, each set keeping its own at most
+        24 of those half-planes, or the uniform 24-gon or the zonotope where smaller.  0 (the default): the
+        sets as before (table bytes unchanged).
     manoeuvre_probability_straight, manoeuvre_probability_turning : float
         Optional *mode-aware* manoeuvre probabilities: the weight of the manoeuvre piece of a grid point
         with ``|Omega_0| < turning_threshold`` (straight) and of one at or beyond it (turning), each an
@@ -158,6 +167,7 @@ class FixedWingParameters:
     distance_band_rate: float = 0.0
     manoeuvre_probability_straight: float = 0.0
     manoeuvre_probability_turning: float = 0.0
+    tight_sets: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -173,6 +183,8 @@ class FixedWingParameters:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.tight_sets not in (0.0, 1.0):
+            raise ValueError(f"tight_sets must be 0 or 1, got {self.tight_sets!r}")
         if not 0.0 < self.bank_limit < 89.0:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
         for name in ("manoeuvre_probability", "manoeuvre_probability_straight", "manoeuvre_probability_turning"):
@@ -279,6 +291,12 @@ class FixedWingForwardModel:
     steady: bool = True
     model: CoordinatedTurn = CoordinatedTurn()
     n_disturbances: int = 5
+
+    @property
+    def support_candidates(self) -> int:
+        """Candidate polygon directions the engine asks the bounds in (0: the uniform ones only); the engine's
+        optional attribute (docs/reachability.md, "Per-set polygon directions")."""
+        return TIGHT_CANDIDATES if self.parameters.tight_sets else 0
 
     def speed_deviation(self, n: int) -> float:
         """Speed band (m/s) of step ``n`` (1-based) in this mode (the manoeuvre mode's is scaled up)."""
@@ -400,12 +418,24 @@ class FixedWingForwardModel:
         :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
         step turns by pi or more.
         """
+        return self._support_steps(step + 1, low, high, inputs, directions)[step]
+
+    def position_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                               directions: np.ndarray) -> list[np.ndarray]:
+        """:meth:`position_support` for steps ``0 .. steps - 1`` in one pass (the engine's batched hook): the same
+        sums in the same order, carried from step to step, so each array equals ``position_support(k, ...)`` bit
+        for bit."""
+        return self._support_steps(steps, low, high, inputs, directions)
+
+    def _support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                       directions: np.ndarray) -> list[np.ndarray]:
+        """The bounds of :meth:`position_support` for steps ``0 .. steps - 1`` (``steps`` arrays ``(B, D)``)."""
         p = self.parameters
+        tight = bool(p.tight_sets)
         h = self.h
         d = np.asarray(directions, dtype=float)                     # (D, 2)
         theta = np.arctan2(d[:, 1], d[:, 0])
         B = low.shape[0]
-        N = step + 1
         v_lo = low[:, 1]
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
@@ -424,7 +454,12 @@ class FixedWingForwardModel:
         u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
         dev_sum = np.zeros(B)
         positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
-        for k in range(N):
+        # initial offset box (added to every step's sum)
+        offset = (np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1]),
+                  np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3]))
+        offset_scale = np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        out = []
+        for k in range(int(steps)):
             n = k + 1
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
@@ -453,27 +488,41 @@ class FixedWingForwardModel:
             r_lo = np.maximum(h * sinc_min * np.maximum(1 - rel, 0.0) * c_min, 0.0)
             dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
             dev = np.broadcast_to(dev, (B,))
-            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
+            term = np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
+            if tight and np.any(rel >= 1):
+                # a speed band at least the cell's lowest speed lets the relative change reverse the moving
+                # velocity: L_n down to h (1 - rel) |c_0|_max < 0, so the sup of L_n cos is at a corner of
+                # [r_lo, r_hi] x [inf cos, sup cos] (the default bound leaves this case out: docs/forward-model.md)
+                back = rel >= 1
+                r_lo = np.where(back, h * (1 - rel) * c_max, r_lo)
+                t_opp = np.mod(theta[None, :] + np.pi - phi_lo, 2 * np.pi)
+                opposite = (width >= 2 * np.pi) | (t_opp <= width)
+                cmin = np.where(opposite, -1.0, np.minimum(np.cos(phi_lo - theta[None, :]),
+                                                           np.cos(phi_hi - theta[None, :])))
+                term = np.where(back[:, None], np.maximum(r_hi[:, None] * cmax, r_lo[:, None] * cmin), term)
+            total += term + dev[:, None]
             scale += r_hi + dev
             dev_sum += dev
             psi_lo, psi_hi = new_lo, new_hi
             if banded:
                 u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
                 dist_steps.append(np.full(B, self.distance_deviation(n)))
-        if banded:
-            banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
-                                                     c_min, c_max) + dev_sum[:, None]
-            total = np.where(positive[:, None], np.minimum(total, banded_total), total)
-        # initial offset box
-        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
-        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
-        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
-        total = total + 1e-9 * (scale[:, None] + 1.0)          # rounding of the cos/sin and the sums
-        radius = self.position_radius(step, low, high)
-        total = np.minimum(total, radius[:, None] * (1 + 1e-12))
-        return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+            step_total = total.copy()
+            if banded:
+                banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
+                                                         c_min, c_max, tight) + dev_sum[:, None]
+                step_total = np.where(positive[:, None], np.minimum(step_total, banded_total), step_total)
+            step_total += offset[0]
+            step_total += offset[1]
+            step_scale = scale + offset_scale
+            step_total = step_total + 1e-9 * (step_scale[:, None] + 1.0)      # rounding of the cos/sin and the sums
+            radius = self.position_radius(k, low, high)
+            step_total = np.minimum(step_total, radius[:, None] * (1 + 1e-12))
+            out.append(np.where(ok[:, None], step_total, radius[:, None] * (1 + 1e-12)))
+        return out
 
-    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max):
+    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max,
+                             exact: bool = False):
         """Upper bound ``(B, D)`` on ``sum_n L_n u_n`` under the distance band (:meth:`position_support`)."""
         h = self.h
         u = np.stack(u_steps)                                     # (N, B, D)
@@ -501,7 +550,13 @@ class FixedWingForwardModel:
         zero = np.zeros_like(u[:1])
         d_up = up - np.concatenate([up[1:], zero])                 # >= 0
         d_down = down - np.concatenate([down[1:], zero])           # >= 0
-        return np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
+        split = np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
+        if not exact:
+            return split
+        # summation by parts on u itself: sum L_n u_n = sum_n T_n (u_n - u_{n+1}) (u_{N+1} = 0), each T_n in its box
+        step = u - np.concatenate([u[1:], zero])
+        whole = np.sum(np.maximum(t_max[:, :, None] * step, t_min[:, :, None] * step), axis=0)
+        return np.minimum(split, whole)
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:

@@ -44,7 +44,7 @@ from premonitor.models.fixedwing import FixedWingForwardModel, FixedWingParamete
 _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParameters}
 FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
 #: forward parameters written to the spec's JSON only when not 0 (so tables written before them still load)
-_WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning")
+_WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning", "tight_sets")
 
 
 @dataclass(frozen=True)

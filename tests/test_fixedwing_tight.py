@@ -1,0 +1,263 @@
+"""Tighter fixed-wing sets (``tight_sets``): sound against adversarial simulation, never larger, and they bite."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from premonitor.models.fixedwing import SPEED_FLOOR, TIGHT_CANDIDATES, FixedWingForwardModel, FixedWingParameters
+from premonitor.reachability import compute_reach_sets
+from premonitor.reachability.support import directions
+from premonitor.reachability.zonotope import points_in_polygons, polygon_area
+from premonitor.table.spec import TableSpec, preset
+
+H = 0.4
+STEPS = 15
+
+# a calibrated-looking steady mode (bands on turn rate, speed, heading both sides, distance) and the ALFA preset
+BANDED = FixedWingParameters(turn_rate_band=0.76, band_first_step=0.11, band_rate=0.77, speed_band=7.9,
+                             speed_band_first_step=1.3, speed_band_rate=0.72, velocity_disturbance=0.0,
+                             velocity_error=0.6, heading_band_fraction=0.75, heading_band_first_fraction=0.95,
+                             heading_band_rate=0.86, heading_band_in_fraction=0.42, heading_band_in_first_fraction=0.92,
+                             heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
+                             manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3)
+ALFA = preset("alfa-fixed-wing").forward_parameters()
+PX4 = preset("px4-fixed-wing").forward_parameters()     # no bands, a velocity disturbance: every limit manoeuvre
+
+
+def _tight(p: FixedWingParameters) -> FixedWingParameters:
+    return dataclasses.replace(p, tight_sets=1.0)
+
+
+def _cells(speeds, omegas):
+    v = np.repeat(np.asarray(speeds, dtype=float), len(omegas))
+    o = np.tile(np.asarray(omegas, dtype=float), len(speeds))
+    return v, o
+
+
+def simulate(fm: FixedWingForwardModel, speed_low: float, speed_high: float, omega0: float, rng, n: int,
+             steps: int = STEPS, forward_only: bool = False) -> np.ndarray:
+    """Positions ``(n, steps, 2)`` of adversarial trajectories of the forward model from one cell.
+
+    Every trajectory stays inside what the sets must hold (docs/forward-model.md): per-step turn rates in
+    :meth:`FixedWingForwardModel.turn_rate_interval`, the moving speed within the speed band of the carried
+    velocity, the summed turn in the heading band and the summed distance in the distance band (steady mode;
+    the manoeuvre mode's distance band, if it has one), the velocity disturbance in its box, the initial
+    velocity anywhere in the initial box (corners half the time).  Policies: turn rate random, at the top, at
+    the bottom, switching between them at a random step (both ways), or aimed at a random direction (the
+    support extreme of that direction, with noise); speed change random, at either bound, switching at a random
+    step, or by the sign of the cosine to the aimed direction against a random threshold.  ``forward_only``
+    keeps the moving speed >= 0 (where the speed band is wider than the cell's lowest speed, the model's relative
+    speed change can reverse the moving velocity).
+    """
+    p = fm.parameters
+    low, high = fm.initial_box(speed_low, speed_high)
+    corner = rng.uniform(size=n) < 0.5
+    vx = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[1], high[1]), rng.uniform(low[1], high[1], n))
+    vy = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[3], high[3]), rng.uniform(low[3], high[3], n))
+    x = rng.uniform(low[0], high[0], n)
+    y = rng.uniform(low[2], high[2], n)
+    c0 = np.hypot(vx, vy)
+    beta = np.arctan2(vy, vx)
+    turn = rng.integers(0, 6, n)                  # random, top, bottom, top->bottom, bottom->top, aimed
+    speed = rng.integers(0, 5, n)                 # random, +, -, -->+, by the cosine to the aim
+    switch = rng.integers(0, steps + 1, n)
+    switch_speed = rng.integers(0, steps + 1, n)
+    aim = rng.uniform(-np.pi, np.pi, n)
+    tau = rng.uniform(-1.0, 1.0, n)
+    noise = np.where(rng.uniform(size=n) < 0.5, 0.0, rng.uniform(0, 0.5, n))
+    psi = np.zeros(n)
+    flown = np.zeros(n)
+    out = np.empty((n, steps, 2))
+    v_box = np.full(n, low[1])
+    om = np.full(n, omega0)
+    for k in range(steps):
+        m = k + 1
+        lo, hi = fm.turn_rate_interval(k, v_box, om)
+        u = rng.uniform(size=n)
+        u = np.where(turn == 1, 1.0, np.where(turn == 2, 0.0, u))
+        u = np.where(turn == 3, (k < switch).astype(float), u)
+        u = np.where(turn == 4, (k >= switch).astype(float), u)
+        rate = lo + u * (hi - lo)
+        wanted = np.angle(np.exp(1j * (aim - beta - psi))) / (0.5 * H) + rng.normal(0, 1, n) * noise
+        rate = np.where(turn == 5, np.clip(wanted, lo, hi), rate)
+        if fm.steady and math.isfinite(p.heading_deviation(m, H)):
+            dev_lo, dev_hi = p.heading_interval(m, H, om)
+            rate = np.clip(rate, np.maximum(lo, (m * H * omega0 + dev_lo - psi) / H),
+                           np.minimum(hi, (m * H * omega0 + dev_hi - psi) / H))
+        # the speed change of the moving velocity: |e| <= a_n |c_0| / v_lo (the model's relative band)
+        e_max = fm.speed_deviation(m) * c0 / max(low[1], SPEED_FLOOR) * (1 - 1e-9)
+        e = rng.uniform(-1, 1, n) * e_max
+        e = np.where(speed == 1, e_max, np.where(speed == 2, -e_max, e))
+        e = np.where(speed == 3, np.where(k < switch_speed, -e_max, e_max), e)
+        phi = beta + psi + 0.5 * rate * H
+        e = np.where(speed == 4, np.where(np.cos(phi - aim) >= tau, e_max, -e_max), e)
+        if forward_only:          # moving speed >= 0 (a band wider than the speed lets the model move backwards)
+            e = np.maximum(e, -c0 * (1 - 1e-9))
+        E = fm.distance_deviation(m)
+        if math.isfinite(E):
+            e = np.clip(e, (-E * (1 - 1e-9) - flown) / H, (E * (1 - 1e-9) - flown) / H)
+        along = e / c0
+        ex, ey = vx * (1 + along), vy * (1 + along)
+        moved = fm.model.step_components((x, ex, y, ey), (rate,), H)
+        turned = fm.model.step_components((x, vx, y, vy), (rate,), H)
+        w = rng.choice([-1.0, 1.0], size=(2, n)) * p.velocity_disturbance * np.where(rng.uniform(size=n) < 0.5, 1.0,
+                                                                                      rng.uniform(size=n))
+        x, vx, y, vy = moved[0], turned[1] + w[0], moved[2], turned[3] + w[1]
+        psi = psi + rate * H
+        flown = flown + H * e
+        out[:, k, 0], out[:, k, 1] = x, y
+    return out
+
+
+def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
+    """Violations (points outside the stored-style set: polygon, position box) over both modes, and the count."""
+    rng = np.random.default_rng(seed)
+    v, o = _cells(speeds, omegas)
+    bad = total = 0
+    for steady in (True, False):
+        fm = FixedWingForwardModel(params, h=H, steady=steady)
+        sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+        verts = sets.vertices
+        if shrink:
+            centre = verts.mean(axis=-2, keepdims=True)
+            verts = centre + (1 - shrink) * (verts - centre)
+        d = directions(TIGHT_CANDIDATES)
+        for b in range(len(v)):
+            low, high = fm.initial_box(v[b], v[b] + 0.1)
+            caps = fm.position_support_steps(STEPS, low[None], high[None], np.array([[o[b]]]), d)
+            traj = simulate(fm, v[b], v[b] + 0.1, o[b], rng, per_cell)
+            for k in range(STEPS):
+                inside = points_in_polygons(verts[b, k], traj[:, k])
+                if not shrink:
+                    inside &= np.all(traj[:, k] @ d.T <= caps[k][0][None, :] + 1e-9, axis=1)
+                    inside &= np.all((traj[:, k] >= sets.hull_low[b, k, [0, 2]] - 1e-9)
+                                     & (traj[:, k] <= sets.hull_high[b, k, [0, 2]] + 1e-9), axis=1)
+                bad += int((~inside).sum())
+            total += per_cell
+    return bad, total
+
+
+def test_tight_sets_hold_adversarial_trajectories():
+    """0 violations in >= 10^5 adversarial trajectories (x 15 steps) over 120 cells, both modes, three models."""
+    speeds, omegas = (3.0, 9.0, 16.0, 23.0, 29.8), (-0.6, -0.3, 0.0, 0.12, 0.42, 0.6)
+    total = 0
+    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 900, seed=40 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    bad, n = _containment(_tight(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=44)
+    assert bad == 0
+    total += n
+    assert total >= 100_000
+
+
+@pytest.mark.slow
+def test_tight_sets_hold_many_more_trajectories():
+    """10^6 more adversarial trajectories over a denser grid of cells (grid ends included)."""
+    speeds = (2.0, 4.5, 7.0, 11.0, 14.0, 18.0, 21.5, 25.0, 27.5, 29.9)
+    omegas = (-0.6, -0.54, -0.36, -0.18, -0.06, 0.0, 0.06, 0.24, 0.48, 0.6)
+    total = 0
+    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 2500, seed=140 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    assert total >= 1_000_000
+
+
+def test_shrunk_tight_sets_are_escaped():
+    """The simulation reaches the sets' edges: the same sets shrunk by 3 % about their vertex mean lose points."""
+    bad, _ = _containment(_tight(BANDED), (9.0, 18.0, 26.0), (-0.3, 0.0, 0.42), 600, seed=7, shrink=0.03)
+    assert bad > 0
+
+
+@pytest.mark.parametrize("params", [BANDED, ALFA, PX4], ids=["banded", "alfa", "px4"])
+def test_tight_bounds_never_larger(params):
+    """The tight caps are at most the default ones in every direction and step, and the tight polygons are never
+    larger in area (each set keeps the smallest of the reduced, the uniform and the zonotope polygon)."""
+    v, o = _cells((2.5, 8.0, 17.0, 29.8), (-0.6, -0.18, 0.0, 0.3, 0.6))
+    d = directions(TIGHT_CANDIDATES)
+    for steady in (True, False):
+        old = FixedWingForwardModel(params, h=H, steady=steady)
+        new = FixedWingForwardModel(_tight(params), h=H, steady=steady)
+        assert old.support_candidates == 0 and new.support_candidates == TIGHT_CANDIDATES
+        low, high = map(np.array, zip(*[old.initial_box(a, a + 0.1) for a in v]))
+        a = old.position_support_steps(STEPS, low, high, o[:, None], d)
+        b = new.position_support_steps(STEPS, low, high, o[:, None], d)
+        # where the speed band reaches the cell's lowest speed the default bound leaves out backward moves (its
+        # sets miss them: test_default_bound_misses_backward_moves) and the tight one is larger there, on purpose
+        forward = np.array([old.speed_deviation(STEPS) < max(lo, SPEED_FLOOR) for lo in low[:, 1]])
+        assert forward.sum() >= 10
+        for k in range(STEPS):
+            assert np.all(b[k][forward] <= a[k][forward])
+        s_old = compute_reach_sets(old, v, v + 0.1, o, steps=STEPS, h=H)
+        s_new = compute_reach_sets(new, v, v + 0.1, o, steps=STEPS, h=H)
+        area_old = polygon_area(s_old.vertices[:, :, 0])
+        area_new = polygon_area(s_new.vertices[:, :, 0])
+        assert np.all((area_new <= area_old * (1 + 1e-9) + 1e-9)[forward])
+
+
+def test_tight_bounds_are_tighter_where_the_distance_band_binds():
+    """Summation by parts on the cosine bounds themselves: with the distance band binding, the 4 s and 6 s caps of
+    straight and turning flight fall by 8 % or more in some directions (the default bound puts the whole distance
+    allowance on the best direction's cosine), and within 0.1 % along the track (the distance band decides both there)."""
+    d = directions(TIGHT_CANDIDATES)
+    old = FixedWingForwardModel(BANDED, h=H)
+    new = FixedWingForwardModel(_tight(BANDED), h=H)
+    low, high = old.initial_box(18.0, 18.1)
+    for omega0 in (0.0, 0.3):
+        u0 = np.array([[omega0]])
+        a = old.position_support_steps(STEPS, low[None], high[None], u0, d)
+        b = new.position_support_steps(STEPS, low[None], high[None], u0, d)
+        for k in (9, 14):
+            pos = a[k][0] > 1.0
+            assert np.min(b[k][0][pos] / a[k][0][pos]) < 0.92, (omega0, k)
+    assert b[14][0][0] == pytest.approx(a[14][0][0], rel=1e-3)
+
+
+def test_batched_support_equals_per_step_calls():
+    """The engine's batched hook gives each step's position_support bit for bit (default and tight)."""
+    v, o = _cells((3.0, 15.0, 29.0), (-0.6, 0.0, 0.24))
+    d = directions(24)
+    for params in (BANDED, _tight(BANDED), PX4):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+            batched = fm.position_support_steps(STEPS, low, high, o[:, None], d)
+            for k in (0, 4, 9, 14):
+                assert np.array_equal(batched[k], fm.position_support(k, low, high, o[:, None], d))
+
+
+def test_tight_sets_is_an_opt_in_spec_field():
+    spec = TableSpec(forward_kind="fixed-wing", forward=tuple(dataclasses.asdict(BANDED).items()))
+    assert "tight_sets" not in spec.to_json()            # default specs (and their tables) unchanged
+    tight = TableSpec(forward_kind="fixed-wing", forward=tuple(dataclasses.asdict(_tight(BANDED)).items()))
+    assert '"tight_sets": 1.0' in tight.to_json()
+    assert TableSpec.from_dict(tight.to_dict()) == tight
+    assert tight.forward_model().support_candidates == TIGHT_CANDIDATES
+    assert tight.manoeuvre_forward_model().support_candidates == TIGHT_CANDIDATES
+    with pytest.raises(ValueError, match="tight_sets"):
+        FixedWingParameters(tight_sets=0.5)
+
+
+def test_default_bound_misses_backward_moves():
+    """Why the tight path handles ``rel >= 1``: at a slow cell the speed band exceeds the lowest speed, the model's
+    relative speed change can move the vehicle backwards, and the default sets (tight_sets 0) miss such points
+    while the tight ones hold them; with the moving speed kept >= 0 both hold."""
+    v, o = _cells((3.0, 5.0), (-0.6, 0.42))
+    fm_old = FixedWingForwardModel(BANDED, h=H)
+    fm_new = FixedWingForwardModel(_tight(BANDED), h=H)
+    old = compute_reach_sets(fm_old, v, v + 0.1, o, steps=STEPS, h=H)
+    new = compute_reach_sets(fm_new, v, v + 0.1, o, steps=STEPS, h=H)
+    missed = {True: 0, False: 0}
+    for forward_only in (False, True):
+        rng = np.random.default_rng(5)
+        for b in range(len(v)):
+            traj = simulate(fm_old, v[b], v[b] + 0.1, o[b], rng, 600, forward_only=forward_only)
+            for k in range(STEPS):
+                missed[forward_only] += int((~points_in_polygons(old.vertices[b, k], traj[:, k])).sum())
+                assert points_in_polygons(new.vertices[b, k], traj[:, k]).all()
+    assert missed[False] > 0 and missed[True] == 0
