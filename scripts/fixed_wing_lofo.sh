@@ -4,7 +4,8 @@
 # (even positions) and B (odd); each fold is scored with a spec calibrated on the other fold only.
 # Usage: scripts/fixed_wing_lofo.sh OUT_DIR TABLE_DIR COVERAGE...   (from the repository root)
 # Environment: CALIBRATE_ARGS, extra `premonitor calibrate` options (e.g. "--mode-aware"); PAPER_CT=0 skips the
-# paper-ct runs (docs/results/fixed-wing-lofo-mode-aware/README.md).
+# paper-ct runs (docs/results/fixed-wing-lofo-mode-aware/README.md); SPEC_FORWARD, forward parameters set in every
+# calibrated spec (every level) before it is built, e.g. SPEC_FORWARD="tight_sets=1" (docs/results/fixed-wing-lofo-tight).
 set -euo pipefail
 out=$1; tables=$2; shift 2
 D=../shared/data/alfa-merged/no_failure
@@ -16,6 +17,14 @@ for c in "$@"; do
     if [ $fold = A ]; then test=$A; train=$B; else test=$B; train=$A; fi
     dir="$out/coverage-$c/fold-$fold"; mkdir -p "$dir"
     premonitor calibrate --data $train --coverage "$c" --folds 5 ${CALIBRATE_ARGS:-} --out "$dir/spec.toml" > "$dir/calibrate.txt"
+    if [ -n "${SPEC_FORWARD:-}" ]; then
+      python -c "import dataclasses, sys; from premonitor.table.spec import TableSpec, write_spec_toml
+kv = dict((k, float(v)) for k, v in (a.split('=') for a in sys.argv[2].split(',')))
+s = TableSpec.from_toml(sys.argv[1]); head = ''.join(l[2:] for l in open(sys.argv[1]) if l.startswith('# '))
+upd = lambda f: tuple(sorted({**dict(f), **kv}.items()))
+write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward)),
+                sys.argv[1], head.rstrip())" "$dir/spec.toml" "$SPEC_FORWARD"
+    fi
     # a table already built from an equal spec is reused (its precompute.txt is kept)
     if [ -f "$tables/fw-$c-$fold.npz" ] && [ -f "$dir/precompute.txt" ] && \
        python -c "import sys; from premonitor.table import load_table; from premonitor.table.spec import TableSpec; \

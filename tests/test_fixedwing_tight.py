@@ -8,8 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from premonitor.models.fixedwing import SPEED_FLOOR, TIGHT_CANDIDATES, FixedWingForwardModel, FixedWingParameters
+from premonitor.models.fixedwing import (SPEED_FLOOR, TIGHT_CANDIDATES, TIGHT_FINE_STEPS, FixedWingForwardModel,
+                                         FixedWingParameters)
 from premonitor.reachability import compute_reach_sets
+from premonitor.reachability.extremes import fixed_wing_trajectories
 from premonitor.reachability.support import directions
 from premonitor.reachability.zonotope import points_in_polygons, polygon_area
 from premonitor.table.spec import TableSpec, preset
@@ -38,81 +40,6 @@ def _cells(speeds, omegas):
     return v, o
 
 
-def simulate(fm: FixedWingForwardModel, speed_low: float, speed_high: float, omega0: float, rng, n: int,
-             steps: int = STEPS, forward_only: bool = False) -> np.ndarray:
-    """Positions ``(n, steps, 2)`` of adversarial trajectories of the forward model from one cell.
-
-    Every trajectory stays inside what the sets must hold (docs/forward-model.md): per-step turn rates in
-    :meth:`FixedWingForwardModel.turn_rate_interval`, the moving speed within the speed band of the carried
-    velocity, the summed turn in the heading band and the summed distance in the distance band (steady mode;
-    the manoeuvre mode's distance band, if it has one), the velocity disturbance in its box, the initial
-    velocity anywhere in the initial box (corners half the time).  Policies: turn rate random, at the top, at
-    the bottom, switching between them at a random step (both ways), or aimed at a random direction (the
-    support extreme of that direction, with noise); speed change random, at either bound, switching at a random
-    step, or by the sign of the cosine to the aimed direction against a random threshold.  ``forward_only``
-    keeps the moving speed >= 0 (where the speed band is wider than the cell's lowest speed, the model's relative
-    speed change can reverse the moving velocity).
-    """
-    p = fm.parameters
-    low, high = fm.initial_box(speed_low, speed_high)
-    corner = rng.uniform(size=n) < 0.5
-    vx = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[1], high[1]), rng.uniform(low[1], high[1], n))
-    vy = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[3], high[3]), rng.uniform(low[3], high[3], n))
-    x = rng.uniform(low[0], high[0], n)
-    y = rng.uniform(low[2], high[2], n)
-    c0 = np.hypot(vx, vy)
-    beta = np.arctan2(vy, vx)
-    turn = rng.integers(0, 6, n)                  # random, top, bottom, top->bottom, bottom->top, aimed
-    speed = rng.integers(0, 5, n)                 # random, +, -, -->+, by the cosine to the aim
-    switch = rng.integers(0, steps + 1, n)
-    switch_speed = rng.integers(0, steps + 1, n)
-    aim = rng.uniform(-np.pi, np.pi, n)
-    tau = rng.uniform(-1.0, 1.0, n)
-    noise = np.where(rng.uniform(size=n) < 0.5, 0.0, rng.uniform(0, 0.5, n))
-    psi = np.zeros(n)
-    flown = np.zeros(n)
-    out = np.empty((n, steps, 2))
-    v_box = np.full(n, low[1])
-    om = np.full(n, omega0)
-    for k in range(steps):
-        m = k + 1
-        lo, hi = fm.turn_rate_interval(k, v_box, om)
-        u = rng.uniform(size=n)
-        u = np.where(turn == 1, 1.0, np.where(turn == 2, 0.0, u))
-        u = np.where(turn == 3, (k < switch).astype(float), u)
-        u = np.where(turn == 4, (k >= switch).astype(float), u)
-        rate = lo + u * (hi - lo)
-        wanted = np.angle(np.exp(1j * (aim - beta - psi))) / (0.5 * H) + rng.normal(0, 1, n) * noise
-        rate = np.where(turn == 5, np.clip(wanted, lo, hi), rate)
-        if fm.steady and math.isfinite(p.heading_deviation(m, H)):
-            dev_lo, dev_hi = p.heading_interval(m, H, om)
-            rate = np.clip(rate, np.maximum(lo, (m * H * omega0 + dev_lo - psi) / H),
-                           np.minimum(hi, (m * H * omega0 + dev_hi - psi) / H))
-        # the speed change of the moving velocity: |e| <= a_n |c_0| / v_lo (the model's relative band)
-        e_max = fm.speed_deviation(m) * c0 / max(low[1], SPEED_FLOOR) * (1 - 1e-9)
-        e = rng.uniform(-1, 1, n) * e_max
-        e = np.where(speed == 1, e_max, np.where(speed == 2, -e_max, e))
-        e = np.where(speed == 3, np.where(k < switch_speed, -e_max, e_max), e)
-        phi = beta + psi + 0.5 * rate * H
-        e = np.where(speed == 4, np.where(np.cos(phi - aim) >= tau, e_max, -e_max), e)
-        if forward_only:          # moving speed >= 0 (a band wider than the speed lets the model move backwards)
-            e = np.maximum(e, -c0 * (1 - 1e-9))
-        E = fm.distance_deviation(m)
-        if math.isfinite(E):
-            e = np.clip(e, (-E * (1 - 1e-9) - flown) / H, (E * (1 - 1e-9) - flown) / H)
-        along = e / c0
-        ex, ey = vx * (1 + along), vy * (1 + along)
-        moved = fm.model.step_components((x, ex, y, ey), (rate,), H)
-        turned = fm.model.step_components((x, vx, y, vy), (rate,), H)
-        w = rng.choice([-1.0, 1.0], size=(2, n)) * p.velocity_disturbance * np.where(rng.uniform(size=n) < 0.5, 1.0,
-                                                                                      rng.uniform(size=n))
-        x, vx, y, vy = moved[0], turned[1] + w[0], moved[2], turned[3] + w[1]
-        psi = psi + rate * H
-        flown = flown + H * e
-        out[:, k, 0], out[:, k, 1] = x, y
-    return out
-
-
 def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
     """Violations (points outside the stored-style set: polygon, position box) over both modes, and the count."""
     rng = np.random.default_rng(seed)
@@ -129,7 +56,7 @@ def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
         for b in range(len(v)):
             low, high = fm.initial_box(v[b], v[b] + 0.1)
             caps = fm.position_support_steps(STEPS, low[None], high[None], np.array([[o[b]]]), d)
-            traj = simulate(fm, v[b], v[b] + 0.1, o[b], rng, per_cell)
+            traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, per_cell)
             for k in range(STEPS):
                 inside = points_in_polygons(verts[b, k], traj[:, k])
                 if not shrink:
@@ -137,7 +64,7 @@ def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
                     inside &= np.all((traj[:, k] >= sets.hull_low[b, k, [0, 2]] - 1e-9)
                                      & (traj[:, k] <= sets.hull_high[b, k, [0, 2]] + 1e-9), axis=1)
                 bad += int((~inside).sum())
-            total += per_cell
+            total += len(traj)
     return bad, total
 
 
@@ -192,7 +119,10 @@ def test_tight_bounds_never_larger(params):
         forward = np.array([old.speed_deviation(STEPS) < max(lo, SPEED_FLOOR) for lo in low[:, 1]])
         assert forward.sum() >= 10
         for k in range(STEPS):
-            assert np.all(b[k][forward] <= a[k][forward])
+            # from TIGHT_FINE_STEPS on, the tight caps are bounded in the 24 uniform directions only (inf elsewhere)
+            cols = slice(None) if k < TIGHT_FINE_STEPS else slice(None, None, TIGHT_CANDIDATES // 24)
+            assert np.all(np.isfinite(b[k][:, cols]))
+            assert np.all(b[k][forward][:, cols] <= a[k][forward][:, cols])
         s_old = compute_reach_sets(old, v, v + 0.1, o, steps=STEPS, h=H)
         s_new = compute_reach_sets(new, v, v + 0.1, o, steps=STEPS, h=H)
         area_old = polygon_area(s_old.vertices[:, :, 0])
@@ -213,7 +143,7 @@ def test_tight_bounds_are_tighter_where_the_distance_band_binds():
         a = old.position_support_steps(STEPS, low[None], high[None], u0, d)
         b = new.position_support_steps(STEPS, low[None], high[None], u0, d)
         for k in (9, 14):
-            pos = a[k][0] > 1.0
+            pos = (a[k][0] > 1.0) & np.isfinite(b[k][0])
             assert np.min(b[k][0][pos] / a[k][0][pos]) < 0.92, (omega0, k)
     assert b[14][0][0] == pytest.approx(a[14][0][0], rel=1e-3)
 
@@ -256,7 +186,7 @@ def test_default_bound_misses_backward_moves():
     for forward_only in (False, True):
         rng = np.random.default_rng(5)
         for b in range(len(v)):
-            traj = simulate(fm_old, v[b], v[b] + 0.1, o[b], rng, 600, forward_only=forward_only)
+            traj = fixed_wing_trajectories(fm_old, v[b], v[b] + 0.1, o[b], rng, 600, forward_only=forward_only)
             for k in range(STEPS):
                 missed[forward_only] += int((~points_in_polygons(old.vertices[b, k], traj[:, k])).sum())
                 assert points_in_polygons(new.vertices[b, k], traj[:, k]).all()

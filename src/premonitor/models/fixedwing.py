@@ -65,6 +65,10 @@ SPEED_FLOOR = 0.5
 TIGHT_CANDIDATES = 96
 """Candidate polygon directions of ``tight_sets`` (every 4th is one of the 24 uniform ones, bit for bit)."""
 
+TIGHT_FINE_STEPS = 8
+"""Steps (from the first) whose ``tight_sets`` polygons choose among all candidates; later steps (wide sets, where
+the candidates gained < 1 % of area) get the uniform 24-gon of their tight bounds, at a third of the cost."""
+
 
 @dataclass(frozen=True)
 class FixedWingParameters:
@@ -424,8 +428,22 @@ class FixedWingForwardModel:
                                directions: np.ndarray) -> list[np.ndarray]:
         """:meth:`position_support` for steps ``0 .. steps - 1`` in one pass (the engine's batched hook): the same
         sums in the same order, carried from step to step, so each array equals ``position_support(k, ...)`` bit
-        for bit."""
-        return self._support_steps(steps, low, high, inputs, directions)
+        for bit.  With ``tight_sets`` and :data:`TIGHT_CANDIDATES` directions, steps from :data:`TIGHT_FINE_STEPS`
+        on are bounded in every 4th direction only (the 24 uniform ones; ``inf`` in the others)."""
+        d = np.asarray(directions, dtype=float)
+        D = len(d)
+        if not (self.parameters.tight_sets and D == TIGHT_CANDIDATES and steps > TIGHT_FINE_STEPS):
+            return self._support_steps(steps, low, high, inputs, d)
+        # tight sets: steps beyond TIGHT_FINE_STEPS only in the 24 uniform directions (every 4th candidate), the
+        # others inf (no cap: the engine builds the uniform polygon there, as without candidates)
+        stride = D // 24
+        out = self._support_steps(TIGHT_FINE_STEPS, low, high, inputs, d)
+        coarse = self._support_steps(steps, low, high, inputs, d[::stride])
+        for k in range(TIGHT_FINE_STEPS, steps):
+            full = np.full((low.shape[0], D), np.inf)
+            full[:, ::stride] = coarse[k]
+            out.append(full)
+        return out
 
     def _support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
                        directions: np.ndarray) -> list[np.ndarray]:

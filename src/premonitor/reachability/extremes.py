@@ -13,9 +13,12 @@ true ratios), and a sound set must contain them all.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from premonitor.models.base import NUMPY_OPS
+from premonitor.models.fixedwing import SPEED_FLOOR
 
 
 def drift_sequences(steps: int, rng: np.random.Generator, n_two_switch: int = 600, n_random: int = 200) -> np.ndarray:
@@ -81,3 +84,87 @@ def ct_extreme_points(fm, speed_low: float, speed_high: float, omega0: float, st
             state, inputs = fm.forward_step(state, inputs, dist, h, ops=NUMPY_OPS)
         out.append(np.stack([state[0].ravel(), state[2].ravel()], axis=1))
     return out
+
+
+def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: float, rng: np.random.Generator, n: int,
+                            steps: int = 15, forward_only: bool = False) -> np.ndarray:
+    """Positions ``(n, steps, 2)`` of adversarial trajectories of a fixed-wing forward model from one cell.
+
+    ``fm`` is a :class:`~premonitor.models.fixedwing.FixedWingForwardModel` (either mode); its ``h`` is the step.
+
+    Every trajectory stays inside what the sets must hold (docs/forward-model.md): per-step turn rates in
+    :meth:`FixedWingForwardModel.turn_rate_interval`, the moving speed within the speed band of the carried
+    velocity, the summed turn in the heading band and the summed distance in the distance band (steady mode;
+    the manoeuvre mode's distance band, if it has one), the velocity disturbance in its box, the initial
+    velocity anywhere in the initial box (corners half the time).  Policies: turn rate random, at the top, at
+    the bottom, switching between them at a random step (both ways), or aimed at a random direction (the
+    support extreme of that direction, with noise); speed change random, at either bound, switching at a random
+    step, or by the sign of the cosine to the aimed direction against a random threshold.  ``forward_only``
+    keeps the moving speed >= 0 (where the speed band is wider than the cell's lowest speed, the model's relative
+    speed change can reverse the moving velocity).  Paths that a narrowing band leaves without an allowed step
+    are dropped, so fewer than ``n`` may come back.
+    """
+    p = fm.parameters
+    h = fm.h
+    low, high = fm.initial_box(speed_low, speed_high)
+    corner = rng.uniform(size=n) < 0.5
+    vx = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[1], high[1]), rng.uniform(low[1], high[1], n))
+    vy = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[3], high[3]), rng.uniform(low[3], high[3], n))
+    x = rng.uniform(low[0], high[0], n)
+    y = rng.uniform(low[2], high[2], n)
+    c0 = np.hypot(vx, vy)
+    beta = np.arctan2(vy, vx)
+    turn = rng.integers(0, 6, n)                  # random, top, bottom, top->bottom, bottom->top, aimed
+    speed = rng.integers(0, 5, n)                 # random, +, -, -->+, by the cosine to the aim
+    switch = rng.integers(0, steps + 1, n)
+    switch_speed = rng.integers(0, steps + 1, n)
+    aim = rng.uniform(-np.pi, np.pi, n)
+    tau = rng.uniform(-1.0, 1.0, n)
+    noise = np.where(rng.uniform(size=n) < 0.5, 0.0, rng.uniform(0, 0.5, n))
+    psi = np.zeros(n)
+    flown = np.zeros(n)
+    out = np.empty((n, steps, 2))
+    v_box = np.full(n, low[1])
+    om = np.full(n, omega0)
+    valid = np.ones(n, dtype=bool)      # a band that narrows can leave a path no allowed continuation: dropped
+    for k in range(steps):
+        m = k + 1
+        lo, hi = fm.turn_rate_interval(k, v_box, om)
+        u = rng.uniform(size=n)
+        u = np.where(turn == 1, 1.0, np.where(turn == 2, 0.0, u))
+        u = np.where(turn == 3, (k < switch).astype(float), u)
+        u = np.where(turn == 4, (k >= switch).astype(float), u)
+        rate = lo + u * (hi - lo)
+        wanted = np.angle(np.exp(1j * (aim - beta - psi))) / (0.5 * h) + rng.normal(0, 1, n) * noise
+        rate = np.where(turn == 5, np.clip(wanted, lo, hi), rate)
+        if fm.steady and math.isfinite(p.heading_deviation(m, h)):
+            dev_lo, dev_hi = p.heading_interval(m, h, om)
+            rate = np.clip(rate, np.maximum(lo, (m * h * omega0 + dev_lo - psi) / h),
+                           np.minimum(hi, (m * h * omega0 + dev_hi - psi) / h))
+            rate = np.clip(rate, lo, hi)
+            turned_by = psi + rate * h - m * h * omega0
+            valid &= (turned_by >= dev_lo - 1e-12) & (turned_by <= dev_hi + 1e-12)
+        # the speed change of the moving velocity: |e| <= a_n |c_0| / v_lo (the model's relative band)
+        e_max = fm.speed_deviation(m) * c0 / max(low[1], SPEED_FLOOR) * (1 - 1e-9)
+        e = rng.uniform(-1, 1, n) * e_max
+        e = np.where(speed == 1, e_max, np.where(speed == 2, -e_max, e))
+        e = np.where(speed == 3, np.where(k < switch_speed, -e_max, e_max), e)
+        phi = beta + psi + 0.5 * rate * h
+        e = np.where(speed == 4, np.where(np.cos(phi - aim) >= tau, e_max, -e_max), e)
+        if forward_only:          # moving speed >= 0 (a band wider than the speed lets the model move backwards)
+            e = np.maximum(e, -c0 * (1 - 1e-9))
+        E = fm.distance_deviation(m)
+        if math.isfinite(E):
+            e = np.clip(np.clip(e, (-E * (1 - 1e-9) - flown) / h, (E * (1 - 1e-9) - flown) / h), -e_max, e_max)
+            valid &= np.abs(flown + h * e) <= E
+        along = e / c0
+        ex, ey = vx * (1 + along), vy * (1 + along)
+        moved = fm.model.step_components((x, ex, y, ey), (rate,), h)
+        turned = fm.model.step_components((x, vx, y, vy), (rate,), h)
+        w = rng.choice([-1.0, 1.0], size=(2, n)) * p.velocity_disturbance * np.where(rng.uniform(size=n) < 0.5, 1.0,
+                                                                                      rng.uniform(size=n))
+        x, vx, y, vy = moved[0], turned[1] + w[0], moved[2], turned[3] + w[1]
+        psi = psi + rate * h
+        flown = flown + h * e
+        out[:, k, 0], out[:, k, 1] = x, y
+    return out[valid]
