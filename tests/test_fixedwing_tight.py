@@ -114,20 +114,19 @@ def test_tight_bounds_never_larger(params):
         low, high = map(np.array, zip(*[old.initial_box(a, a + 0.1) for a in v]))
         a = old.position_support_steps(STEPS, low, high, o[:, None], d)
         b = new.position_support_steps(STEPS, low, high, o[:, None], d)
-        # where the speed band reaches the cell's lowest speed the default bound leaves out backward moves (its
-        # sets miss them: test_default_bound_misses_backward_moves) and the tight one is larger there, on purpose
-        forward = np.array([old.speed_deviation(STEPS) < max(lo, SPEED_FLOOR) for lo in low[:, 1]])
-        assert forward.sum() >= 10
+        # every cell, slow ones (speed band at or above the lowest speed) included
+        slow = np.array([old.speed_deviation(STEPS) >= max(lo, SPEED_FLOOR) for lo in low[:, 1]])
+        assert params is PX4 or slow.sum() >= 5
         for k in range(STEPS):
             # from TIGHT_FINE_STEPS on, the tight caps are bounded in the 24 uniform directions only (inf elsewhere)
             cols = slice(None) if k < TIGHT_FINE_STEPS else slice(None, None, TIGHT_CANDIDATES // 24)
             assert np.all(np.isfinite(b[k][:, cols]))
-            assert np.all(b[k][forward][:, cols] <= a[k][forward][:, cols])
+            assert np.all(b[k][:, cols] <= a[k][:, cols])
         s_old = compute_reach_sets(old, v, v + 0.1, o, steps=STEPS, h=H)
         s_new = compute_reach_sets(new, v, v + 0.1, o, steps=STEPS, h=H)
-        area_old = polygon_area(s_old.vertices[:, :, 0])
-        area_new = polygon_area(s_new.vertices[:, :, 0])
-        assert np.all((area_new <= area_old * (1 + 1e-9) + 1e-9)[forward])
+        area_old = polygon_area(s_old.vertices)
+        area_new = polygon_area(s_new.vertices)
+        assert np.all(area_new <= area_old * (1 + 1e-9) + 1e-9)
 
 
 def test_tight_bounds_are_tighter_where_the_distance_band_binds():
@@ -173,21 +172,38 @@ def test_tight_sets_is_an_opt_in_spec_field():
         FixedWingParameters(tight_sets=0.5)
 
 
-def test_default_bound_misses_backward_moves():
-    """Why the tight path handles ``rel >= 1``: at a slow cell the speed band exceeds the lowest speed, the model's
-    relative speed change can move the vehicle backwards, and the default sets (tight_sets 0) miss such points
-    while the tight ones hold them; with the moving speed kept >= 0 both hold."""
-    v, o = _cells((3.0, 5.0), (-0.6, 0.42))
-    fm_old = FixedWingForwardModel(BANDED, h=H)
-    fm_new = FixedWingForwardModel(_tight(BANDED), h=H)
-    old = compute_reach_sets(fm_old, v, v + 0.1, o, steps=STEPS, h=H)
-    new = compute_reach_sets(fm_new, v, v + 0.1, o, steps=STEPS, h=H)
-    missed = {True: 0, False: 0}
-    for forward_only in (False, True):
-        rng = np.random.default_rng(5)
-        for b in range(len(v)):
-            traj = fixed_wing_trajectories(fm_old, v[b], v[b] + 0.1, o[b], rng, 600, forward_only=forward_only)
-            for k in range(STEPS):
-                missed[forward_only] += int((~points_in_polygons(old.vertices[b, k], traj[:, k])).sum())
-                assert points_in_polygons(new.vertices[b, k], traj[:, k]).all()
-    assert missed[False] > 0 and missed[True] == 0
+def test_floored_speed_is_held_at_slow_cells_and_negative_speeds_escape():
+    """The model's moving speed is floored at 0 (the magnitude of the ground velocity; a reversal is the heading's
+    business).  At slow cells, where the speed band reaches the cell's lowest speed, both the default sets and the
+    tight ones hold every adversarial trajectory with the floor; a simulator that lets the moving speed go negative
+    (not a future of the model) escapes the steady ones, so the floor is what these trajectories press against."""
+    v, o = _cells((2.0, 3.0, 5.0, 7.0), (-0.6, 0.0, 0.42))
+    escaped = {}
+    for params in (BANDED, _tight(BANDED)):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            assert all(fm.speed_deviation(STEPS) >= fm.initial_box(a, a + 0.1)[0][1] for a in v)   # all slow
+            sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+            for floor in (True, False):
+                rng = np.random.default_rng(5)
+                bad = n = 0
+                for b in range(len(v)):
+                    traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, 500, floor_speed=floor)
+                    n += len(traj)
+                    for k in range(STEPS):
+                        bad += int((~points_in_polygons(sets.vertices[b, k], traj[:, k])).sum())
+                if floor:
+                    assert bad == 0, (params.tight_sets, steady, bad)
+                    assert n >= 5000
+                else:
+                    escaped[(params.tight_sets, steady)] = bad
+    assert escaped[(0.0, True)] > 0 and escaped[(1.0, True)] > 0, escaped
+
+
+def test_default_sets_hold_adversarial_trajectories():
+    """The default path (tight_sets 0) is sound for the floored model: 0 violations in >= 10^5 adversarial
+    trajectories (x 15 steps) over 60 cells, both modes, slow cells (2-7 m/s, speed band above the lowest speed)
+    included."""
+    speeds, omegas = (2.0, 4.5, 7.0, 16.0, 29.8), (-0.6, -0.3, 0.0, 0.42, 0.6, 0.12)
+    bad, n = _containment(BANDED, speeds, omegas, 1700, seed=60)
+    assert bad == 0 and n >= 100_000, (bad, n)

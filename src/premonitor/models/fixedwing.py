@@ -19,7 +19,13 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
-  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band may be
+  which is where slip and wind show); not accumulated step by step; **floored at 0**: the moving
+  speed of step ``n`` lies in ``[max(0, v_lo - a_n), v_hi + a_n]``.  The ground speed is the magnitude
+  of the ground velocity, never negative; a reversal of the direction of motion is a heading change
+  of pi, which the turn-rate and heading bounds govern.  So at slow cells (``a_n >= v_lo``) a
+  "backward move" is not a future of the model.  The engine's step uses the relative change
+  ``along_n`` in ``[-a_n / v_lo, a_n / v_lo]`` (it contains the floor, ``along_n = -1``, and the
+  absolute band), the support bounds the step length ``L_n >= 0``; the manoeuvre mode's band may be
   ``manoeuvre_speed_scale`` times wider (1 in calibrated specs); the manoeuvre mode may have a distance
   band of its own (``manoeuvre_distance_scale``);
 * **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
@@ -399,7 +405,7 @@ class FixedWingForwardModel:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
 
         The position is the initial offset plus one increment per step, of length
-        ``L_n = h sinc(a_n / 2) s_n`` (``s_n = (1 + along_n) |c_0|`` the moving speed) in the direction
+        ``L_n = h sinc(a_n / 2) s_n >= 0`` (``s_n = max(0, (1 + along_n) |c_0|)`` the moving speed, floored at 0) in the direction
         ``phi_n = beta + psi_{n-1} + a_n / 2`` (``beta`` the initial velocity's angle in the box,
         ``psi`` the summed turns, ``a_n`` the step's turn), plus the accumulated velocity disturbance
         (magnitude at most ``h (1 + rel) sqrt 2 w (n - 1)``).
@@ -416,7 +422,9 @@ class FixedWingForwardModel:
           ``u = u+ - u-`` and bounding ``u+`` above by its suffix maximum and ``u-`` below by its
           prefix minimum (both nonincreasing), summation by parts gives
           ``sum L_n u_n <= sum_n T_max_n (U_n - U_{n+1}) - sum_n T_min_n (V_n - V_{n+1})``.
-          The smaller of the two bounds is used.
+          The smaller of the two bounds is used.  The default path uses it only where every step's
+          ``rel = a_n / v_lo < 1`` (as it always did: its tables stay byte-identical); ``tight_sets`` at every
+          cell (the floor gives ``L_n >= 0`` everywhere) and also sums by parts on ``u`` itself.
 
         Both are at most looser than the true set, never smaller.  Also capped by
         :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
@@ -471,7 +479,7 @@ class FixedWingForwardModel:
         banded = math.isfinite(self.distance_deviation(1))
         u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
         dev_sum = np.zeros(B)
-        positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
+        positive = np.ones(B, dtype=bool)         # rel < 1 at every step (the default path's guard of the band)
         # initial offset box (added to every step's sum)
         offset = (np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1]),
                   np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3]))
@@ -507,17 +515,6 @@ class FixedWingForwardModel:
             dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
             dev = np.broadcast_to(dev, (B,))
             term = np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
-            if tight and np.any(rel >= 1):
-                # a speed band at least the cell's lowest speed lets the relative change reverse the moving
-                # velocity: L_n down to h (1 - rel) |c_0|_max < 0, so the sup of L_n cos is at a corner of
-                # [r_lo, r_hi] x [inf cos, sup cos] (the default bound leaves this case out: docs/forward-model.md)
-                back = rel >= 1
-                r_lo = np.where(back, h * (1 - rel) * c_max, r_lo)
-                t_opp = np.mod(theta[None, :] + np.pi - phi_lo, 2 * np.pi)
-                opposite = (width >= 2 * np.pi) | (t_opp <= width)
-                cmin = np.where(opposite, -1.0, np.minimum(np.cos(phi_lo - theta[None, :]),
-                                                           np.cos(phi_hi - theta[None, :])))
-                term = np.where(back[:, None], np.maximum(r_hi[:, None] * cmax, r_lo[:, None] * cmin), term)
             total += term + dev[:, None]
             scale += r_hi + dev
             dev_sum += dev
@@ -529,7 +526,10 @@ class FixedWingForwardModel:
             if banded:
                 banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
                                                          c_min, c_max, tight) + dev_sum[:, None]
-                step_total = np.where(positive[:, None], np.minimum(step_total, banded_total), step_total)
+                # the default path keeps its old guard (every rel < 1) so its tables stay byte-identical; the bound
+                # needs only L_n >= 0, which the floored moving speed gives at every cell
+                use = True if tight else positive[:, None]
+                step_total = np.where(use, np.minimum(step_total, banded_total), step_total)
             step_total += offset[0]
             step_total += offset[1]
             step_scale = scale + offset_scale

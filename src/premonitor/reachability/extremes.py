@@ -87,7 +87,7 @@ def ct_extreme_points(fm, speed_low: float, speed_high: float, omega0: float, st
 
 
 def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: float, rng: np.random.Generator, n: int,
-                            steps: int = 15, forward_only: bool = False) -> np.ndarray:
+                            steps: int = 15, floor_speed: bool = True) -> np.ndarray:
     """Positions ``(n, steps, 2)`` of adversarial trajectories of a fixed-wing forward model from one cell.
 
     ``fm`` is a :class:`~premonitor.models.fixedwing.FixedWingForwardModel` (either mode); its ``h`` is the step.
@@ -99,9 +99,12 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
     velocity anywhere in the initial box (corners half the time).  Policies: turn rate random, at the top, at
     the bottom, switching between them at a random step (both ways), or aimed at a random direction (the
     support extreme of that direction, with noise); speed change random, at either bound, switching at a random
-    step, or by the sign of the cosine to the aimed direction against a random threshold.  ``forward_only``
-    keeps the moving speed >= 0 (where the speed band is wider than the cell's lowest speed, the model's relative
-    speed change can reverse the moving velocity).  Paths that a narrowing band leaves without an allowed step
+    step, or by the sign of the cosine to the aimed direction against a random threshold.  The moving speed is
+    floored at 0, as in the model (it is the magnitude of the ground velocity; a reversal is a heading change of pi,
+    which the turn-rate and heading bounds govern): at slow cells, where the speed band reaches the cell's lowest
+    speed, the drawn relative speed change would otherwise reverse the moving velocity.  ``floor_speed=False``
+    drops the floor (backward moves: not futures of the model; only to show that the floor matters).  Paths that
+    a narrowing band leaves without an allowed step
     are dropped, so fewer than ``n`` may come back.
     """
     p = fm.parameters
@@ -151,11 +154,13 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
         e = np.where(speed == 3, np.where(k < switch_speed, -e_max, e_max), e)
         phi = beta + psi + 0.5 * rate * h
         e = np.where(speed == 4, np.where(np.cos(phi - aim) >= tau, e_max, -e_max), e)
-        if forward_only:          # moving speed >= 0 (a band wider than the speed lets the model move backwards)
+        if floor_speed:           # moving speed (1 + e / c0) |c0| >= 0: the model's floor
             e = np.maximum(e, -c0 * (1 - 1e-9))
         E = fm.distance_deviation(m)
         if math.isfinite(E):
             e = np.clip(np.clip(e, (-E * (1 - 1e-9) - flown) / h, (E * (1 - 1e-9) - flown) / h), -e_max, e_max)
+            if floor_speed:       # the band's clip raises e or lowers it to >= 0: the floor still holds
+                e = np.maximum(e, -c0 * (1 - 1e-9))
             valid &= np.abs(flown + h * e) <= E
         along = e / c0
         ex, ey = vx * (1 + along), vy * (1 + along)
