@@ -444,18 +444,20 @@ class FixedWingForwardModel:
             return self._support_steps(steps, low, high, inputs, d)
         # tight sets: steps beyond TIGHT_FINE_STEPS only in the 24 uniform directions (every 4th candidate), the
         # others inf (no cap: the engine builds the uniform polygon there, as without candidates)
+        # one pass: every candidate for the first TIGHT_FINE_STEPS steps, then only every stride-th column (each
+        # column's arithmetic is its own, so these equal a separate pass in the 24 directions bit for bit)
         stride = D // 24
-        out = self._support_steps(TIGHT_FINE_STEPS, low, high, inputs, d)
-        coarse = self._support_steps(steps, low, high, inputs, d[::stride])
+        out = self._support_steps(steps, low, high, inputs, d, fine_steps=TIGHT_FINE_STEPS, stride=stride)
         for k in range(TIGHT_FINE_STEPS, steps):
             full = np.full((low.shape[0], D), np.inf)
-            full[:, ::stride] = coarse[k]
-            out.append(full)
+            full[:, ::stride] = out[k]
+            out[k] = full
         return out
 
     def _support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
-                       directions: np.ndarray) -> list[np.ndarray]:
-        """The bounds of :meth:`position_support` for steps ``0 .. steps - 1`` (``steps`` arrays ``(B, D)``)."""
+                       directions: np.ndarray, fine_steps: int | None = None, stride: int = 1) -> list[np.ndarray]:
+        """The bounds of :meth:`position_support` for steps ``0 .. steps - 1`` (``steps`` arrays ``(B, D)``); with
+        ``fine_steps``, steps from ``fine_steps`` on in every ``stride``-th direction only (``(B, D / stride)``)."""
         p = self.parameters
         tight = bool(p.tight_sets)
         h = self.h
@@ -487,6 +489,11 @@ class FixedWingForwardModel:
         out = []
         for k in range(int(steps)):
             n = k + 1
+            if k == fine_steps and stride > 1:      # the later steps in every stride-th direction only
+                d, theta = d[::stride], theta[::stride]
+                total = np.ascontiguousarray(total[:, ::stride])
+                offset = tuple(np.ascontiguousarray(o[:, ::stride]) for o in offset)
+                u_steps = [np.ascontiguousarray(u[:, ::stride]) for u in u_steps]
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))

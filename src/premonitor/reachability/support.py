@@ -264,6 +264,16 @@ def check_edges(w: np.ndarray, line_of_start: np.ndarray, n_kept: np.ndarray, h:
     return ok
 
 
+@lru_cache(maxsize=None)
+def _gap_trig(D: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(g delta, sin(g delta), cos(g delta))`` for ``g = 0 .. D - 1``, ``delta = 2 pi / D`` (read-only)."""
+    ang = np.arange(D) * (2 * np.pi / D)
+    out = (ang, np.sin(ang), np.cos(ang))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def _removal(hl: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, k: np.ndarray, D: int,
              max_gap: int, tau: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """Cost of dropping line ``i`` between its kept neighbours ``j`` (before) and ``k`` (after).
@@ -275,15 +285,17 @@ def _removal(hl: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, k: 
     ``ell^2 sin a sin b / (2 sin(a + b))`` (``a``, ``b`` the angles to the neighbours).  ``inf``
     where the neighbours would be more than ``max_gap`` steps apart.
     """
-    delta = 2 * np.pi / D
-    a = ((i - j) % D) * delta
-    b = ((k - i) % D) * delta
+    ang, sin_t, cos_t = _gap_trig(D)        # the angles g * 2 pi / D, their sines and cosines (bit for bit)
+    ga = (i - j) % D
+    gb = (k - i) % D
+    a, b = ang[ga], ang[gb]
+    sa, sb = sin_t[ga], sin_t[gb]
     gap = (k - j) % D
     gap = np.where(gap == 0, D, gap)
     hi, hj, hk = hl[rows, i], hl[rows, j], hl[rows, k]
     with np.errstate(all="ignore"):
-        ell = (hj - hi * np.cos(a)) / np.sin(a) + (hk - hi * np.cos(b)) / np.sin(b)
-        area = ell * ell * np.sin(a) * np.sin(b) / (2 * np.sin(a + b))
+        ell = (hj - hi * cos_t[ga]) / sa + (hk - hi * cos_t[gb]) / sb
+        area = ell * ell * sa * sb / (2 * np.sin(a + b))
     cost = np.where(ell < tau[rows] if np.ndim(tau) else ell < tau, ell / scale[rows] - 1e6,
                     area / (scale[rows] * scale[rows]))
     return np.where(gap <= max_gap, cost, np.inf)
@@ -328,7 +340,8 @@ def reduced_halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndar
         for _ in range(D - 3):
             if active.size == 0:
                 break
-            i = np.argmin(cost[active], axis=1)
+            # the same rows' argmin either way; without the gather while most sets are still active
+            i = np.argmin(cost, axis=1)[active] if 2 * active.size > B else np.argmin(cost[active], axis=1)
             cmin = cost[active, i]
             need = np.isfinite(cmin) & ((n_kept[active] > limit) | (cmin < 0)) & (n_kept[active] > 3)
             active, i = active[need], i[need]
@@ -340,8 +353,12 @@ def reduced_halfplane_polygon(h: np.ndarray, box_lo: np.ndarray, box_hi: np.ndar
             kept[active, i] = False
             cost[active, i] = np.inf
             n_kept[active] -= 1
-            cost[active, j] = _removal(hl, active, j, prv[active, j], k, D, max_gap, thr, sigma)
-            cost[active, k] = _removal(hl, active, k, j, nxt[active, k], D, max_gap, thr, sigma)
+            # both neighbours' new costs in one call (elementwise: the same values as two calls)
+            both = _removal(hl, np.concatenate([active, active]), np.concatenate([j, k]),
+                            np.concatenate([prv[active, j], j]), np.concatenate([k, nxt[active, k]]), D, max_gap,
+                            thr, sigma)
+            cost[active, j] = both[:active.size]
+            cost[active, k] = both[active.size:]
     # every kept line must have a real edge, and at most V of them
     red = np.where(kept, cost, np.inf)
     ok &= (n_kept <= V) & (n_kept >= 3) & ~np.any(red < 0, axis=1)
