@@ -5,12 +5,15 @@ turn rate), both modes: the area of the tight set over the default one per step 
 cells), each set's area over the convex hull of adversarial simulated positions
 (:func:`premonitor.reachability.extremes.fixed_wing_trajectories`: truly reachable, so the hull is inside the
 true one and the ratios overstate ours), and the containment violations of both against those positions (the
-default sets are not sound for backward moves where the speed band reaches the cell's lowest speed; the counts
-are given for trajectories with the moving speed >= 0 and for all).  With ``--time-table``, the whole table is
-built with and without, alternating, in the same minutes (``premonitor.table.precompute``, 2 workers).
+model's moving speed is floored at 0; the counts are also given for a simulator without the floor, whose
+backward moves are not futures of the model, to show where the floor matters).  With ``--time-table``, the
+whole table is built with and without, alternating, in the same minutes (``premonitor.table.precompute``, 2
+workers).  With ``--compare-tables DEFAULT TIGHT``, two stored tables of the same spec with and without
+``tight_sets`` are compared set by set (every cell, step and piece): how many tight polygons are larger.
 
     python benchmarks/bench_reach_fixed_wing_tight.py --spec docs/results/fixed-wing-lofo-tight/coverage-0.7/fold-A/spec.toml
     python benchmarks/bench_reach_fixed_wing_tight.py --preset alfa-fixed-wing --time-table 1
+    python benchmarks/bench_reach_fixed_wing_tight.py --compare-tables DEFAULT.npz TIGHT.npz
 """
 
 from __future__ import annotations
@@ -52,7 +55,11 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--time-table", type=int, default=0, help="build the whole table this many times each way")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--compare-tables", nargs=2, metavar=("DEFAULT", "TIGHT"))
     args = ap.parse_args()
+    if args.compare_tables:
+        _compare_tables(*args.compare_tables)
+        return
     spec = _spec(args)
     params = spec.forward_parameters()
     edges = spec.speed_edges()
@@ -75,7 +82,7 @@ def main() -> None:
                                             degree=spec.degree, config=cfg)
             secs[name] = time.perf_counter() - t0
         area = {name: polygon_area(s.vertices[:, :, 0]) for name, s in sets.items()}        # (B, N)
-        # cells where the default bound holds (speed band below the lowest speed: no backward moves)
+        # cells whose speed band stays below the lowest speed (elsewhere the floor at 0 is what holds the speed)
         low_speed = np.array([models["default"].initial_box(a, a + spec.speed_cell)[0][1] for a in v])
         forward = models["default"].speed_deviation(spec.steps) < np.maximum(low_speed, SPEED_FLOOR)
         ref = np.empty_like(area["tight"])
@@ -84,7 +91,7 @@ def main() -> None:
         for b in range(len(v)):
             for fwd in (True, False):
                 traj = fixed_wing_trajectories(models["default"], v[b], v[b] + spec.speed_cell, o[b], rng,
-                                               args.samples // 2, steps=spec.steps, forward_only=fwd)
+                                               args.samples // 2, steps=spec.steps, floor_speed=fwd)
                 n_traj[fwd] += len(traj)
                 if fwd:
                     pts = traj
@@ -96,8 +103,8 @@ def main() -> None:
         mode = "steady" if steady else "manoeuvre"
         print(f"\n{mode} mode: compute_reach_sets {secs['default']:.1f} s default, {secs['tight']:.1f} s tight "
               f"({args.workers} workers, same minutes)")
-        print(f"  {int(forward.sum())} of {len(v)} cells have a speed band below their lowest speed (no backward "
-              "moves; 'worst fwd' is over those)")
+        print(f"  {int(forward.sum())} of {len(v)} cells have a speed band below their lowest speed ('worst fwd' "
+              "is over those; the others are slow cells, where the speed's floor at 0 binds)")
         print("  step   tight / default area: worst  worst fwd  median   best    default / reached: worst median"
               "    tight / reached: worst median")
         for k in range(spec.steps):
@@ -108,7 +115,7 @@ def main() -> None:
             print(f"  {k + 1:4d}   {np.max(r):31.3f} {fwd_worst:10.3f} {np.median(r):7.3f} {np.min(r):6.3f}    "
                   f"{np.max(a0):20.3f} {np.median(a0):6.3f}    {np.max(a1):18.3f} {np.median(a1):6.3f}")
         for fwd in (True, False):
-            kind = "moving speed >= 0" if fwd else "all (backward moves included)"
+            kind = "moving speed floored at 0 (the model)" if fwd else "no floor (backward moves: not the model)"
             print(f"  violations, {n_traj[fwd]} trajectories x {spec.steps} steps, {kind}: "
                   f"default {viol[('default', fwd)]}, tight {viol[('tight', fwd)]}")
     if args.time_table:
@@ -119,6 +126,23 @@ def main() -> None:
                 t0 = time.perf_counter()
                 precompute(_with(spec, t), workers=args.workers)
                 print(f"  {name:8s} {time.perf_counter() - t0:6.1f} s")
+
+
+def _compare_tables(default_path: str, tight_path: str) -> None:
+    from premonitor.table import load_table
+    a, b = load_table(default_path), load_table(tight_path)
+    if dict(a.spec.forward).get("tight_sets", 0.0) or not dict(b.spec.forward).get("tight_sets", 0.0):
+        raise SystemExit("need a default table, then a tight_sets table")
+    area_a = polygon_area(a.vertices)          # (speed cells, inputs, steps, pieces)
+    area_b = polygon_area(b.vertices)
+    ratio = area_b / area_a
+    larger = area_b > area_a * (1 + 1e-9) + 1e-9
+    print(f"{default_path} vs {tight_path}: {area_a.size} polygons (cells x steps x pieces {area_a.shape})")
+    print(f"  tight larger than default: {int(larger.sum())}; tight / default area: worst {np.max(ratio):.4f}, "
+          f"median {np.median(ratio):.4f}, best {np.min(ratio):.4f}")
+    for j in range(area_a.shape[-1]):
+        print(f"  piece {j}: median per step " + " ".join(f"{np.median(ratio[..., k, j]):.3f}"
+                                                       for k in range(area_a.shape[-2])))
 
 
 if __name__ == "__main__":

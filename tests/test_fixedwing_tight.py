@@ -207,3 +207,23 @@ def test_default_sets_hold_adversarial_trajectories():
     speeds, omegas = (2.0, 4.5, 7.0, 16.0, 29.8), (-0.6, -0.3, 0.0, 0.42, 0.6, 0.12)
     bad, n = _containment(BANDED, speeds, omegas, 1700, seed=60)
     assert bad == 0 and n >= 100_000, (bad, n)
+
+
+def test_tight_candidates_pass_equals_separate_passes():
+    """The tight path's one pass (every candidate for the first TIGHT_FINE_STEPS steps, then every 4th) gives what
+    separate passes in the 96 and in the 24 uniform directions give, bit for bit."""
+    v, o = _cells((2.0, 6.0, 15.0, 29.0), (-0.6, 0.0, 0.24))
+    d96 = directions(TIGHT_CANDIDATES)
+    for params in (_tight(BANDED), _tight(PX4)):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+            one = fm.position_support_steps(STEPS, low, high, o[:, None], d96)
+            fine = fm.position_support_steps(TIGHT_FINE_STEPS, low, high, o[:, None], d96)
+            coarse = fm.position_support_steps(STEPS, low, high, o[:, None], directions(24))
+            for k in range(STEPS):
+                if k < TIGHT_FINE_STEPS:
+                    assert np.array_equal(one[k], fine[k])
+                else:
+                    assert np.array_equal(one[k][:, ::4], coarse[k])
+                    assert np.all(np.isinf(np.delete(one[k], np.s_[::4], axis=1)))
