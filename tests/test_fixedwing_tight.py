@@ -202,7 +202,7 @@ def test_floored_speed_is_held_at_slow_cells_and_negative_speeds_escape():
 
 def test_default_sets_hold_adversarial_trajectories():
     """The default path (tight_sets 0) is sound for the floored model: 0 violations in >= 10^5 adversarial
-    trajectories (x 15 steps) over 60 cells, both modes, slow cells (2-7 m/s, speed band above the lowest speed)
+    trajectories (x 15 steps) over 30 cells, both modes, slow cells (2-7 m/s, speed band above the lowest speed)
     included."""
     speeds, omegas = (2.0, 4.5, 7.0, 16.0, 29.8), (-0.6, -0.3, 0.0, 0.42, 0.6, 0.12)
     bad, n = _containment(BANDED, speeds, omegas, 1700, seed=60)
