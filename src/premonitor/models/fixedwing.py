@@ -19,7 +19,13 @@ i.e. which futures the reach sets must contain (docs/forward-model.md):
 * **speed band** (calibrated) -- the ground speed that moves the vehicle in step ``n``
   differs from the initial ground speed by at most ``a_n = A - (A - a_1) r_a^(n - 1)``
   (m/s, along the track: the turn-rate bounds already hold the ground-track heading,
-  which is where slip and wind show); not accumulated step by step; the manoeuvre mode's band may be
+  which is where slip and wind show); not accumulated step by step; **floored at 0**: the moving
+  speed of step ``n`` lies in ``[max(0, v_lo - a_n), v_hi + a_n]``.  The ground speed is the magnitude
+  of the ground velocity, never negative; a reversal of the direction of motion is a heading change
+  of pi, which the turn-rate and heading bounds govern.  So at slow cells (``a_n >= v_lo``) a
+  "backward move" is not a future of the model.  The engine's step uses the relative change
+  ``along_n`` in ``[-a_n / v_lo, a_n / v_lo]`` (it contains the floor, ``along_n = -1``, and the
+  absolute band), the support bounds the step length ``L_n >= 0``; the manoeuvre mode's band may be
   ``manoeuvre_speed_scale`` times wider (1 in calibrated specs); the manoeuvre mode may have a distance
   band of its own (``manoeuvre_distance_scale``);
 * **heading and distance bands** (steady mode, calibrated) -- the heading turned by step ``n``
@@ -61,6 +67,13 @@ GRAVITY = 9.80665
 
 SPEED_FLOOR = 0.5
 """Speeds below this (m/s) are taken as this when bounding turn rates (bounds then are huge anyway)."""
+
+TIGHT_CANDIDATES = 96
+"""Candidate polygon directions of ``tight_sets`` (every 4th is one of the 24 uniform ones, bit for bit)."""
+
+TIGHT_FINE_STEPS = 8
+"""Steps (from the first) whose ``tight_sets`` polygons choose among all candidates; later steps (wide sets, where
+the candidates gained < 1 % of area) get the uniform 24-gon of their tight bounds, at a third of the cost."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +136,12 @@ class FixedWingParameters:
         the distance leaves its band) within the table's horizon (calibrated upper bound).  0: steady sets only (one piece per
         set); > 0: every set carries a second piece, the manoeuvre set (band dropped)
         joined with the steady set, weighted by this probability at run time.
+    tight_sets : float
+        1 (opt-in): tighter sound sets (docs/forward-model.md, "Tighter sets"): the distance-banded support
+        bound sums by parts on the per-step cosine bounds themselves (each prefix length in its box), and the
+        engine asks the support bounds in :data:`TIGHT_CANDIDATES` directions, each set keeping its own at most
+        24 of those half-planes, or the uniform 24-gon or the zonotope where smaller.  0 (the default): the
+        sets as before (table bytes unchanged).
     manoeuvre_probability_straight, manoeuvre_probability_turning : float
         Optional *mode-aware* manoeuvre probabilities: the weight of the manoeuvre piece of a grid point
         with ``|Omega_0| < turning_threshold`` (straight) and of one at or beyond it (turning), each an
@@ -158,6 +177,7 @@ class FixedWingParameters:
     distance_band_rate: float = 0.0
     manoeuvre_probability_straight: float = 0.0
     manoeuvre_probability_turning: float = 0.0
+    tight_sets: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -173,6 +193,8 @@ class FixedWingParameters:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.tight_sets not in (0.0, 1.0):
+            raise ValueError(f"tight_sets must be 0 or 1, got {self.tight_sets!r}")
         if not 0.0 < self.bank_limit < 89.0:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
         for name in ("manoeuvre_probability", "manoeuvre_probability_straight", "manoeuvre_probability_turning"):
@@ -280,6 +302,12 @@ class FixedWingForwardModel:
     model: CoordinatedTurn = CoordinatedTurn()
     n_disturbances: int = 5
 
+    @property
+    def support_candidates(self) -> int:
+        """Candidate polygon directions the engine asks the bounds in (0: the uniform ones only); the engine's
+        optional attribute (docs/reachability.md, "Per-set polygon directions")."""
+        return TIGHT_CANDIDATES if self.parameters.tight_sets else 0
+
     def speed_deviation(self, n: int) -> float:
         """Speed band (m/s) of step ``n`` (1-based) in this mode (the manoeuvre mode's is scaled up)."""
         a = self.parameters.speed_deviation(n)
@@ -377,7 +405,7 @@ class FixedWingForwardModel:
         """Sound upper bounds ``(B, D)`` on ``d . position`` after step ``step`` (0-based), unit ``d``.
 
         The position is the initial offset plus one increment per step, of length
-        ``L_n = h sinc(a_n / 2) s_n`` (``s_n = (1 + along_n) |c_0|`` the moving speed) in the direction
+        ``L_n = h sinc(a_n / 2) s_n >= 0`` (``s_n = max(0, (1 + along_n) |c_0|)`` the moving speed, floored at 0) in the direction
         ``phi_n = beta + psi_{n-1} + a_n / 2`` (``beta`` the initial velocity's angle in the box,
         ``psi`` the summed turns, ``a_n`` the step's turn), plus the accumulated velocity disturbance
         (magnitude at most ``h (1 + rel) sqrt 2 w (n - 1)``).
@@ -394,18 +422,48 @@ class FixedWingForwardModel:
           ``u = u+ - u-`` and bounding ``u+`` above by its suffix maximum and ``u-`` below by its
           prefix minimum (both nonincreasing), summation by parts gives
           ``sum L_n u_n <= sum_n T_max_n (U_n - U_{n+1}) - sum_n T_min_n (V_n - V_{n+1})``.
-          The smaller of the two bounds is used.
+          The smaller of the two bounds is used.  The default path uses it only where every step's
+          ``rel = a_n / v_lo < 1`` (as it always did: its tables stay byte-identical); ``tight_sets`` at every
+          cell (the floor gives ``L_n >= 0`` everywhere) and also sums by parts on ``u`` itself.
 
         Both are at most looser than the true set, never smaller.  Also capped by
         :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
         step turns by pi or more.
         """
+        return self._support_steps(step + 1, low, high, inputs, directions)[step]
+
+    def position_support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                               directions: np.ndarray) -> list[np.ndarray]:
+        """:meth:`position_support` for steps ``0 .. steps - 1`` in one pass (the engine's batched hook): the same
+        sums in the same order, carried from step to step, so each array equals ``position_support(k, ...)`` bit
+        for bit.  With ``tight_sets`` and :data:`TIGHT_CANDIDATES` directions, steps from :data:`TIGHT_FINE_STEPS`
+        on are bounded in every 4th direction only (the 24 uniform ones; ``inf`` in the others)."""
+        d = np.asarray(directions, dtype=float)
+        D = len(d)
+        if not (self.parameters.tight_sets and D == TIGHT_CANDIDATES and steps > TIGHT_FINE_STEPS):
+            return self._support_steps(steps, low, high, inputs, d)
+        # tight sets: steps beyond TIGHT_FINE_STEPS only in the 24 uniform directions (every 4th candidate), the
+        # others inf (no cap: the engine builds the uniform polygon there, as without candidates)
+        # one pass: every candidate for the first TIGHT_FINE_STEPS steps, then only every stride-th column (each
+        # column's arithmetic is its own, so these equal a separate pass in the 24 directions bit for bit)
+        stride = D // 24
+        out = self._support_steps(steps, low, high, inputs, d, fine_steps=TIGHT_FINE_STEPS, stride=stride)
+        for k in range(TIGHT_FINE_STEPS, steps):
+            full = np.full((low.shape[0], D), np.inf)
+            full[:, ::stride] = out[k]
+            out[k] = full
+        return out
+
+    def _support_steps(self, steps: int, low: np.ndarray, high: np.ndarray, inputs: np.ndarray,
+                       directions: np.ndarray, fine_steps: int | None = None, stride: int = 1) -> list[np.ndarray]:
+        """The bounds of :meth:`position_support` for steps ``0 .. steps - 1`` (``steps`` arrays ``(B, D)``); with
+        ``fine_steps``, steps from ``fine_steps`` on in every ``stride``-th direction only (``(B, D / stride)``)."""
         p = self.parameters
+        tight = bool(p.tight_sets)
         h = self.h
         d = np.asarray(directions, dtype=float)                     # (D, 2)
         theta = np.arctan2(d[:, 1], d[:, 0])
         B = low.shape[0]
-        N = step + 1
         v_lo = low[:, 1]
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
@@ -423,9 +481,19 @@ class FixedWingForwardModel:
         banded = math.isfinite(self.distance_deviation(1))
         u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
         dev_sum = np.zeros(B)
-        positive = np.ones(B, dtype=bool)         # every moving speed >= 0 (rel < 1): L_n >= 0
-        for k in range(N):
+        positive = np.ones(B, dtype=bool)         # rel < 1 at every step (the default path's guard of the band)
+        # initial offset box (added to every step's sum)
+        offset = (np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1]),
+                  np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3]))
+        offset_scale = np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
+        out = []
+        for k in range(int(steps)):
             n = k + 1
+            if k == fine_steps and stride > 1:      # the later steps in every stride-th direction only
+                d, theta = d[::stride], theta[::stride]
+                total = np.ascontiguousarray(total[:, ::stride])
+                offset = tuple(np.ascontiguousarray(o[:, ::stride]) for o in offset)
+                u_steps = [np.ascontiguousarray(u[:, ::stride]) for u in u_steps]
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
@@ -453,27 +521,33 @@ class FixedWingForwardModel:
             r_lo = np.maximum(h * sinc_min * np.maximum(1 - rel, 0.0) * c_min, 0.0)
             dev = h * (1 + rel) * math.sqrt(2.0) * p.velocity_disturbance * (n - 1)
             dev = np.broadcast_to(dev, (B,))
-            total += np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax) + dev[:, None]
+            term = np.where(cmax >= 0, r_hi[:, None] * cmax, r_lo[:, None] * cmax)
+            total += term + dev[:, None]
             scale += r_hi + dev
             dev_sum += dev
             psi_lo, psi_hi = new_lo, new_hi
             if banded:
                 u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
                 dist_steps.append(np.full(B, self.distance_deviation(n)))
-        if banded:
-            banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
-                                                     c_min, c_max) + dev_sum[:, None]
-            total = np.where(positive[:, None], np.minimum(total, banded_total), total)
-        # initial offset box
-        total += np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1])
-        total += np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3])
-        scale += np.abs(low[:, [0, 2]]).max(axis=1) + np.abs(high[:, [0, 2]]).max(axis=1)
-        total = total + 1e-9 * (scale[:, None] + 1.0)          # rounding of the cos/sin and the sums
-        radius = self.position_radius(step, low, high)
-        total = np.minimum(total, radius[:, None] * (1 + 1e-12))
-        return np.where(ok[:, None], total, radius[:, None] * (1 + 1e-12))
+            step_total = total.copy()
+            if banded:
+                banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
+                                                         c_min, c_max, tight) + dev_sum[:, None]
+                # the default path keeps its old guard (every rel < 1) so its tables stay byte-identical; the bound
+                # needs only L_n >= 0, which the floored moving speed gives at every cell
+                use = True if tight else positive[:, None]
+                step_total = np.where(use, np.minimum(step_total, banded_total), step_total)
+            step_total += offset[0]
+            step_total += offset[1]
+            step_scale = scale + offset_scale
+            step_total = step_total + 1e-9 * (step_scale[:, None] + 1.0)      # rounding of the cos/sin and the sums
+            radius = self.position_radius(k, low, high)
+            step_total = np.minimum(step_total, radius[:, None] * (1 + 1e-12))
+            out.append(np.where(ok[:, None], step_total, radius[:, None] * (1 + 1e-12)))
+        return out
 
-    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max):
+    def _distance_banded_sum(self, u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps, c_min, c_max,
+                             exact: bool = False):
         """Upper bound ``(B, D)`` on ``sum_n L_n u_n`` under the distance band (:meth:`position_support`)."""
         h = self.h
         u = np.stack(u_steps)                                     # (N, B, D)
@@ -501,7 +575,13 @@ class FixedWingForwardModel:
         zero = np.zeros_like(u[:1])
         d_up = up - np.concatenate([up[1:], zero])                 # >= 0
         d_down = down - np.concatenate([down[1:], zero])           # >= 0
-        return np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
+        split = np.sum(t_max[:, :, None] * d_up, axis=0) - np.sum(t_min[:, :, None] * d_down, axis=0)
+        if not exact:
+            return split
+        # summation by parts on u itself: sum L_n u_n = sum_n T_n (u_n - u_{n+1}) (u_{N+1} = 0), each T_n in its box
+        step = u - np.concatenate([u[1:], zero])
+        whole = np.sum(np.maximum(t_max[:, :, None] * step, t_min[:, :, None] * step), axis=0)
+        return np.minimum(split, whole)
 
     def forward_step(self, state: Sequence, inputs: Sequence, disturbance: Sequence, h,
                      ops: Ops = NUMPY_OPS) -> tuple[tuple, tuple]:

@@ -1,0 +1,229 @@
+"""Tighter fixed-wing sets (``tight_sets``): sound against adversarial simulation, never larger, and they bite."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from premonitor.models.fixedwing import (SPEED_FLOOR, TIGHT_CANDIDATES, TIGHT_FINE_STEPS, FixedWingForwardModel,
+                                         FixedWingParameters)
+from premonitor.reachability import compute_reach_sets
+from premonitor.reachability.extremes import fixed_wing_trajectories
+from premonitor.reachability.support import directions
+from premonitor.reachability.zonotope import points_in_polygons, polygon_area
+from premonitor.table.spec import TableSpec, preset
+
+H = 0.4
+STEPS = 15
+
+# a calibrated-looking steady mode (bands on turn rate, speed, heading both sides, distance) and the ALFA preset
+BANDED = FixedWingParameters(turn_rate_band=0.76, band_first_step=0.11, band_rate=0.77, speed_band=7.9,
+                             speed_band_first_step=1.3, speed_band_rate=0.72, velocity_disturbance=0.0,
+                             velocity_error=0.6, heading_band_fraction=0.75, heading_band_first_fraction=0.95,
+                             heading_band_rate=0.86, heading_band_in_fraction=0.42, heading_band_in_first_fraction=0.92,
+                             heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
+                             manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3)
+ALFA = preset("alfa-fixed-wing").forward_parameters()
+PX4 = preset("px4-fixed-wing").forward_parameters()     # no bands, a velocity disturbance: every limit manoeuvre
+
+
+def _tight(p: FixedWingParameters) -> FixedWingParameters:
+    return dataclasses.replace(p, tight_sets=1.0)
+
+
+def _cells(speeds, omegas):
+    v = np.repeat(np.asarray(speeds, dtype=float), len(omegas))
+    o = np.tile(np.asarray(omegas, dtype=float), len(speeds))
+    return v, o
+
+
+def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
+    """Violations (points outside the stored-style set: polygon, position box) over both modes, and the count."""
+    rng = np.random.default_rng(seed)
+    v, o = _cells(speeds, omegas)
+    bad = total = 0
+    for steady in (True, False):
+        fm = FixedWingForwardModel(params, h=H, steady=steady)
+        sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+        verts = sets.vertices
+        if shrink:
+            centre = verts.mean(axis=-2, keepdims=True)
+            verts = centre + (1 - shrink) * (verts - centre)
+        d = directions(TIGHT_CANDIDATES)
+        for b in range(len(v)):
+            low, high = fm.initial_box(v[b], v[b] + 0.1)
+            caps = fm.position_support_steps(STEPS, low[None], high[None], np.array([[o[b]]]), d)
+            traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, per_cell)
+            for k in range(STEPS):
+                inside = points_in_polygons(verts[b, k], traj[:, k])
+                if not shrink:
+                    inside &= np.all(traj[:, k] @ d.T <= caps[k][0][None, :] + 1e-9, axis=1)
+                    inside &= np.all((traj[:, k] >= sets.hull_low[b, k, [0, 2]] - 1e-9)
+                                     & (traj[:, k] <= sets.hull_high[b, k, [0, 2]] + 1e-9), axis=1)
+                bad += int((~inside).sum())
+            total += len(traj)
+    return bad, total
+
+
+def test_tight_sets_hold_adversarial_trajectories():
+    """0 violations in >= 10^5 adversarial trajectories (x 15 steps) over 120 cells, both modes, three models."""
+    speeds, omegas = (3.0, 9.0, 16.0, 23.0, 29.8), (-0.6, -0.3, 0.0, 0.12, 0.42, 0.6)
+    total = 0
+    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 900, seed=40 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    bad, n = _containment(_tight(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=44)
+    assert bad == 0
+    total += n
+    assert total >= 100_000
+
+
+@pytest.mark.slow
+def test_tight_sets_hold_many_more_trajectories():
+    """10^6 more adversarial trajectories over a denser grid of cells (grid ends included)."""
+    speeds = (2.0, 4.5, 7.0, 11.0, 14.0, 18.0, 21.5, 25.0, 27.5, 29.9)
+    omegas = (-0.6, -0.54, -0.36, -0.18, -0.06, 0.0, 0.06, 0.24, 0.48, 0.6)
+    total = 0
+    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 2500, seed=140 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    assert total >= 1_000_000
+
+
+def test_shrunk_tight_sets_are_escaped():
+    """The simulation reaches the sets' edges: the same sets shrunk by 3 % about their vertex mean lose points."""
+    bad, _ = _containment(_tight(BANDED), (9.0, 18.0, 26.0), (-0.3, 0.0, 0.42), 600, seed=7, shrink=0.03)
+    assert bad > 0
+
+
+@pytest.mark.parametrize("params", [BANDED, ALFA, PX4], ids=["banded", "alfa", "px4"])
+def test_tight_bounds_never_larger(params):
+    """The tight caps are at most the default ones in every direction and step, and the tight polygons are never
+    larger in area (each set keeps the smallest of the reduced, the uniform and the zonotope polygon)."""
+    v, o = _cells((2.5, 8.0, 17.0, 29.8), (-0.6, -0.18, 0.0, 0.3, 0.6))
+    d = directions(TIGHT_CANDIDATES)
+    for steady in (True, False):
+        old = FixedWingForwardModel(params, h=H, steady=steady)
+        new = FixedWingForwardModel(_tight(params), h=H, steady=steady)
+        assert old.support_candidates == 0 and new.support_candidates == TIGHT_CANDIDATES
+        low, high = map(np.array, zip(*[old.initial_box(a, a + 0.1) for a in v]))
+        a = old.position_support_steps(STEPS, low, high, o[:, None], d)
+        b = new.position_support_steps(STEPS, low, high, o[:, None], d)
+        # every cell, slow ones (speed band at or above the lowest speed) included
+        slow = np.array([old.speed_deviation(STEPS) >= max(lo, SPEED_FLOOR) for lo in low[:, 1]])
+        assert params is PX4 or slow.sum() >= 5
+        for k in range(STEPS):
+            # from TIGHT_FINE_STEPS on, the tight caps are bounded in the 24 uniform directions only (inf elsewhere)
+            cols = slice(None) if k < TIGHT_FINE_STEPS else slice(None, None, TIGHT_CANDIDATES // 24)
+            assert np.all(np.isfinite(b[k][:, cols]))
+            assert np.all(b[k][:, cols] <= a[k][:, cols])
+        s_old = compute_reach_sets(old, v, v + 0.1, o, steps=STEPS, h=H)
+        s_new = compute_reach_sets(new, v, v + 0.1, o, steps=STEPS, h=H)
+        area_old = polygon_area(s_old.vertices)
+        area_new = polygon_area(s_new.vertices)
+        assert np.all(area_new <= area_old * (1 + 1e-9) + 1e-9)
+
+
+def test_tight_bounds_are_tighter_where_the_distance_band_binds():
+    """Summation by parts on the cosine bounds themselves: with the distance band binding, the 4 s and 6 s caps of
+    straight and turning flight fall by 8 % or more in some directions (the default bound puts the whole distance
+    allowance on the best direction's cosine), and within 0.1 % along the track (the distance band decides both there)."""
+    d = directions(TIGHT_CANDIDATES)
+    old = FixedWingForwardModel(BANDED, h=H)
+    new = FixedWingForwardModel(_tight(BANDED), h=H)
+    low, high = old.initial_box(18.0, 18.1)
+    for omega0 in (0.0, 0.3):
+        u0 = np.array([[omega0]])
+        a = old.position_support_steps(STEPS, low[None], high[None], u0, d)
+        b = new.position_support_steps(STEPS, low[None], high[None], u0, d)
+        for k in (9, 14):
+            pos = (a[k][0] > 1.0) & np.isfinite(b[k][0])
+            assert np.min(b[k][0][pos] / a[k][0][pos]) < 0.92, (omega0, k)
+    assert b[14][0][0] == pytest.approx(a[14][0][0], rel=1e-3)
+
+
+def test_batched_support_equals_per_step_calls():
+    """The engine's batched hook gives each step's position_support bit for bit (default and tight)."""
+    v, o = _cells((3.0, 15.0, 29.0), (-0.6, 0.0, 0.24))
+    d = directions(24)
+    for params in (BANDED, _tight(BANDED), PX4):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+            batched = fm.position_support_steps(STEPS, low, high, o[:, None], d)
+            for k in (0, 4, 9, 14):
+                assert np.array_equal(batched[k], fm.position_support(k, low, high, o[:, None], d))
+
+
+def test_tight_sets_is_an_opt_in_spec_field():
+    spec = TableSpec(forward_kind="fixed-wing", forward=tuple(dataclasses.asdict(BANDED).items()))
+    assert "tight_sets" not in spec.to_json()            # default specs (and their tables) unchanged
+    tight = TableSpec(forward_kind="fixed-wing", forward=tuple(dataclasses.asdict(_tight(BANDED)).items()))
+    assert '"tight_sets": 1.0' in tight.to_json()
+    assert TableSpec.from_dict(tight.to_dict()) == tight
+    assert tight.forward_model().support_candidates == TIGHT_CANDIDATES
+    assert tight.manoeuvre_forward_model().support_candidates == TIGHT_CANDIDATES
+    with pytest.raises(ValueError, match="tight_sets"):
+        FixedWingParameters(tight_sets=0.5)
+
+
+def test_floored_speed_is_held_at_slow_cells_and_negative_speeds_escape():
+    """The model's moving speed is floored at 0 (the magnitude of the ground velocity; a reversal is the heading's
+    business).  At slow cells, where the speed band reaches the cell's lowest speed, both the default sets and the
+    tight ones hold every adversarial trajectory with the floor; a simulator that lets the moving speed go negative
+    (not a future of the model) escapes the steady ones, so the floor is what these trajectories press against."""
+    v, o = _cells((2.0, 3.0, 5.0, 7.0), (-0.6, 0.0, 0.42))
+    escaped = {}
+    for params in (BANDED, _tight(BANDED)):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            assert all(fm.speed_deviation(STEPS) >= fm.initial_box(a, a + 0.1)[0][1] for a in v)   # all slow
+            sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+            for floor in (True, False):
+                rng = np.random.default_rng(5)
+                bad = n = 0
+                for b in range(len(v)):
+                    traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, 500, floor_speed=floor)
+                    n += len(traj)
+                    for k in range(STEPS):
+                        bad += int((~points_in_polygons(sets.vertices[b, k], traj[:, k])).sum())
+                if floor:
+                    assert bad == 0, (params.tight_sets, steady, bad)
+                    assert n >= 5000
+                else:
+                    escaped[(params.tight_sets, steady)] = bad
+    assert escaped[(0.0, True)] > 0 and escaped[(1.0, True)] > 0, escaped
+
+
+def test_default_sets_hold_adversarial_trajectories():
+    """The default path (tight_sets 0) is sound for the floored model: 0 violations in >= 10^5 adversarial
+    trajectories (x 15 steps) over 30 cells, both modes, slow cells (2-7 m/s, speed band above the lowest speed)
+    included."""
+    speeds, omegas = (2.0, 4.5, 7.0, 16.0, 29.8), (-0.6, -0.3, 0.0, 0.42, 0.6, 0.12)
+    bad, n = _containment(BANDED, speeds, omegas, 1700, seed=60)
+    assert bad == 0 and n >= 100_000, (bad, n)
+
+
+def test_tight_candidates_pass_equals_separate_passes():
+    """The tight path's one pass (every candidate for the first TIGHT_FINE_STEPS steps, then every 4th) gives what
+    separate passes in the 96 and in the 24 uniform directions give, bit for bit."""
+    v, o = _cells((2.0, 6.0, 15.0, 29.0), (-0.6, 0.0, 0.24))
+    d96 = directions(TIGHT_CANDIDATES)
+    for params in (_tight(BANDED), _tight(PX4)):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+            one = fm.position_support_steps(STEPS, low, high, o[:, None], d96)
+            fine = fm.position_support_steps(TIGHT_FINE_STEPS, low, high, o[:, None], d96)
+            coarse = fm.position_support_steps(STEPS, low, high, o[:, None], directions(24))
+            for k in range(STEPS):
+                if k < TIGHT_FINE_STEPS:
+                    assert np.array_equal(one[k], fine[k])
+                else:
+                    assert np.array_equal(one[k][:, ::4], coarse[k])
+                    assert np.all(np.isinf(np.delete(one[k], np.s_[::4], axis=1)))
