@@ -25,13 +25,16 @@ upd = lambda f: tuple(sorted({**dict(f), **kv}.items()))
 write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward)),
                 sys.argv[1], head.rstrip())" "$dir/spec.toml" "$SPEC_FORWARD"
     fi
-    # a table already built from an equal spec is reused (its precompute.txt is kept)
+    # a table already built from an equal spec by the same engine source is reused (its precompute.txt is
+    # kept): the digest beside it is table.cache.table_digest (spec and engine, models and builder sources)
+    digest=$(python -c "import sys; from premonitor.table.cache import table_digest; \
+from premonitor.table.spec import TableSpec; print(table_digest(TableSpec.from_toml(sys.argv[1])))" "$dir/spec.toml")
     if [ -f "$tables/fw-$c-$fold.npz" ] && [ -f "$dir/precompute.txt" ] && \
-       python -c "import sys; from premonitor.table import load_table; from premonitor.table.spec import TableSpec; \
-sys.exit(0 if load_table(sys.argv[1]).spec == TableSpec.from_toml(sys.argv[2]) else 1)" "$tables/fw-$c-$fold.npz" "$dir/spec.toml" 2>/dev/null; then
+       [ "$(cat "$tables/fw-$c-$fold.digest" 2>/dev/null)" = "$digest" ]; then
       :
     else
       premonitor precompute --spec "$dir/spec.toml" --out "$tables/fw-$c-$fold.npz" --workers 2 > "$dir/precompute.txt" 2>&1
+      echo "$digest" > "$tables/fw-$c-$fold.digest"
     fi
     premonitor evaluate --data $test --table "$tables/fw-$c-$fold.npz" --placement unselected --baselines \
       --no-figures --label "ALFA fold $fold, fixed-wing spec calibrated on the other fold at coverage $c" \
