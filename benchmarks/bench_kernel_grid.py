@@ -69,7 +69,7 @@ def main() -> None:
     grid_mb = sum(a.nbytes for a in base[GRIDS]) / 1e6
     print(f"{args.layout} layout, V = {args.vehicles}, one captured tick, one core, CPU time, best of {args.repeat} "
           f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); grids {grid_mb:.0f} MB, "
-          f"{base[GRIDS][1].shape[3]} x {base[GRIDS][1].shape[4]} cells")
+          f"cells per side by step {'/'.join(str(int(x)) for x in base[GRIDS][0][0, :, 0, 8])}")
     print(f"{'questions':>9} {'variant':>8} {'ms':>8} {'x no grids':>10} {'exact/veh':>9} {'witness':>8} "
           f"{'support':>8} {'grid in':>8} {'grid out':>8} {'identical':>9}")
     for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):

@@ -20,7 +20,7 @@ from premonitor.geometry.predicates import convex_hull_ccw, convex_polygons_meet
 from premonitor.table.kernels import (GRID_PAD, LANE_SUPPORT, batch_bounds, edge_counts, lookup_bounds,
                                       polygon_directions, set_grids, set_inner_polygons, set_supports, set_witnesses,
                                       step_unions, support_directions)
-from premonitor.table.predictor import _lookup_grids, _quick_answers, _set_arrays
+from premonitor.table.predictor import _lookup_grids, _quick_answers, _set_arrays, grid_sizes
 
 
 def random_sets(rng, count, offset=0.0, size=30.0, vertices=24):
@@ -297,7 +297,7 @@ def test_grid_cells_lie_inside_and_touch_covers_their_sets_exactly(offset):
     arrays = tuple(a[None] for a in _set_arrays(verts, low, high))
     edges = edge_counts(arrays[1][0]).reshape(1, -1)
     frame, grid = set_grids(arrays[0], edges, arrays[3], arrays[4], 1, k, 1, size)
-    frame, grid = frame[0, 0, 0], grid[0, 0, 0]
+    frame, grid = frame[0, 0, 0], grid[0, :size * size].reshape(size, size, 2)
     assert frame[2] > 0 and GRID_PAD >= 0.02
     pad = Fraction(1, 100)
     n_in = n_apart = 0
@@ -324,6 +324,36 @@ def test_grid_cells_lie_inside_and_touch_covers_their_sets_exactly(offset):
             i, j = int((x - x0) / wx), int((y - y0) / wy)
             assert grid[j, i, 1] & bit
     assert n_in > 100 and n_apart > 300                  # both answers are given for real sets
+
+
+def test_grids_by_step_are_each_steps_own_grid():
+    """Per-step sizes: each step's block of the joined grid is the grid of that step's sets alone (checked above)."""
+    rng = np.random.default_rng(9)
+    k, sizes = 9, (5, 12, 23)
+    sets = np.concatenate([random_sets(rng, k, 0.0, size=10.0 * (n + 1)) for n in range(len(sizes))])
+    arrays = tuple(a[None] for a in _set_arrays(sets))
+    edges = edge_counts(arrays[1][0]).reshape(1, -1)
+    frame, grid = set_grids(arrays[0], edges, arrays[3], arrays[4], len(sizes), k, 1, np.array(sizes))
+    assert grid.shape[1] == sum(s * s for s in sizes)
+    for n, size in enumerate(sizes):
+        rows = slice(n * k, (n + 1) * k)
+        own_frame, own = set_grids(arrays[0][:, rows], edges[:, rows], arrays[3][:, rows], arrays[4][:, rows], 1, k,
+                                   1, size)
+        assert frame[0, n, 0, 8] == size and np.array_equal(frame[0, n, 0, :7], own_frame[0, 0, 0, :7])
+        start = int(frame[0, n, 0, 7])
+        assert np.array_equal(grid[0, start:start + size * size], own[0, :size * size])
+        assert np.any(own[0, :, 0]) and np.any(own[0, :, 1] == 0)
+
+
+def test_grid_sizes_follow_the_extent_within_the_budget():
+    extents = np.array([2.0, 10.0, 60.0, 150.0, 500.0])
+    sizes = grid_sizes(extents, 5 * 32 * 32)
+    assert np.all(np.diff(sizes) >= 0) and sizes[0] == 8 and sizes[-1] > 64
+    assert np.sum(sizes ** 2) <= 5 * 32 * 32 < np.sum((sizes + 1) ** 2)
+    big = grid_sizes(extents, 10 ** 7)                              # the longest step at its most, the same width
+    assert np.array_equal(big, np.clip(np.ceil(extents * 128 / 500), 8, 128))
+    assert np.all(grid_sizes(extents, 100) == 8)                    # a budget below the fewest: the fewest
+    assert np.all(grid_sizes(np.zeros(3), 3 * 32 * 32) == 128)      # no extent (no grid is built): any size
 
 
 def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested=False, c0=0, c1=0, n_within=0,
@@ -390,7 +420,8 @@ def test_kernel_with_grids_is_bitwise_the_kernel_without(additive, nested):
         c0, c1 = sorted(rng.integers(0, cells, 2))
         args = dict(cells=cells, steps=steps, pieces=pieces, additive=additive, nested=nested, c0=c0, c1=c1,
                     n_within=steps)
-        at, within, c = grid_kernel(sets, world, **args)
+        # grid sizes by step: given, or the load-time default (grid_sizes within the memory budget)
+        at, within, c = grid_kernel(sets, world, size=[(8, 20, 40), None][trial % 2], **args)
         at_old, within_old, _ = grid_kernel(sets, world, with_grids=False, **args)
         assert np.array_equal(at, at_old) and np.array_equal(within, within_old), trial
         assert c[5] + c[6] > 0

@@ -472,22 +472,32 @@ GRID_TOUCH_CELLS = 64
 """At most this many grid cells under an obstacle's box are read for the "apart" answer, else it is not used."""
 
 
-def set_grids(verts, edges, bbox, scale, steps: int, k_count: int, p_count: int, size: int):
-    """:func:`set_grids_into` new arrays: ``(frame, grid)``, masks uint32 for at most 32 grid points, else uint64."""
+def set_grids(verts, edges, bbox, scale, steps: int, k_count: int, p_count: int, size):
+    """:func:`set_grids_into` new arrays: ``(frame, grid)``, masks uint32 for at most 32 grid points, else uint64.
+
+    ``size``: cells per side, one for every step or ``(steps,)`` per step (finer grids for the large sets of the
+    long horizons).  The grids of all steps and pieces lie one after the other in ``grid (S, M, 2)``.
+    """
     dtype = np.uint32 if k_count <= 32 else np.uint64
-    grid = np.zeros((verts.shape[0], steps, p_count, size, size, 2), dtype=dtype)
-    return set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid), grid
+    sizes = np.broadcast_to(np.asarray(size, dtype=np.int64), (steps,)).copy()
+    offsets = np.zeros((steps, p_count), dtype=np.int64)
+    offsets.reshape(-1)[1:] = np.cumsum(np.repeat(sizes * sizes, p_count))[:-1]
+    total = int(np.sum(sizes * sizes)) * p_count
+    grid = np.zeros((verts.shape[0], max(total, 1), 2), dtype=dtype)
+    return set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, sizes, offsets, grid), grid
 
 
 @njit(cache=True, nogil=True)
-def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid):
+def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, sizes, offsets, grid):
     """Per cell, step and piece: a ``size x size`` grid over the sets' polygons, two masks of grid points per grid cell.
 
-    Fills ``grid (S, N, P, size, size, 2)`` (zeros; unsigned integers of at least
-    ``k_count`` bits): masks ``(in, touch)`` (bit ``k``: grid point ``k``), rows
-    ``y``, columns ``x``; returns ``frame (S, N, P, 7)`` (origin ``x0, y0``, cell
-    widths ``wx, wy``, the largest obstacle coordinate scale for which a lookup
-    holds, ``1 / wx``, ``1 / wy``; ``wx = 0``: no grid).
+    Fills ``grid (S, M, 2)`` (zeros; unsigned integers of at least ``k_count``
+    bits): masks ``(in, touch)`` (bit ``k``: grid point ``k``); the grid of step
+    ``n`` and piece ``p`` has ``size = sizes[n]`` cells per side, cell ``(j, i)``
+    (row ``y``, column ``x``) at ``offsets[n, p] + j size + i``; returns
+    ``frame (S, N, P, 9)`` (origin ``x0, y0``, cell widths ``wx, wy``, the
+    largest obstacle coordinate scale for which a lookup holds, ``1 / wx``,
+    ``1 / wy``, the offset and the size; ``wx = 0``: no grid).
     Grid cell ``(j, i)`` is ``[x0 + i wx, x0 + (i + 1) wx] x [y0 + j wy, ...]``,
     classified dilated by :data:`GRID_PAD` widths on every side:
 
@@ -505,15 +515,17 @@ def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid):
     ``tests/test_kernel_certificates.py``.
     """
     n_s = verts.shape[0]
-    size = grid.shape[3]
-    frame = np.zeros((n_s, steps, p_count, 7))
+    frame = np.zeros((n_s, steps, p_count, 9))
     eps = 2.220446049250313e-16
     if k_count > 64 or k_count > 8 * grid.itemsize:
         return frame
     for c in range(n_s):
         for step in range(steps):
+            size = sizes[step]
             for piece in range(p_count):
-                g = grid[c, step, piece]
+                off = offsets[step, piece]
+                frame[c, step, piece, 7] = off
+                frame[c, step, piece, 8] = size
                 x_lo = y_lo = np.inf
                 x_hi = y_hi = -np.inf
                 big = 0.0
@@ -578,7 +590,7 @@ def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid):
                             i_lo = math.floor(max((t_lo - margin - x0) / wx - GRID_PAD, -1.0))
                             i_hi = math.floor(min((t_hi + margin - x0) / wx + GRID_PAD, float(size)))
                             for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
-                                g[j, i, 1] = g[j, i, 1] | bit
+                                grid[c, off + j * size + i, 1] |= bit
                         # in: the x range where the band lies inside every edge and the box by the margin
                         if n_e < 3 or band_lo < b_y_lo + margin or band_hi > b_y_hi - margin:
                             continue
@@ -602,7 +614,7 @@ def set_grids_into(verts, edges, bbox, scale, steps, k_count, p_count, grid):
                         i_lo = math.ceil(max((x_in_lo - x0) / wx + GRID_PAD, -1.0))
                         i_hi = math.floor(min((x_in_hi - x0) / wx - 1.0 - GRID_PAD, float(size)))
                         for i in range(max(i_lo, 0), min(i_hi, size - 1) + 1):
-                            g[j, i, 0] = g[j, i, 0] | bit
+                            grid[c, off + j * size + i, 0] |= bit
     return frame
 
 def support_directions(count: int = 16) -> np.ndarray:
@@ -932,7 +944,6 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
     ``touch`` bit ``k`` clear: every one of those sets is apart from it (their grids' ``touch`` masks under the
     obstacle's box).
     """
-    size = grid.shape[3]
     every = ~np.uint64(0)
     meets = np.uint64(0)
     touch = np.uint64(0)
@@ -945,12 +956,14 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
                 continue
             ix = grid_frame[cell, step, piece, 5]
             iy = grid_frame[cell, step, piece, 6]
-            cells = grid[cell, step, piece]
+            off = int(grid_frame[cell, step, piece, 7])
+            size = int(grid_frame[cell, step, piece, 8])
+            cells = grid[cell]
             for w in range(n_w + 1):               # the vertices and the vertex mean
                 fx = ((cx if w == n_w else ob[o, w, 0]) - x0) * ix
                 fy = ((cy if w == n_w else ob[o, w, 1]) - y0) * iy
                 if 0.0 <= fx < size and 0.0 <= fy < size:
-                    meets |= cells[int(fy), int(fx), 0]
+                    meets |= cells[off + int(fy) * size + int(fx), 0]
             if touch == every:
                 continue                            # every grid point may touch already
             i0 = max(math.floor(max((ob_bbox[o, 0] - x0) * ix, -1.0)), 0)
@@ -964,7 +977,7 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
                 continue
             for j in range(j0, j1 + 1):
                 for i in range(i0, i1 + 1):
-                    touch |= cells[j, i, 1]
+                    touch |= cells[off + j * size + i, 1]
     return meets, touch
 
 @njit(cache=True, nogil=True)
@@ -974,7 +987,7 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
     """:func:`lookup_bounds` without lookup grids (the same bounds; every grid point searched one by one)."""
     n_s, n_steps, n_p = ubox.shape[0], ubox.shape[1], ubox.shape[2]
     lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes, directions,
-                  polygon_dirs, np.zeros((n_s, n_steps, n_p, 7)), np.zeros((n_s, n_steps, n_p, 1, 1, 2), dtype=np.uint64),
+                  polygon_dirs, np.zeros((n_s, n_steps, n_p, 9)), np.zeros((n_s, 1, 2), dtype=np.uint64),
                   k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights,
                   at_steps, n_within, at, within, counters)
 
@@ -1125,7 +1138,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     projected = np.zeros(n_o, dtype=np.bool_)
     # grid points as bits of a word (k_count <= 64, with grids): which are asked about, met, not yet met, apart
     # (outer piece); else (batch_bounds) arrays over grid points, one by one
-    masked = k_count <= 64 and grid.shape[3] > 1
+    masked = k_count <= 64 and grid.shape[1] > 1
     every_point = (np.uint64(1) << np.uint64(k_count)) - np.uint64(1) if k_count < 64 else ~np.uint64(0)
     hit_mask = np.zeros(groups, dtype=np.uint64)
     unmet = np.zeros(groups, dtype=np.uint64)

@@ -89,22 +89,60 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray,
 
 GRID_SHARE = 1 / 3
 """The lookup grids take at most this share of the bytes of the kernel's other shared arrays."""
+GRID_SIZE_RANGE = (8, 128)
+"""Fewest and most cells per side of one step's lookup grid (:func:`grid_sizes`)."""
+
+
+def grid_sizes(extents: np.ndarray, cells: int, low: int = GRID_SIZE_RANGE[0],
+               high: int = GRID_SIZE_RANGE[1]) -> np.ndarray:
+    """Cells per side of each step's lookup grid: about proportional to the step's set extent ``extents (N,)``.
+
+    The grid cell width is the same at every step (clipped to ``low..high`` cells per side) and as small as
+    ``cells`` grid cells in all (the sum of the squared sizes) allow: the large sets of the long horizons get
+    the fine grids, where a coarse cell is wider than an obstacle; the small sets of the first steps coarse ones.
+    """
+    ext = np.nan_to_num(np.asarray(extents, dtype=float), nan=0.0, posinf=0.0)
+    n = ext.shape[0]
+    top = float(ext.max(initial=0.0))
+    if not top > 0.0 or cells <= low * low * n:
+        return np.full(n, low if cells <= low * low * n else high, dtype=np.int64)
+
+    def sizes(per_metre: float) -> np.ndarray:
+        return np.clip(np.ceil(ext * per_metre), low, high).astype(np.int64)
+
+    lo, hi = 0.0, high / top                # cells per metre: lo fits the budget, hi has every step at its most
+    if int(np.sum(sizes(hi) ** 2)) <= cells:
+        return sizes(hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if int(np.sum(sizes(mid) ** 2)) <= cells:
+            lo = mid
+        else:
+            hi = mid
+    return sizes(lo)
 
 
 def _lookup_grids(set_arrays: tuple, edges: np.ndarray, shape: tuple[int, int, int],
-                  size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  size=None) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's lookup grids (:func:`~premonitor.table.kernels.set_grids`) of ``set_arrays`` ``(S, R, ...)``.
 
-    ``size`` (cells per side): by default :data:`~premonitor.table.kernels.GRID_SIZE`, or fewer (at least 8) so
-    that the grids take at most :data:`GRID_SHARE` of the bytes of the set arrays (the lanes about as many again).
+    ``size`` (cells per side: one for every step, or ``(N,)`` per step): by default per step (:func:`grid_sizes`), as many grid cells in all as
+    :data:`~premonitor.table.kernels.GRID_SIZE` per side at every step would take, or fewer so that the grids take
+    at most :data:`GRID_SHARE` of the bytes of the set arrays (the lanes about as many again).
     """
     verts, _, _, bbox, scale, _ = set_arrays
     n, k, p = shape
     if size is None:
-        per_cell = verts.shape[0] * n * p * 2 * (4 if k <= 32 else 8)       # bytes per grid cell
+        per_cell = verts.shape[0] * p * 2 * (4 if k <= 32 else 8)           # bytes per cell of one step's grid
         budget = GRID_SHARE * 2 * sum(a.nbytes for a in set_arrays)
-        size = int(min(GRID_SIZE, max(8, math.isqrt(int(budget // per_cell)))))
-    return set_grids(verts, edges, bbox, scale, n, k, p, int(size))
+        cells = int(min(GRID_SIZE * GRID_SIZE * n, budget // per_cell))
+        box = bbox.reshape(bbox.shape[0], n, k, p, 4)            # the union box of each grid's sets: its extent
+        with np.errstate(invalid="ignore"):
+            side = np.maximum(box[..., 2].max(axis=2) - box[..., 0].min(axis=2),
+                              box[..., 3].max(axis=2) - box[..., 1].min(axis=2))     # (S, N, P)
+        extents = np.max(np.where(np.isfinite(side), side, 0.0), axis=(0, 2), initial=0.0)
+        return set_grids(verts, edges, bbox, scale, n, k, p, grid_sizes(extents, cells))
+    return set_grids(verts, edges, bbox, scale, n, k, p, np.asarray(size, dtype=np.int64))
 
 
 def _position_hull(forward_model, hull_low, hull_high):
