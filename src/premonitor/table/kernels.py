@@ -465,7 +465,8 @@ def step_unions(bbox, scale, nscale, steps, per_step, p_count):
 
 
 GRID_SIZE = 32
-"""Most cells per side of the per-step lookup grids (:func:`set_grids`; fewer where the table is large)."""
+"""The lookup grids (:func:`set_grids`) take as many cells as this many per side at every step would (sized by
+step: :func:`premonitor.table.predictor.grid_sizes`; fewer where the table is large)."""
 GRID_PAD = 0.02
 """Each grid cell is classified dilated by this fraction of its width (a lookup's rounding is far below)."""
 GRID_TOUCH_CELLS = 64
