@@ -47,6 +47,16 @@ def test_spec_round_trips_and_older_specs_keep_their_json(tmp_path):
     assert graded_spec([LEVELS[-1]], (0.99,)) != plain and graded_spec([LEVELS[-1]], (0.99,)).to_json() != plain.to_json()
 
 
+def test_graded_json_leaves_out_tight_sets_at_its_default():
+    """Graded tables built before ``tight_sets`` existed keep their JSON (and checksum); a set value is written."""
+    spec = graded_spec()
+    assert "tight_sets" not in spec.to_json()
+    tight = graded_spec([level + (("tight_sets", 1.0),) for level in LEVELS])
+    levels_json = tight.to_dict()["level_forward"]
+    assert all(f["tight_sets"] == 1.0 for f in levels_json) and tight.to_dict()["forward"]["tight_sets"] == 1.0
+    assert TableSpec.from_dict(tight.to_dict()) == tight and TableSpec.from_dict(spec.to_dict()) == spec
+
+
 def test_spec_validation():
     with pytest.raises(ValueError, match="non-increasing"):     # q_1 < q_2: a negative piece weight
         graded_spec([LEVELS[1], LEVELS[0], LEVELS[2]])

@@ -45,6 +45,8 @@ _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParamet
 FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
 #: forward parameters written to the spec's JSON only when not 0 (so tables written before them still load)
 _WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning", "tight_sets")
+#: the same for a graded table's ``level_forward`` entries: parameters added after graded tables existed
+_LEVEL_WRITTEN_WHEN_SET = ("tight_sets",)
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,8 @@ class TableSpec:
             doc["noise_k"] = self.noise_k
         if self.steady_levels:          # graded tables only: older specs keep their JSON
             doc["steady_levels"] = list(self.steady_levels)
-            doc["level_forward"] = [dict(f) for f in self.level_forward]
+            doc["level_forward"] = [{k: v for k, v in f if not (k in _LEVEL_WRITTEN_WHEN_SET and v == 0.0)}
+                                    for f in self.level_forward]
         return doc
 
     def to_json(self) -> str:
