@@ -32,35 +32,17 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import bench_fleet  # noqa: E402
-from premonitor.fleet import FleetConfig, FleetMonitor  # noqa: E402
+import bench_kernel_grid  # noqa: E402
+from bench_kernel_grid import GRIDS  # noqa: E402
 from premonitor.table import kernels  # noqa: E402
 from premonitor.table.kernels import LANE_SUPPORT  # noqa: E402
 
 
 def capture(layout: str, vehicles: int, ticks: int = 6):
-    """The kernel arguments of the last of ``ticks`` fleet ticks (both questions)."""
-    table = bench_fleet.bench_table()
-    side = bench_fleet.LAYOUTS[layout]
-    fleet = FleetMonitor(table, bench_fleet.obstacles(side), FleetConfig(questions=("at", "within")),
-                         vehicles=vehicles)
-    data = bench_fleet.scenario(vehicles, ticks, side)
-    captured = []
-    real = kernels.lookup_bounds
-
-    def spy(*args):
-        captured.append(args)
-        return real(*args)
-
-    import premonitor.table.predictor as predictor_module
-    predictor_module.lookup_bounds = spy
-    try:
-        for i in range(ticks):
-            fleet.update(*[data[k][i] for k in ("t", "x", "y", "vx", "vy")])
-    finally:
-        predictor_module.lookup_bounds = real
-    args = list(captured[-1])
+    """:func:`bench_kernel_grid.capture`'s kernel arguments, as :func:`~premonitor.table.kernels.batch_bounds` takes them."""
+    args = bench_kernel_grid.capture(layout, vehicles, ticks)
     args[-1] = np.zeros(5, dtype=np.int64)
-    return args[:13] + args[15:]                  # batch_bounds' arguments: without the lookup grids
+    return args[:GRIDS.start] + args[GRIDS.stop:]      # batch_bounds' arguments: without the lookup grids
 
 
 def main() -> None:
