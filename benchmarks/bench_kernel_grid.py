@@ -57,15 +57,21 @@ def capture(layout: str, vehicles: int, ticks: int = 6) -> list:
     return list(captured[-1])
 
 
-def main() -> None:
+def captured_tick(capture_fn=capture) -> tuple[argparse.Namespace, list]:
+    """The command line (``--vehicles``, ``--layout``, ``--repeat``) and ``capture_fn``'s arguments, pinned to one core."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--vehicles", type=int, default=10000)
     ap.add_argument("--layout", default="dense", choices=list(bench_fleet.LAYOUTS))
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
-    base = capture(args.layout, args.vehicles)
+    base = capture_fn(args.layout, args.vehicles)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    return args, base
+
+
+def main() -> None:
+    args, base = captured_tick()
     grid_mb = sum(a.nbytes for a in base[GRIDS]) / 1e6
     print(f"{args.layout} layout, V = {args.vehicles}, one captured tick, one core, CPU time, best of {args.repeat} "
           f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); grids {grid_mb:.0f} MB, "

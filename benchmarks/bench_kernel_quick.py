@@ -26,12 +26,10 @@ import os
 for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-import bench_fleet  # noqa: E402
 import bench_kernel_grid  # noqa: E402
 from bench_kernel_grid import GRIDS  # noqa: E402
 from premonitor.table import kernels  # noqa: E402
@@ -46,14 +44,7 @@ def capture(layout: str, vehicles: int, ticks: int = 6):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--vehicles", type=int, default=10000)
-    ap.add_argument("--layout", default="dense", choices=list(bench_fleet.LAYOUTS))
-    ap.add_argument("--repeat", type=int, default=5)
-    args = ap.parse_args()
-    base = capture(args.layout, args.vehicles)
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    args, base = bench_kernel_grid.captured_tick(capture)
     lanes_at = 10                                   # positions of the arguments used below
     rows_at, n_within_at = 18, 29
     lanes = base[lanes_at]

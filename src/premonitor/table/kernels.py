@@ -89,6 +89,17 @@ def body_obstacles_into(world, x0, y0, c, s, ob, on, oo, bbox, scale, nscale):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def vertex_mean(points, n):
+    """The mean ``(x, y)`` of the first ``n`` rows of ``points`` (summed in row order)."""
+    cx = 0.0
+    cy = 0.0
+    for i in range(n):
+        cx += points[i, 0]
+        cy += points[i, 1]
+    return cx / n, cy / n
+
+
+@njit(cache=True, nogil=True, inline="always")
 def boxes_apart(bbox, r, ob_bbox, o, tol):
     """Obstacle ``o`` outside the box of set ``r`` by more than ``tol`` (the cheap certificate)."""
     return (bbox[r, 0] > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > bbox[r, 2] + tol or
@@ -158,13 +169,7 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, 
         # a point of the obstacle (its vertex mean): inside the box and the polygon means the pair meets
         # (an error here can only say "meets", which keeps the bound an upper bound); otherwise the edge it
         # lies farthest beyond is the likeliest separating edge, so the edge scan starts there
-        cx = 0.0
-        cy = 0.0
-        for w in range(n_w):
-            cx += ob[o, w, 0]
-            cy += ob[o, w, 1]
-        cx /= n_w
-        cy /= n_w
+        cx, cy = vertex_mean(ob[o], n_w)
         # the edge the point lies farthest beyond (distance over the normal's 1-norm), the likeliest to separate
         start = -1
         farthest = 0.0
@@ -423,13 +428,7 @@ def grow_obstacles(world, x0, y0, grow, rotation_sine):
                 size += 1
             size -= 1                       # last point of each chain starts the other
         count = min(size, n_out)
-        cx = 0.0
-        cy = 0.0
-        for v in range(count):
-            cx += hull[v, 0]
-            cy += hull[v, 1]
-        cx /= count
-        cy /= count
+        cx, cy = vertex_mean(hull, count)
         used = max(used, count)
         for v in range(n_out):
             src = v if v < count else count - 1
@@ -693,13 +692,7 @@ def set_inner_polygons(verts, edges, bbox, scale, directions, support):
         n_e = edges[r]
         if n_e < 3:
             continue
-        cx = 0.0
-        cy = 0.0
-        for i in range(n_e):
-            cx += verts[r, i, 0]
-            cy += verts[r, i, 1]
-        cx /= n_e
-        cy /= n_e
+        cx, cy = vertex_mean(verts[r], n_e)
         big = scale[r]
         ok = True
         for i in range(n_e):
@@ -790,13 +783,7 @@ def set_witnesses(verts, edges, bbox, scale):
         best = 0.0
         for which in range(2):
             if which == 0:
-                cx = 0.0
-                cy = 0.0
-                for i in range(n_e):
-                    cx += verts[r, i, 0]
-                    cy += verts[r, i, 1]
-                cx /= n_e
-                cy /= n_e
+                cx, cy = vertex_mean(verts[r], n_e)
             else:
                 cx = 0.5 * (bbox[r, 0] + bbox[r, 2])
                 cy = 0.5 * (bbox[r, 1] + bbox[r, 3])
@@ -1200,13 +1187,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             projected[o] = False
             if any_near[o]:
                 counters[0] += 1
-                cx = 0.0
-                cy = 0.0
-                for w in range(n_w):
-                    cx += ob[o, w, 0]
-                    cy += ob[o, w, 1]
-                centre_x[o] = cx / n_w
-                centre_y[o] = cy / n_w
+                centre_x[o], centre_y[o] = vertex_mean(ob[o], n_w)
         for o in range(n_o):
             if not any_near[o]:
                 continue
