@@ -10,7 +10,11 @@ squares within 150 m, seeded), both questions, uniform weights, in one run:
 
 * ``fixed-wing, sigma in table``: the track's own sigmas (0.59-0.69 m, 0.2 m/s): obstacles grown by
   the position error, the velocity error inside the stored sets (one speed cell, two pieces);
-* ``fixed-wing, sigma_v 1 m/s``: velocity error beyond the table's (cells joined, rotation bound);
+* ``fixed-wing, sigma_v 1 m/s``: velocity error beyond the table's (rotation bound; the speed interval, some
+  50 cells of 0.1 m/s, in one window of joined cells, :mod:`premonitor.table.joined`; the windows are built on
+  their first use, inside the timing: the median leaves them out, the count is printed);
+* ``fixed-wing, sigma_v 1 m/s, cell by cell``: the same with ``max_union_cells=0`` (every cell of the interval
+  looked up, the union of their sets: the tighter bound);
 * ``paper-ct`` (the cached paper table, the pre-noise lookup), for the ratio.
 """
 
@@ -85,6 +89,9 @@ def main() -> None:
         "fixed-wing, sigma_v 1 m/s": (fw, [(s[0], 1.0) for s in sigmas]),
         "paper-ct (no noise handling)": (paper, [None] * len(sigmas)),
     }
+    if "max_union_cells" in getattr(TablePredictor, "__dataclass_fields__", {}):     # (older code: no windows)
+        runs["fixed-wing, sigma_v 1 m/s, cell by cell"] = (TablePredictor(table, max_union_cells=0),
+                                                           [(s[0], 1.0) for s in sigmas])
     for pred, sig in runs.values():                       # warm-up (numba compilation)
         _time(pred, states[:3], sig[:3], grid, weights, obstacle_sets[:3], 1)
     print(f"prediction per measurement ({len(states)} states x {args.repeat}, 3 horizons, 10 obstacles, "
@@ -95,9 +102,12 @@ def main() -> None:
         medians[name] = statistics.median(per)
         print(f"  {name:32s} median {1e3 * medians[name]:.4f} ms, p95 {1e3 * float(np.quantile(per, 0.95)):.4f} ms "
               f"(target <= 0.1 ms)")
+    if hasattr(fw, "_windows_built"):
+        print(f"  windows of joined cells built (sigma_v 1 m/s, inside the timing): {fw._windows_built}")
     base = medians["paper-ct (no noise handling)"]
-    for name in list(runs)[:2]:
-        print(f"  ratio {name} / paper-ct: {medians[name] / base:.2f}")
+    for name in runs:
+        if name != "paper-ct (no noise handling)":
+            print(f"  ratio {name} / paper-ct: {medians[name] / base:.2f}")
 
 
 if __name__ == "__main__":

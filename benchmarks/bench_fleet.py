@@ -14,7 +14,9 @@ temp dir), horizons 2/4/6 s, 10 obstacles (5 m squares).  Two layouts:
 Vehicles fly constant turns (12-22 m/s, turn rates within +-0.3 rad/s), GPS
 noise 0.5 m / 0.2 m/s, one measurement every 0.4 s.  Throughput is
 vehicle-updates per second of :meth:`FleetMonitor.update` (filter + lookup +
-intersection + alert levels, everything a tick does) after a warm-up tick; the
+intersection + alert levels, everything a tick does) after a warm-up tick, in wall
+time (``upd/s``) and in the thread's CPU time (``cpu upd/s``, ``time.thread_time``:
+less disturbed by other processes on a shared machine); the
 baseline is a Python loop over single :class:`~premonitor.monitor.Monitor`
 objects (:func:`~premonitor.fleet.single_monitor`: the same batch code, one
 vehicle per call), timed on all vehicles up to ``--single-subset`` and on that
@@ -93,11 +95,13 @@ def time_fleet(table, obs, config, data, v):
     fleet.counters[:] = 0
     n = data["t"].shape[0] - 2
     start = time.perf_counter()
+    cpu = time.thread_time()
     for i in range(2, data["t"].shape[0]):
         tick = fleet.update(*args(i))
+    cpu = time.thread_time() - cpu
     elapsed = time.perf_counter() - start
     assert np.all(tick.status == 0), np.unique(tick.status, return_counts=True)
-    return elapsed / n, fleet.counters / n
+    return elapsed / n, fleet.counters / n, cpu / n
 
 
 def time_single(table, obs, config, data, v):
@@ -146,7 +150,7 @@ def main() -> None:
     print(f"table: {SPEC.cells} sets, K = {len(table.grid_points)}, {SPEC.steps} steps, "
           f"{table.vertices.shape[-2]} vertices per set; horizons 2/4/6 s; 10 obstacles; one core")
     print(f"{'layout':>6} {'questions':>9} {'V':>6} {'ms/tick':>9} {'upd/s':>10} {'us/upd':>8} "
-          f"{'single us/upd':>13} {'x single':>8} {'near pairs/veh':>14} {'exact tests/veh':>15}")
+          f"{'single us/upd':>13} {'x single':>8} {'near pairs/veh':>14} {'exact tests/veh':>15} {'cpu upd/s':>10}")
     target = {("dense", 10000): 100_000}
     for layout in args.layouts:
         side = LAYOUTS[layout]
@@ -156,14 +160,14 @@ def main() -> None:
             for v in args.vehicles:
                 ticks = max(args.ticks, 202) if v == 1 else args.ticks
                 data = scenario(v, ticks, side)
-                per_tick, counters = time_fleet(table, obs, config, data, v)
+                per_tick, counters, cpu_tick = time_fleet(table, obs, config, data, v)
                 sub = min(v, args.single_subset)
                 sub_data = {k: a[:min(ticks, 22), :sub] for k, a in data.items()}
                 single = time_single(table, obs, config, sub_data, sub)
                 note = "" if sub == v else f"  (single: {sub} vehicles, extrapolated)"
                 print(f"{layout:>6} {'+'.join(questions):>9} {v:>6} {per_tick * 1e3:>9.3f} {v / per_tick:>10.0f} "
                       f"{per_tick / v * 1e6:>8.2f} {single * 1e6:>13.1f} {single / (per_tick / v):>8.1f} "
-                      f"{counters[0] / v:>14.2f} {counters[2] / v:>15.1f}{note}"
+                      f"{counters[0] / v:>14.2f} {counters[2] / v:>15.1f} {v / cpu_tick:>10.0f}{note}"
                       + (f"  (target >= {target[layout, v]:,} upd/s)" if (layout, v) in target else "")
                       + ("  (target <= 100 us/upd)" if v == 1 else ""))
     v = max(args.vehicles)

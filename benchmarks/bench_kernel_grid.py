@@ -1,6 +1,6 @@
 """The lookup kernel with and without its lookup grids, in one run (prints figures; not a test).
 
-Usage: ``python benchmarks/bench_kernel_grid.py [--vehicles 10000] [--layout dense] [--repeat 5]``
+Usage: ``python benchmarks/bench_kernel_grid.py [--vehicles 10000] [--layout dense] [--repeat 5] [--baseline PATH]``
 
 One tick of the :mod:`bench_fleet` scenario (its table, obstacles and vehicles, after five ticks of
 the filter) is captured and, alternating, on one core, timed in CPU time (``time.thread_time``,
@@ -16,6 +16,11 @@ the median of the per-pair ratios, the decisions per vehicle (exact tests, witne
 support "apart", grid "meets", grid "apart") and whether the bounds are bit for bit the same.
 To compare with another checkout's kernel, run ``bench_fleet.py`` with that checkout's ``src``
 first on ``PYTHONPATH``, alternating with this one.
+
+``--baseline PATH``: also time another checkout's ``kernels.py`` (copied to a temporary folder and
+imported from there, so that numba's cache is written there) on the same captured tick, alternating
+with this checkout's, with the lookup grids: best times, the median of the per-pair ratios
+(baseline / this) and whether the bounds are bit for bit the same.
 """
 
 from __future__ import annotations
@@ -63,15 +68,61 @@ def captured_tick(capture_fn=capture) -> tuple[argparse.Namespace, list]:
     ap.add_argument("--vehicles", type=int, default=10000)
     ap.add_argument("--layout", default="dense", choices=list(bench_fleet.LAYOUTS))
     ap.add_argument("--repeat", type=int, default=5)
-    args = ap.parse_args()
+    ap.add_argument("--baseline", default=None, help="another checkout's kernels.py, timed alternating with this one")
+    args, _ = ap.parse_known_args()
     base = capture_fn(args.layout, args.vehicles)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     return args, base
 
 
+def load_kernels(path: str):
+    """Another checkout's ``kernels.py`` as a module, imported from a copy in a temporary folder."""
+    import importlib.util
+    import shutil
+    import tempfile
+    folder = tempfile.mkdtemp(prefix="premonitor-baseline-kernels-")
+    copy = os.path.join(folder, "baseline_kernels.py")
+    shutil.copyfile(path, copy)
+    spec = importlib.util.spec_from_file_location("baseline_kernels", copy)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def compare_baseline(base: list, path: str, repeat: int) -> None:
+    """Time the baseline's ``lookup_bounds`` and this checkout's, alternating, on the captured tick (both questions)."""
+    other = load_kernels(path)
+    print(f"baseline {path} vs this checkout, with grids, alternating, CPU time, best of {repeat} "
+          f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+    print(f"{'questions':>9} {'baseline ms':>11} {'this ms':>8} {'x baseline':>10} {'identical':>9}")
+    for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
+        calls = []
+        for f in (other.lookup_bounds, kernels.lookup_bounds):
+            a = list(base)
+            a[N_WITHIN] = n_within
+            a[-3] = np.zeros_like(base[-3])
+            a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))
+            a[-1] = np.zeros(7, dtype=np.int64)
+            f(*a)
+            calls.append((f, a))
+        times = ([], [])
+        for _ in range(repeat):
+            for i, (f, a) in enumerate(calls):
+                start = time.thread_time()
+                f(*a)
+                times[i].append(time.thread_time() - start)
+        (_, a0), (_, a1) = calls
+        same = np.array_equal(a0[-3], a1[-3]) and np.array_equal(a0[-2], a1[-2])
+        ratio = float(np.median(np.array(times[0]) / np.array(times[1])))
+        print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {min(times[1]) * 1e3:>8.1f} {ratio:>10.2f} {str(same):>9}")
+
+
 def main() -> None:
     args, base = captured_tick()
+    if args.baseline:
+        compare_baseline(base, args.baseline, args.repeat)
+        return
     grid_mb = sum(a.nbytes for a in base[GRIDS]) / 1e6
     print(f"{args.layout} layout, V = {args.vehicles}, one captured tick, one core, CPU time, best of {args.repeat} "
           f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); grids {grid_mb:.0f} MB, "

@@ -1,5 +1,8 @@
 """Fixed-wing sets with and without ``tight_sets``: area ratios per step, containment and build time.
 
+``--levels A,B`` compares ``tight_sets = B`` with ``tight_sets = A`` (default ``0,1``: "default" is level A, "tight"
+level B), e.g. ``--levels 1,2`` for level 2's program over the speed changes against level 1.
+
 For a grid of cells of a fixed-wing spec (speed cells every ``--speed-stride`` cells, grid ends included, every
 turn rate), both modes: the area of the tight set over the default one per step (worst, median, best over the
 cells), each set's area over the convex hull of adversarial simulated positions
@@ -14,6 +17,7 @@ workers).  With ``--compare-tables DEFAULT TIGHT``, two stored tables of the sam
     python benchmarks/bench_reach_fixed_wing_tight.py --spec docs/results/fixed-wing-lofo-tight/coverage-0.7/fold-A/spec.toml
     python benchmarks/bench_reach_fixed_wing_tight.py --preset alfa-fixed-wing --time-table 1
     python benchmarks/bench_reach_fixed_wing_tight.py --compare-tables DEFAULT.npz TIGHT.npz
+    python benchmarks/bench_reach_fixed_wing_tight.py --spec docs/results/fixed-wing-lofo-tight2/coverage-0.7/fold-A/spec.toml --levels 1,2
 """
 
 from __future__ import annotations
@@ -56,12 +60,22 @@ def main() -> None:
     ap.add_argument("--time-table", type=int, default=0, help="build the whole table this many times each way")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--compare-tables", nargs=2, metavar=("DEFAULT", "TIGHT"))
+    ap.add_argument("--levels", default="0,1", help="tight_sets levels compared: 'default' A, 'tight' B")
+    ap.add_argument("--time-support", type=int, default=0,
+                    help="only time the support bounds of every cell of the table (both modes, chunks of 700, the "
+                         "engine's 96 candidate directions), this many rounds each way, alternating (CPU seconds)")
     args = ap.parse_args()
+    level = dict(zip(("default", "tight"), map(float, args.levels.split(","))))
+    if not args.compare_tables:
+        print(f"levels: 'default' = tight_sets {level['default']:g}, 'tight' = tight_sets {level['tight']:g}")
     if args.compare_tables:
         _compare_tables(*args.compare_tables)
         return
     spec = _spec(args)
     params = spec.forward_parameters()
+    if args.time_support:
+        _time_support(spec, params, level, args.time_support)
+        return
     edges = spec.speed_edges()
     idx = sorted(set(range(0, spec.speed_cells, args.speed_stride)) | {spec.speed_cells - 1})
     omegas = spec.input_grid().points[:, 0]
@@ -74,7 +88,7 @@ def main() -> None:
     cfg = ReachConfig(workers=args.workers)
     for steady in (True, False):
         models = {name: FixedWingForwardModel(dataclasses.replace(params, tight_sets=t), h=spec.h, steady=steady)
-                  for name, t in (("default", 0.0), ("tight", 1.0))}
+                  for name, t in level.items()}
         sets, secs = {}, {}
         for name, fm in models.items():
             t0 = time.perf_counter()
@@ -122,17 +136,40 @@ def main() -> None:
         print(f"\nwhole table ({spec.cells} sets x {1 + (spec.manoeuvre_probability > 0)} pieces), "
               f"{args.workers} workers, alternating:")
         for r in range(args.time_table):
-            for name, t in (("default", 0.0), ("tight", 1.0)):
+            for name, t in level.items():
                 t0 = time.perf_counter()
                 precompute(_with(spec, t), workers=args.workers)
                 print(f"  {name:8s} {time.perf_counter() - t0:6.1f} s")
 
 
+def _time_support(spec: TableSpec, params, level: dict, rounds: int) -> None:
+    from premonitor.models.fixedwing import TIGHT_CANDIDATES
+    from premonitor.reachability.support import directions
+    edges = spec.speed_edges()[:spec.speed_cells]
+    omegas = spec.input_grid().points[:, 0]
+    v = np.repeat(edges, len(omegas))
+    o = np.tile(omegas, len(edges))
+    d = directions(TIGHT_CANDIDATES)
+    print(f"support bounds of {len(v)} cells x 2 modes, {spec.steps} steps, {TIGHT_CANDIDATES} directions, chunks of 700, "
+          "CPU seconds (time.process_time), alternating:")
+    for r in range(rounds):
+        for name, t in level.items():
+            cpu = 0.0
+            for steady in (True, False):
+                fm = FixedWingForwardModel(dataclasses.replace(params, tight_sets=t), h=spec.h, steady=steady)
+                low, high = map(np.array, zip(*[fm.initial_box(a, a + spec.speed_cell) for a in v]))
+                for s in range(0, len(v), 700):
+                    t0 = time.process_time()
+                    fm.position_support_steps(spec.steps, low[s:s + 700], high[s:s + 700], o[s:s + 700, None], d)
+                    cpu += time.process_time() - t0
+            print(f"  round {r + 1} {name} (tight_sets {t:g}): {cpu:.2f} s")
+
+
 def _compare_tables(default_path: str, tight_path: str) -> None:
     from premonitor.table import load_table
     a, b = load_table(default_path), load_table(tight_path)
-    if dict(a.spec.forward).get("tight_sets", 0.0) or not dict(b.spec.forward).get("tight_sets", 0.0):
-        raise SystemExit("need a default table, then a tight_sets table")
+    if dict(a.spec.forward).get("tight_sets", 0.0) >= dict(b.spec.forward).get("tight_sets", 0.0):
+        raise SystemExit("need a table of a lower tight_sets level (default: 0), then one of a higher level")
     area_a = polygon_area(a.vertices)          # (speed cells, inputs, steps, pieces)
     area_b = polygon_area(b.vertices)
     ratio = area_b / area_a

@@ -5,6 +5,7 @@ import pytest
 
 from premonitor.io.track import Track
 from premonitor.models import CoordinatedTurn
+from premonitor.table import TableSpec, precompute
 
 
 def constant_turn_track(turn_rate, speed=18.0, steps=60, h=0.4, sigma_position=0.0, sigma_velocity=0.0,
@@ -30,3 +31,15 @@ def constant_turn_track(turn_rate, speed=18.0, steps=60, h=0.4, sigma_position=0
 @pytest.fixture
 def ct_track():
     return constant_turn_track
+
+
+@pytest.fixture(scope="session")
+def small_fixed_wing_table():
+    """A small noise-aware (noise_k = 3) fixed-wing table, speeds 12-18 m/s: two pieces weighted by q (the
+    manoeuvre piece holds the steady one). Shared by the fixed-wing, fleet and fused-tick tests; read only."""
+    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
+                     forward_kind="fixed-wing", noise_k=3.0,
+                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
+                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
+                              ("velocity_disturbance", 0.05)))
+    return precompute(spec, workers=1)

@@ -147,3 +147,15 @@ def test_demo_replays_the_bundled_flight_on_the_reach_table(tmp_path):
     assert flagged_6s == 6  # every on-path obstacle flagged 6 s ahead
     assert (tmp_path / "d.png").stat().st_size > 50_000
     assert list((tmp_path / "cache").glob("paper-ct-*.npz"))
+
+
+def test_precompute_prints_the_checksum_and_the_versions_that_made_it(tmp_path, capsys):
+    """A rebuilt table's checksum can differ under other numerical libraries; the output names them."""
+    import numpy as np
+
+    from premonitor.table import load_table
+    assert main(["precompute", "--preset", "small-ct", "--out", str(tmp_path / "t.npz"), "--workers", "1"]) == 0
+    text = capsys.readouterr().out
+    assert f"checksum sha256 {load_table(tmp_path / 't.npz').checksum()}" in text
+    built = next(line for line in text.splitlines() if line.startswith("built with "))
+    assert f"numpy {np.__version__}" in built and "python " in built and "scipy " in built

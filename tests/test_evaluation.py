@@ -172,6 +172,7 @@ def test_evaluate_writes_outputs_and_is_deterministic(tmp_path, small_table):
     assert summary["t0_status"]["reach"] == {"OK": 6}
     assert summary["monitor"]["epsilon"] == 0.3 and summary["monitor"]["threshold"] == 0.95
     assert summary["monitor"]["samples_per_point"] == 100
+    assert summary["software"]["numpy"] == np.__version__          # what made these numbers
     t2 = summary["table2"]
     assert set(t2["prediction_per_horizon"]) == {"2", "4", "6"}
     assert t2["prediction_per_horizon"]["2"]["reach"]["n"] == 6

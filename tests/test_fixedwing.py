@@ -11,7 +11,7 @@ from premonitor.geometry.obstacles import ObstacleSet, box
 from premonitor.models.fixedwing import GRAVITY, FixedWingForwardModel, FixedWingParameters
 from premonitor.reachability import compute_reach_sets
 from premonitor.reachability.zonotope import points_in_polygons
-from premonitor.table import TablePredictor, precompute
+from premonitor.table import TablePredictor
 from premonitor.table.noise import grow_obstacles
 from premonitor.table.spec import TableSpec
 
@@ -110,16 +110,6 @@ def test_grow_obstacles_is_the_minkowski_sum_with_a_square():
     rot = grow_obstacles(np.ascontiguousarray(obs.vertices), 0.0, 0.0, 0.0, math.sin(0.05))
     rho = math.hypot(15, 3)
     assert rot[0][:, 0].max() == pytest.approx(15 + 2 * rho * math.sin(0.05), rel=1e-9)
-
-
-@pytest.fixture(scope="module")
-def small_fixed_wing_table():
-    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
-                     forward_kind="fixed-wing", noise_k=3.0,
-                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
-                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
-                              ("velocity_disturbance", 0.05)))
-    return precompute(spec, workers=1)
 
 
 def _noisy_oracle(table, sigma_p, sigma_v, seed, trials=60):

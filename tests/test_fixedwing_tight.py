@@ -227,3 +227,153 @@ def test_tight_candidates_pass_equals_separate_passes():
                 else:
                     assert np.array_equal(one[k][:, ::4], coarse[k])
                     assert np.all(np.isinf(np.delete(one[k], np.s_[::4], axis=1)))
+
+
+# ---- tight_sets = 2: the exact program over the speed changes (docs/forward-model.md, "Tighter sets, level 2") ----
+
+def _tight2(p: FixedWingParameters) -> FixedWingParameters:
+    return dataclasses.replace(p, tight_sets=2.0)
+
+
+def test_tight2_sets_hold_adversarial_trajectories():
+    """0 violations (polygon, caps in 96 directions, position box) in >= 10^5 adversarial trajectories (x 15 steps)
+    over 69 cells, both modes, three models, slow cells (3 m/s: speed band above the lowest speed) included."""
+    speeds, omegas = (3.0, 9.0, 16.0, 23.0, 29.8), (-0.6, -0.3, 0.0, 0.12, 0.42, 0.6)
+    total = 0
+    for i, params in enumerate((_tight2(BANDED), _tight2(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 900, seed=240 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    bad, n = _containment(_tight2(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=244)
+    assert bad == 0
+    total += n
+    assert total >= 100_000
+
+
+@pytest.mark.slow
+def test_tight2_sets_hold_many_more_trajectories():
+    """10^6 more over a denser grid of cells (grid ends and slow cells included)."""
+    speeds = (2.0, 4.5, 7.0, 11.0, 14.0, 18.0, 21.5, 25.0, 27.5, 29.9)
+    omegas = (-0.6, -0.54, -0.36, -0.18, -0.06, 0.0, 0.06, 0.24, 0.48, 0.6)
+    total = 0
+    for i, params in enumerate((_tight2(BANDED), _tight2(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 2500, seed=340 + i)
+        assert bad == 0, (i, bad)
+        total += n
+    assert total >= 1_000_000
+
+
+def test_shrunk_tight2_sets_are_escaped():
+    """The same simulation reaches the level-2 sets' edges: shrunk by 2 % about their vertex mean they lose points,
+    in both modes."""
+    for steady in (True, False):
+        rng = np.random.default_rng(9)
+        fm = FixedWingForwardModel(_tight2(BANDED), h=H, steady=steady)
+        v, o = _cells((9.0, 18.0, 26.0), (-0.3, 0.0, 0.42))
+        sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+        centre = sets.vertices.mean(axis=-2, keepdims=True)
+        shrunk = centre + 0.98 * (sets.vertices - centre)
+        bad = 0
+        for b in range(len(v)):
+            traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, 300)
+            bad += sum(int((~points_in_polygons(shrunk[b, k], traj[:, k])).sum()) for k in (4, 9, 14))
+        assert bad > 0, steady
+
+
+@pytest.mark.parametrize("params", [BANDED, ALFA, PX4], ids=["banded", "alfa", "px4"])
+def test_tight2_bounds_never_larger_than_tight1(params):
+    """Level 2's caps are at most level 1's in every direction and step (it takes the smaller), and its polygons are
+    never larger in area, at every cell (slow cells included) and in both modes."""
+    v, o = _cells((2.5, 8.0, 17.0, 29.8), (-0.6, -0.18, 0.0, 0.3, 0.6))
+    d = directions(TIGHT_CANDIDATES)
+    for steady in (True, False):
+        one = FixedWingForwardModel(_tight(params), h=H, steady=steady)
+        two = FixedWingForwardModel(_tight2(params), h=H, steady=steady)
+        assert two.support_candidates == TIGHT_CANDIDATES
+        low, high = map(np.array, zip(*[one.initial_box(a, a + 0.1) for a in v]))
+        a = one.position_support_steps(STEPS, low, high, o[:, None], d)
+        b = two.position_support_steps(STEPS, low, high, o[:, None], d)
+        for k in range(STEPS):
+            cols = slice(None) if k < TIGHT_FINE_STEPS else slice(None, None, TIGHT_CANDIDATES // 24)
+            assert np.all(np.isfinite(b[k][:, cols]))
+            assert np.all(b[k][:, cols] <= a[k][:, cols])
+        area_one = polygon_area(compute_reach_sets(one, v, v + 0.1, o, steps=STEPS, h=H).vertices)
+        area_two = polygon_area(compute_reach_sets(two, v, v + 0.1, o, steps=STEPS, h=H).vertices)
+        assert np.all(area_two <= area_one * (1 + 1e-9) + 1e-9)
+
+
+def test_tight2_bounds_bite_where_the_lengths_couple():
+    """One initial speed for every step and the per-step speed bounds inside the distance band: at 18 m/s the 2 s
+    and 4 s steady caps fall below level 1's by 2 % of the set's extent or more in some direction, turning or not."""
+    d = directions(TIGHT_CANDIDATES)
+    one = FixedWingForwardModel(_tight(BANDED), h=H)
+    two = FixedWingForwardModel(_tight2(BANDED), h=H)
+    low, high = one.initial_box(18.0, 18.1)
+    for omega0 in (-0.6, 0.0, 0.3):
+        u0 = np.array([[omega0]])
+        a = one.position_support_steps(STEPS, low[None], high[None], u0, d)
+        b = two.position_support_steps(STEPS, low[None], high[None], u0, d)
+        for k in (4, 9):
+            cols = slice(None) if k < TIGHT_FINE_STEPS else slice(None, None, TIGHT_CANDIDATES // 24)
+            extent = np.max(a[k][0][cols] + np.roll(a[k][0][cols], a[k][0][cols].size // 2))   # widest width
+            assert np.max(a[k][0][cols] - b[k][0][cols]) > 0.02 * extent, (omega0, k)
+
+
+def test_speed_chain_is_the_linear_program():
+    """The chain program (``_SpeedChain``) gives the optimum of the linear program it solves, step by step: max
+    sum_n w_n (1 + e_n) over e_n in [-lo_n, hi_n], |e_1 + ... + e_n| <= F_n (random problems, scipy's HiGHS)."""
+    from scipy.optimize import linprog
+
+    from premonitor.models.fixedwing import _SpeedChain
+
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        N = int(rng.integers(1, 12))
+        w = rng.normal(size=(N, 3))
+        lo = rng.uniform(0, 1.2, N)
+        hi = rng.uniform(0, 1.2, N)
+        F = rng.uniform(0, 2.0, N) if trial % 4 else np.full(N, np.inf)
+        chain = _SpeedChain(1, 3, N)
+        for n in range(N):
+            got = chain.add(w[n][None, :], lo[n:n + 1], hi[n:n + 1], F[n:n + 1])[0]
+            m = n + 1
+            L = np.tril(np.ones((m, m)))
+            finite = np.isfinite(F[:m])
+            A = np.vstack([L[finite], -L[finite]])
+            ub = np.concatenate([F[:m][finite], F[:m][finite]])
+            for j in range(3):
+                res = linprog(-w[:m, j], A_ub=A if len(ub) else None, b_ub=ub if len(ub) else None,
+                              bounds=list(zip(-lo[:m], hi[:m])), method="highs")
+                assert res.status == 0
+                assert got[j] == pytest.approx(np.sum(w[:m, j]) - res.fun, abs=1e-9), (trial, n, j)
+
+
+def test_tight2_batched_and_candidate_passes_agree():
+    """Level 2's batched hook gives each step's position_support bit for bit, and its one candidates pass what
+    separate passes in the 96 and the 24 uniform directions give."""
+    v, o = _cells((2.0, 6.0, 15.0, 29.0), (-0.6, 0.0, 0.24))
+    d96 = directions(TIGHT_CANDIDATES)
+    for params in (_tight2(BANDED), _tight2(PX4)):
+        for steady in (True, False):
+            fm = FixedWingForwardModel(params, h=H, steady=steady)
+            low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+            d24 = directions(24)
+            batched = fm.position_support_steps(STEPS, low, high, o[:, None], d24)
+            for k in (0, 4, 9, 14):
+                assert np.array_equal(batched[k], fm.position_support(k, low, high, o[:, None], d24))
+            one = fm.position_support_steps(STEPS, low, high, o[:, None], d96)
+            fine = fm.position_support_steps(TIGHT_FINE_STEPS, low, high, o[:, None], d96)
+            for k in range(STEPS):
+                if k < TIGHT_FINE_STEPS:
+                    assert np.array_equal(one[k], fine[k])
+                else:
+                    assert np.array_equal(one[k][:, ::4], batched[k])
+
+
+def test_tight2_is_an_opt_in_spec_field():
+    spec = TableSpec(forward_kind="fixed-wing", forward=tuple(dataclasses.asdict(_tight2(BANDED)).items()))
+    assert '"tight_sets": 2.0' in spec.to_json()
+    assert TableSpec.from_dict(spec.to_dict()) == spec
+    assert spec.forward_model().support_candidates == TIGHT_CANDIDATES
+    with pytest.raises(ValueError, match="tight_sets"):
+        FixedWingParameters(tight_sets=3.0)

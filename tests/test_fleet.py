@@ -242,19 +242,8 @@ def test_dask_partitions_equal_one_fleet(table, table_path):
     np.testing.assert_array_equal(split.alarm, whole.alarm)
 
 
-@pytest.fixture(scope="module")
-def fixed_wing_table():
-    from premonitor.table import TableSpec
-    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
-                     forward_kind="fixed-wing", noise_k=3.0,
-                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
-                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
-                              ("velocity_disturbance", 0.05)))
-    return precompute(spec, workers=1)
-
-
 @pytest.mark.parametrize("fallback", [False, True])
-def test_noise_aware_mode_weighted_fleet_equals_single_monitors(fixed_wing_table, fallback):
+def test_noise_aware_mode_weighted_fleet_equals_single_monitors(small_fixed_wing_table, fallback):
     """Fixed-wing table (two pieces weighted by q), noise-aware lookup with per-vehicle sigmas, innovation filter
     noise, time to violation, and (with the fallback) sets computed online: the fleet is the single monitors."""
     rng = np.random.default_rng(11)
@@ -271,11 +260,11 @@ def test_noise_aware_mode_weighted_fleet_equals_single_monitors(fixed_wing_table
     data["sv"][:, 3] = 1.0                            # beyond them: speed cells joined, rotation bound
     data["sp"][:, 4] = 2.5                            # obstacles grown by the position error
     config = FleetConfig(online_fallback=fallback)
-    fleet = FleetMonitor(fixed_wing_table, obstacles, config, vehicles=10)
+    fleet = FleetMonitor(small_fixed_wing_table, obstacles, config, vehicles=10)
     assert fleet.predictor.noise_k == 3.0 and fleet.predictor.manoeuvre_probability == 0.1
     assert fleet.filter.innovation is not None        # "auto": noise-aware predictor, innovation noise
-    predictor = config.predictor(fixed_wing_table)
-    singles = [single_monitor(fixed_wing_table, obstacles, config, predictor) for _ in range(10)]
+    predictor = config.predictor(small_fixed_wing_table)
+    singles = [single_monitor(small_fixed_wing_table, obstacles, config, predictor) for _ in range(10)]
     labels, fractional, timed = set(), 0, 0
     for i in range(data["t"].shape[0]):
         row = {k: a[i] for k, a in data.items()}
@@ -297,3 +286,40 @@ def test_noise_aware_mode_weighted_fleet_equals_single_monitors(fixed_wing_table
                 # q-weighted pieces: a bound of 1 - q means the steady set misses, the manoeuvre piece meets
     assert ("reach:online_fallback" in labels) == fallback and ("reach:unknown" in labels) != fallback
     assert fractional > 10 and timed > 0
+
+
+@pytest.mark.parametrize("questions", [("at", "within"), ("at",)])
+def test_shuffled_fleet_gives_each_vehicle_the_same_outputs(table, questions):
+    """A vehicle's answers do not depend on the batch: the fleet fed its vehicles in a shuffled slot order gives
+    each vehicle the same outputs, bit for bit (``predict_batch`` visits vehicles sorted by speed cell and the
+    kernel writes each vehicle's own slot; an answer written to the wrong slot, or one that depended on the
+    vehicles visited before it, fails here)."""
+    rng = np.random.default_rng(5)
+    obstacles = _obstacles(rng)
+    config = FleetConfig(questions=questions)
+    data = _scenario(v=24, ticks=20, seed=9)
+    ticks, v = data["t"].shape
+    perm = rng.permutation(v)
+    assert np.any(perm != np.arange(v))
+    fleets = [FleetMonitor(table, obstacles, config, vehicles=v) for _ in range(2)]
+    cells_seen = set()
+    fractional = 0
+    for i in range(ticks):
+        row = {k: a[i] for k, a in data.items()}
+        plain = fleets[0].update(row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], row["sv"])
+        mixed = fleets[1].update(*(row[k][perm] for k in ("t", "x", "y", "vx", "vy", "sp", "sv")))
+        for name in ("t", "index", "status", "reason_code", "dt", "speed", "probability", "probability_within",
+                     "alarm", "alarm_within", "input_mode"):
+            a, b = getattr(plain, name), getattr(mixed, name)
+            if a is None:
+                assert b is None
+                continue
+            np.testing.assert_array_equal(b, a[perm], err_msg=name)                 # bit for bit, NaN where NaN
+        # the input mean is a BLAS product over the batch: the same up to summation order
+        np.testing.assert_allclose(mixed.input_mean, plain.input_mean[perm], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(fleets[1].posterior(), fleets[0].posterior()[perm])
+        ok = np.isfinite(plain.speed) & (plain.status == OK)
+        cells_seen.update(np.floor(plain.speed[ok]).astype(int).tolist())
+        fractional += int(np.sum((plain.probability > 0) & (plain.probability < 1)))
+    assert len(cells_seen) > 5, "the vehicles should span several speed cells (the kernel's visiting order)"
+    assert fractional > 20, "the scenario should exercise fractional bounds"

@@ -357,11 +357,12 @@ def test_grid_sizes_follow_the_extent_within_the_budget():
 
 
 def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested=False, c0=0, c1=0, n_within=0,
-                edit=None, with_grids=True, size=32):
+                edit=None, with_grids=True, size=32, at_steps=None, weights=None):
     """``(at, within)`` from :func:`lookup_bounds` (or :func:`batch_bounds`: ``with_grids=False``).
 
     ``verts (cells, steps * K * pieces, V, 2)``, rows ``(step, k, piece)``; one vehicle at 0, heading 0; grid point
-    ``k`` and piece ``p`` weigh ``2^-(k * pieces + p + 1)``.
+    ``k`` and piece ``p`` weigh ``2^-(k * pieces + p + 1)`` (or ``weights (1, K, G)``); ``at_steps`` (default: every
+    step) the 1-based steps of the at-horizon question.
     """
     k = verts.shape[1] // (steps * pieces)
     arrays = _set_arrays(verts)
@@ -372,15 +373,17 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
     if edit is not None:
         grid = edit(grid.copy())
     groups = pieces if additive else 1
-    weights = 2.0 ** -np.arange(1, k * groups + 1).reshape(1, k, groups)
+    if weights is None:
+        weights = 2.0 ** -np.arange(1, k * groups + 1).reshape(1, k, groups)
+    at_steps = np.arange(1, steps + 1) if at_steps is None else np.asarray(at_steps, dtype=np.int64)
     n_o = world.shape[0]
     zero = np.zeros(1)
-    at = np.zeros((1, steps, n_o))
+    at = np.zeros((1, len(at_steps), n_o))
     within = np.zeros((1, n_within, n_o))
     counters = np.zeros(7, dtype=np.int64)
     rest = (k, pieces, additive, nested, np.ascontiguousarray(world), np.zeros(1, dtype=np.int64),
             np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
-            np.arange(1, steps + 1), n_within, at, within)
+            at_steps, n_within, at, within)
     if with_grids:
         lookup_bounds(*arrays, edges, *unions, *quick, frame, grid, *rest, counters)
     else:
@@ -424,6 +427,68 @@ def test_kernel_with_grids_is_bitwise_the_kernel_without(additive, nested):
         at, within, c = grid_kernel(sets, world, size=[(8, 20, 40), None][trial % 2], **args)
         at_old, within_old, _ = grid_kernel(sets, world, with_grids=False, **args)
         assert np.array_equal(at, at_old) and np.array_equal(within, within_old), trial
+        assert c[5] + c[6] > 0
+
+
+@pytest.mark.parametrize("additive,nested", [(False, False), (True, False), (True, True)])
+def test_within_bounds_are_the_exact_first_meetings_summed_in_order(additive, nested):
+    """Within-horizon bounds, steps between the at-steps included, with non-dyadic weights (tiny ones too).
+
+    ``within[n]`` must be, bit for bit, the float sum over grid points ascending (groups ascending) from 0.0 of
+    the weights whose set first meets the obstacle by step ``n`` (exact rational test per set), with and without
+    the lookup grids; the at-steps' bounds likewise (groups in test order: the outer piece first when nested).
+    """
+    rng = np.random.default_rng(21 + additive + 2 * nested)
+    steps, k, pieces = 6, 9, 2 if additive else 1
+    groups = pieces if additive else 1
+    for trial in range(3):
+        sets = random_sets(rng, steps * k * pieces, 0.0, size=20.0).reshape(1, steps * k * pieces, -1, 2)
+        if nested:                      # piece 1 holds piece 0: piece 1 the hull of both
+            both = sets[0].reshape(steps, k, pieces, -1, 2)
+            for n in range(steps):
+                for j in range(k):
+                    pts = np.concatenate([distinct(both[n, j, 0]), distinct(both[n, j, 1])])
+                    hull = pts[convex_hull_ccw(pts)]
+                    if len(hull) > both.shape[-2]:
+                        hull = hull[:: -(-len(hull) // both.shape[-2])]
+                        hull = pts[convex_hull_ccw(np.concatenate([hull, distinct(both[n, j, 0])]))]
+                    if len(hull) > both.shape[-2]:
+                        both[n, j, 1] = both[n, j, 0]
+                        continue
+                    both[n, j, 1, :len(hull)] = hull
+                    both[n, j, 1, len(hull):] = hull[-1]
+            sets = both.reshape(1, steps * k * pieces, -1, 2)
+        sets[0, :, :, 0] += np.repeat(np.arange(steps) * 8.0, k * pieces)[:, None]       # steps move on
+        world = obstacles_around(rng, sets[0], 10, 0.0)
+        weights = rng.dirichlet(np.ones(k * groups)).reshape(1, k, groups)
+        weights[0, rng.integers(k), 0] = 3e-60
+        at_steps = (2, 5)
+        args = dict(steps=steps, pieces=pieces, additive=additive, nested=nested, n_within=steps, at_steps=at_steps,
+                    weights=weights)
+        at, within, c = grid_kernel(sets, world, **args)
+        at_old, within_old, _ = grid_kernel(sets, world, with_grids=False, **args)
+        assert np.array_equal(at, at_old) and np.array_equal(within, within_old), trial
+        rows = sets[0].reshape(steps, k, pieces, -1, 2)
+        for o in range(len(world)):
+            ob = fractions(world[o])
+            meets = np.array([[[convex_polygons_meet_exact(fractions(distinct(rows[n, j, p])), ob)
+                                for p in range(pieces)] for j in range(k)] for n in range(steps)])
+            if not additive:
+                meets = meets.any(axis=2, keepdims=True)
+            for n in range(steps):
+                total = 0.0
+                for j in range(k):
+                    for g in range(groups):
+                        if meets[:n + 1, j, g].any():
+                            total += weights[0, j, g]
+                assert within[0, n, o] == total, (trial, o, n)
+            for h, n in enumerate(at_steps):
+                total = 0.0
+                for j in range(k):
+                    for g in (reversed(range(groups)) if nested else range(groups)):
+                        if meets[n - 1, j, g]:
+                            total += weights[0, j, g]
+                assert at[0, h, o] == total, (trial, o, n)
         assert c[5] + c[6] > 0
 
 

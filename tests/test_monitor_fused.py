@@ -19,18 +19,6 @@ def table():
     return precompute(preset("small-ct"), workers=1)                 # speeds 5-25 m/s
 
 
-@pytest.fixture(scope="module")
-def fixed_wing_table():
-    """Two pieces weighted by q (the manoeuvre piece holds the steady one), noise-aware (noise_k = 3)."""
-    from premonitor.table import TableSpec
-    spec = TableSpec(speed_min=12.0, speed_max=18.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),),
-                     forward_kind="fixed-wing", noise_k=3.0,
-                     forward=(("turn_rate_band", 0.2), ("velocity_error", 0.45), ("manoeuvre_probability", 0.1),
-                              ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
-                              ("velocity_disturbance", 0.05)))
-    return precompute(spec, workers=1)
-
-
 def _pair(table, obstacles, alerts=AlertConfig(), **predictor_options):
     """A monitor on the fused tick and one on the batch-of-one composition (``_fused`` None), same settings."""
     def make():
@@ -111,7 +99,7 @@ def _same(u, v) -> bool:
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")     # the corrupted prior's NaN arithmetic
 @pytest.mark.parametrize("case", ["plain", "at-question", "noise-aware", "no-fallback", "fixed-wing"])
-def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table, case):
+def test_fused_tick_equals_the_batch_of_one_composition(table, small_fixed_wing_table, case):
     """Every field of every record, the filter's posterior included, and the kernel counters: bit for bit."""
     rng = np.random.default_rng(7)
     # ten obstacles about the track, and one holding every set (so NaN weights give NaN bounds)
@@ -121,7 +109,7 @@ def test_fused_tick_equals_the_batch_of_one_composition(table, fixed_wing_table,
                "no-fallback": {"online_fallback": False},
                "fixed-wing": {"online_fallback": False}}        # noise_k 3, q = 0.1 from the spec
     if case == "fixed-wing":
-        table = fixed_wing_table
+        table = small_fixed_wing_table
     alerts = AlertConfig(question="at") if case == "at-question" else AlertConfig(raise_m=1, raise_n=2, hold_s=0.8)
     seen, levels, fractional, unknown = set(), set(), 0, set()
     for seed in range(3):

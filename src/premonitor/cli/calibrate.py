@@ -42,6 +42,12 @@ def register(subparsers) -> None:
                         help="with --levels auto: largest surrogate missed-collision rate at --alarm-threshold "
                              "on the inner held-out windows, at every horizon (default 0.02; 1 switches the "
                              "constraint off); if no candidate meets it, the smallest worst-horizon rate is taken")
+    parser.add_argument("--per-step-q", action="store_true",
+                        help="per-step manoeuvre probabilities (opt-in): the set after step n weights its pieces by "
+                             "q_j(n), the larger of the Wilson upper bounds of the fitting and the held-out windows "
+                             "(--folds) that left level j by step n, at most the whole window's q_j "
+                             "(docs/forward-model.md, 'Per-step manoeuvre probability'); with --levels auto the "
+                             "surrogate uses them too")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -76,7 +82,7 @@ def run(args) -> int:
     from premonitor.evaluation.pipeline import expand_paths
     from premonitor.evaluation.protocol import load_tracks
     from premonitor.io.errors import InputError
-    from premonitor.models.calibration import fit, flight_steps, folds_of, held_out_coverage
+    from premonitor.models.calibration import fit, flight_steps, folds_of, held_out_coverage, per_step_probabilities
     from premonitor.models.fixedwing import FixedWingParameters
     from premonitor.table.spec import TableSpec, write_spec_toml
 
@@ -93,6 +99,8 @@ def run(args) -> int:
     if args.level_pool == "auto" or (args.level_pool is not None and (
             not all(0.0 < c < 1.0 for c in args.level_pool) or len(set(args.level_pool)) != len(args.level_pool))):
         raise InputError("--level-pool", "need distinct coverages in (0, 1)")
+    if args.per_step_q and args.mode_aware:
+        raise InputError("--per-step-q", "per-step and mode-aware manoeuvre probabilities do not combine")
     if auto and args.mode_aware:
         raise InputError("--levels", "graded levels and --mode-aware do not combine")
     if args.levels is not None and not auto and (not all(0.0 < c < 1.0 for c in args.levels)
@@ -136,6 +144,8 @@ def run(args) -> int:
     def calibrate_level(coverage):
         """Fit at ``coverage`` on all flights, print the folds' held-out coverage; the fitted parameters."""
         held_out = {"straight": [0, 0], "turning": [0, 0]}      # held-out windows per class, and how many left
+        held_out_steps = np.zeros(steps, dtype=np.int64)         # held-out windows that left by step n
+        held_out_windows = 0
         print(f"{len(flights)} flights, {len(folds)} folds, coverage {coverage}, horizon {steps} x {args.h} s")
         if len(folds) > 1:
             print("fold  flights  band b1/rate/B rad/s  heading/distance  q      held-out windows  "
@@ -144,6 +154,8 @@ def run(args) -> int:
                 train = [i for i in range(len(flights)) if i not in test]
                 f = one_fit(train, coverage)
                 cov = held_out_coverage([flights[i] for i in test], f.parameters, grid, steps)
+                held_out_steps += np.asarray(cov["left_by_step"], dtype=np.int64)
+                held_out_windows += cov["windows"]
                 for name, (n_class, left) in cov["class_counts"].items():
                     held_out[name][0] += n_class
                     held_out[name][1] += left
@@ -199,19 +211,36 @@ def run(args) -> int:
               f"manoeuvre mode's distance band {p.manoeuvre_distance_scale:.3f} x the steady one, "
               f"velocity_disturbance {p.velocity_disturbance:.3f} m/s, velocity_error {p.velocity_error:.3f} m/s, manoeuvre_probability "
               f"{p.manoeuvre_probability:.4f} ({final.windows} windows, {final.band_exceedance:.4f} not steady)")
-        return p
+        if not args.per_step_q:
+            return p, ()
+        by_step = np.asarray(final.probability_by_step)
+        if held_out_windows:
+            by_step = np.maximum(by_step, per_step_probabilities(held_out_steps, held_out_windows, coverage))
+        by_step = np.minimum(np.maximum.accumulate(by_step), p.manoeuvre_probability)
+        at = [min(m, steps) - 1 for m in (5, 10, 15)]
+        held = "/".join(f"{held_out_steps[m] / max(held_out_windows, 1):.3f}" for m in at) if held_out_windows else "-"
+        print(f"per-step manoeuvre probability q(n) at 2/4/6 s: {'/'.join(f'{by_step[m]:.4f}' for m in at)} (fitting "
+              f"windows left by then {'/'.join(f'{final.left_by_step[m] / max(final.windows, 1):.3f}' for m in at)}, "
+              f"held-out {held}; the larger Wilson upper bound, at most q {p.manoeuvre_probability:.4f})")
+        return p, tuple(float(v) for v in by_step)
 
     if args.levels is None:
-        p = calibrate_level(args.coverage)
+        p, by_step = calibrate_level(args.coverage)
         levels, inner = (), ()
+        by_step = (by_step,) if by_step else ()
     else:
         fitted = []
         for level in args.levels:
             print(f"== steady level at coverage {level} ==")
             fitted.append(calibrate_level(level))
+        fitted, rows = [f for f, _ in fitted], [r for _, r in fitted]
         # q_j := max(q_j, ..., q_L): still an upper bound of leaving level j, and the piece weights
-        # 1 - q_1, q_1 - q_2, ..., q_L are then >= 0 (docs/forward-model.md, "Graded bound")
+        # 1 - q_1, q_1 - q_2, ..., q_L are then >= 0 (docs/forward-model.md, "Graded bound"); per step the same
         import dataclasses
+        by_step = ()
+        if args.per_step_q:
+            rows = np.array(rows)
+            by_step = tuple(tuple(float(v) for v in np.max(rows[j:], axis=0)) for j in range(len(rows)))
         q = [f.manoeuvre_probability for f in fitted]
         q = [max(q[j:]) for j in range(len(q))]
         fitted = [dataclasses.replace(f, manoeuvre_probability=v) for f, v in zip(fitted, q)]
@@ -222,9 +251,13 @@ def run(args) -> int:
         print(f"graded levels {', '.join(f'{c:g}' for c in levels)}: manoeuvre probabilities "
               f"{', '.join(f'{v:.4f}' for v in q)} (non-increasing); piece weights "
               f"{', '.join(f'{w:.4f}' for w in weights)}")
+        if by_step:
+            at = [min(m, steps) - 1 for m in (5, 10, 15)]
+            print("per-step manoeuvre probabilities at 2/4/6 s (non-increasing across levels): "
+                  + "; ".join(f"{c:g} {'/'.join(f'{row[m]:.4f}' for m in at)}" for c, row in zip(levels, by_step)))
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())),
-                     steady_levels=levels, level_forward=inner)
+                     steady_levels=levels, level_forward=inner, manoeuvre_probability_by_step=by_step)
     what = f"coverage {args.coverage}" if not levels else f"steady levels {', '.join(f'{c:g}' for c in levels)}"
     if auto:
         what += " (chosen by --levels auto on inner held-out flights)"
@@ -248,7 +281,7 @@ def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
         raise InputError("--level-count", f"{count} levels from a pool of {len(pool)}")
     try:
         choice = choose_levels(flights, grid, steps, limits, pool=pool, count=count, folds=args.folds,
-                               threshold=theta, miss_target=target)
+                               threshold=theta, miss_target=target, per_step=args.per_step_q)
     except ValueError as exc:
         raise InputError("--levels auto", str(exc)) from None
 

@@ -29,6 +29,7 @@ def run(args) -> int:
     import os
 
     from premonitor.table import TableSpec, precompute, preset, save_table
+    from premonitor.versions import versions_line
     spec = TableSpec.from_toml(args.spec) if args.spec else preset(args.preset)
     workers = args.workers or (os.cpu_count() or 1)
     started = time.perf_counter()
@@ -41,4 +42,5 @@ def run(args) -> int:
           f"{spec.steps} steps, degree {spec.degree}: {computed:.2f} s computing, {total:.2f} s with writing "
           f"({1e3 * computed / spec.cells:.2f} ms per set), {size / 1e6:.1f} MB -> {path}")
     print(f"checksum sha256 {table.checksum()}")
+    print(f"built with {versions_line()}")
     return 0

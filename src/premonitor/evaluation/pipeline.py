@@ -17,6 +17,7 @@ from premonitor.evaluation.runner import METHODS, run_protocol
 from premonitor.evaluation.stream import UnselectedConfig
 from premonitor.io.errors import InputError
 from premonitor.monitor.factory import MonitorSettings
+from premonitor.versions import software_versions
 
 
 def expand_paths(paths) -> list[Path]:
@@ -168,7 +169,7 @@ def evaluate(paths, out, config: ProtocolConfig = ProtocolConfig(), table: str |
                         f"{settings.sigma_velocity:g} m/s where the data carry none) may not fit these data")
         log("warning: " + warnings[-1])
     summary = {
-        "label": label, "command": command,
+        "label": label, "command": command, "software": software_versions(),
         "data": [{"path": str(f), "rows_at_h": len(t), "duration_s": float(t.t[-1] - t.t[0]) if len(t) else 0.0,
                   "format": t.metadata.get("source_format"), "fold": fold_of[i]}
                  for i, (f, t) in enumerate(zip(files, tracks))],

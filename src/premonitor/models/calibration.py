@@ -262,6 +262,12 @@ class Fit:
     sigma_velocity: float
     #: fitting windows per class of grid point, and how many left the steady mode (:func:`class_counts`)
     class_counts: dict = field(default_factory=dict)
+    #: per step n = 1..N, fitting windows that left the steady mode by step n (the last: ``band_exceedance``'s)
+    left_by_step: tuple = ()
+    #: per step, the Wilson upper bound of the fitting windows' rate of leaving by step n
+    #: (:func:`per_step_probabilities`), at most ``parameters.manoeuvre_probability`` (the last step's: equal
+    #: unless the ``1 - c`` floor of the whole window's figure is larger)
+    probability_by_step: tuple = ()
 
 
 def _switches(steps: FlightSteps, threshold_deg: float = 10.0) -> tuple[int, float]:
@@ -361,9 +367,21 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     if not math.isfinite(joint):
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
     outside = int(np.sum(scores > joint))
+    # per step n: the windows that left the steady mode by step n (the same normalised scores, running maximum
+    # over steps 1..n; the last step's is the whole window's, so its count is ``outside``)
+    heading_step = np.where(straight, outer_ratios / np.maximum(f_out, f_in),
+                            np.maximum(outer_ratios / f_out, inner_ratios / f_in))
+    step_scores = np.maximum.accumulate(np.maximum.reduce([
+        dev / np.maximum(_profile_values(profile, horizon), 1e-9)[None, :] / turn_scale,
+        heading_step / max(heading_q, 1e-12),
+        distance_ratios / fraction_values(distance_profile, horizon)[None, :] / max(distance_q, 1e-12)]), axis=1)
+    left_by_step = np.maximum.accumulate(np.sum(step_scores > joint, axis=0))
+    left_by_step[-1] = outside                 # exact already (max and division commute); stated, not assumed
+    left_by_step = np.minimum(left_by_step, outside)
     counts = class_counts(np.abs(win.grid_point) < limits.turning_threshold, scores > joint)
     q_straight, q_turning = class_probabilities(counts) if mode_aware else (0.0, 0.0)
     q = max(1.0 - coverage, wilson_bounds(outside, scores.size)[1])
+    by_step = per_step_probabilities(left_by_step, scores.size, coverage)
     # the manoeuvre mode's distance band: the steady profile, scaled at the speed band's coverage
     steady_distance = joint * distance_q * fraction_values(distance_profile, horizon) * h * np.cumsum(speed_band)
     manoeuvre_distance = conformal_quantile(np.max(win.distance / steady_distance[None, :], axis=1), speed_coverage)
@@ -400,7 +418,23 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         manoeuvre_probability_straight=float(q_straight),
         manoeuvre_probability_turning=float(q_turning))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
-               events / seconds if seconds else math.nan, sp, sv, counts)
+               events / seconds if seconds else math.nan, sp, sv, counts,
+               tuple(int(k) for k in left_by_step), tuple(min(float(v), params.manoeuvre_probability) for v in by_step))
+
+
+def per_step_probabilities(left_by_step, windows: int, coverage: float, floor: bool = False) -> np.ndarray:
+    """``(N,)`` per-step manoeuvre probabilities: the Wilson upper bound of ``left_n / windows`` (``floor``: at
+    least ``1 - c``, the whole window's conformal figure, as docs/forward-model.md's first plan had it).
+
+    ``left_by_step[n - 1]`` windows (of ``windows``) left the steady mode by step ``n``; the result is made
+    non-decreasing in ``n`` (leaving by step ``n`` implies leaving by ``n + 1``, so the counts already are, and the
+    Wilson upper bound grows with the count).
+    """
+    left = np.maximum.accumulate(np.asarray(left_by_step, dtype=np.int64))
+    upper = np.array([wilson_bounds(int(k), int(windows))[1] for k in left])
+    if floor:
+        upper = np.maximum(upper, 1.0 - coverage)
+    return np.minimum(np.maximum.accumulate(upper), 1.0)
 
 
 def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, grid: np.ndarray, horizon: int,
@@ -428,6 +462,7 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
     return {"windows": int(dev.shape[0]),
             "class_counts": counts,
             "band_coverage_by_step": [float(np.mean(inside[:, m])) if dev.size else math.nan for m in range(horizon)],
+            "left_by_step": [int(np.sum(~inside[:, m])) if dev.size else 0 for m in range(horizon)],
             "band_coverage": full / max(dev.shape[0], 1),
             "band_coverage_wilson": wilson_bounds(full, dev.shape[0]),
             "turn_band_coverage": float(np.mean(turn_inside[:, -1])) if dev.size else math.nan,

@@ -140,8 +140,10 @@ class FixedWingParameters:
         1 (opt-in): tighter sound sets (docs/forward-model.md, "Tighter sets"): the distance-banded support
         bound sums by parts on the per-step cosine bounds themselves (each prefix length in its box), and the
         engine asks the support bounds in :data:`TIGHT_CANDIDATES` directions, each set keeping its own at most
-        24 of those half-planes, or the uniform 24-gon or the zonotope where smaller.  0 (the default): the
-        sets as before (table bytes unchanged).
+        24 of those half-planes, or the uniform 24-gon or the zonotope where smaller.  2 (opt-in): level 1 and, per
+        cell, direction and step, the smaller of its bound and the exact maximum over the relative speed changes with
+        one initial speed for every step (:class:`_SpeedChain`; docs/forward-model.md, "Level 2").  0 (the default):
+        the sets as before (table bytes unchanged).
     manoeuvre_probability_straight, manoeuvre_probability_turning : float
         Optional *mode-aware* manoeuvre probabilities: the weight of the manoeuvre piece of a grid point
         with ``|Omega_0| < turning_threshold`` (straight) and of one at or beyond it (turning), each an
@@ -193,8 +195,8 @@ class FixedWingParameters:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
-        if self.tight_sets not in (0.0, 1.0):
-            raise ValueError(f"tight_sets must be 0 or 1, got {self.tight_sets!r}")
+        if self.tight_sets not in (0.0, 1.0, 2.0):
+            raise ValueError(f"tight_sets must be 0, 1 or 2, got {self.tight_sets!r}")
         if not 0.0 < self.bank_limit < 89.0:
             raise ValueError(f"bank_limit must be in (0, 89) deg, got {self.bank_limit!r}")
         for name in ("manoeuvre_probability", "manoeuvre_probability_straight", "manoeuvre_probability_turning"):
@@ -274,6 +276,65 @@ class FixedWingParameters:
         phi = math.radians(self.bank_limit)
         dphi = math.radians(self.roll_rate) * h
         return GRAVITY * (math.tan(phi) - math.tan(max(phi - dphi, -phi))) / v
+
+
+class _SpeedChain:
+    """``tight_sets = 2``: the exact maximum of ``sum_n w_n eps_n`` over the relative speed changes, step by step.
+
+    Problem (one per cell and direction): ``eps_n`` in ``[-lo_n, hi_n]`` (the speed band relative to the cell's
+    lowest speed, floored at -1), prefix sums ``S_n = eps_1 + ... + eps_n`` in ``[-F_n, F_n]`` (the distance band
+    over ``h |c_0|``); ``w_n`` the step's weight (its cosine bound, times the step's lowest sinc where negative).
+    The value as a function of ``S_n``, ``V_n(S) = max {sum_{m <= n} w_m eps_m : S_n = S}``, is concave and piecewise
+    linear: a left end ``(S, V)`` and one segment per step, slope ``w_m``, length ``lam_m``, in falling slope order.
+    A step adds its segment (the hypograph's Minkowski sum with the step's segment) and shifts the left end by
+    ``-lo_n``; the band then cuts the domain to ``[-F_n, F_n]``: from the left end off the steepest segments, from
+    the right end off the flattest.  The maximum of ``V_n`` is the left value plus the positive segments.  Exact
+    arithmetic for the relaxation (the caller adds the rounding margin); each cell's and direction's arithmetic is
+    its own (columns can be dropped, :meth:`keep_columns`)."""
+
+    def __init__(self, B: int, D: int, steps: int) -> None:
+        self.left = np.zeros((B, D))
+        self.value = np.zeros((B, D))
+        self.slope = np.zeros((B, D, steps))
+        self.length = np.zeros((B, D, steps))
+        self.n = 0
+
+    def keep_columns(self, stride: int) -> None:
+        """Keep every ``stride``-th direction."""
+        self.left = np.ascontiguousarray(self.left[:, ::stride])
+        self.value = np.ascontiguousarray(self.value[:, ::stride])
+        self.slope = np.ascontiguousarray(self.slope[:, ::stride])
+        self.length = np.ascontiguousarray(self.length[:, ::stride])
+
+    def add(self, weight: np.ndarray, lo: np.ndarray, hi: np.ndarray, band: np.ndarray) -> np.ndarray:
+        """Add a step (weights ``(B, D)``, ``eps`` in ``[-lo, hi]`` and ``|S| <= band``, each ``(B,)``); returns
+        ``W_n + max V_n`` ``(B, D)``: the largest ``sum_{m <= n} w_m (1 + eps_m)``."""
+        k = self.n
+        self.n += 1
+        self.slope[:, :, k] = weight
+        self.length[:, :, k] = (hi + lo)[:, None]
+        self.left -= lo[:, None]
+        self.value -= weight * lo[:, None]
+        slope, length = self.slope[:, :, :k + 1], self.length[:, :, :k + 1]
+        F = band[:, None]
+        cut = np.maximum(-F - self.left, 0.0)                   # off the left end: steepest segments first
+        if np.any(cut > 0):
+            order = np.argsort(-slope, axis=2, kind="stable")
+            lam = np.take_along_axis(length, order, axis=2)
+            before = np.cumsum(lam, axis=2) - lam
+            gone = np.clip(cut[:, :, None] - before, 0.0, lam)
+            self.value += np.sum(gone * np.take_along_axis(slope, order, axis=2), axis=2)
+            self.left += cut
+            np.put_along_axis(length, order, lam - gone, axis=2)
+        cut = np.maximum(self.left + np.sum(length, axis=2) - F, 0.0)   # off the right end: flattest first
+        if np.any(cut > 0):
+            order = np.argsort(slope, axis=2, kind="stable")
+            lam = np.take_along_axis(length, order, axis=2)
+            before = np.cumsum(lam, axis=2) - lam
+            gone = np.clip(cut[:, :, None] - before, 0.0, lam)
+            np.put_along_axis(length, order, lam - gone, axis=2)
+        best = self.value + np.sum(length * np.maximum(slope, 0.0), axis=2)
+        return np.sum(slope, axis=2) + best
 
 
 def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -426,6 +487,14 @@ class FixedWingForwardModel:
           ``rel = a_n / v_lo < 1`` (as it always did: its tables stay byte-identical); ``tight_sets`` at every
           cell (the floor gives ``L_n >= 0`` everywhere) and also sums by parts on ``u`` itself.
 
+        * **Level 2** (``tight_sets = 2``).  With ``w_n = u_n`` where ``u_n >= 0`` and ``sinc_min_n u_n`` elsewhere,
+          ``L_n u_n <= h |c_0| (1 + eps_n) w_n`` (``L_n = h sinc s_n``, ``s_n = (1 + eps_n) |c_0| >= 0``), so the support
+          is at most ``h max(|c_0|_max X, |c_0|_min X)``, ``X = max sum_n w_n (1 + eps_n)`` over ``eps_n`` in
+          ``[-min(rel_n, 1), rel_n]`` with ``|eps_1 + ... + eps_n| <= E_n / (h |c_0|_min)`` (the distance band): one
+          initial speed for all steps and every step's own speed bounds inside the band, where the box bounds above
+          let each prefix sum take its own speed.  :class:`_SpeedChain` solves that program exactly, step by step;
+          the smaller of it and level 1's bound is used from the second step on (the first step's bound is level 1's).
+
         Both are at most looser than the true set, never smaller.  Also capped by
         :meth:`position_radius`.  ``inf`` where a cell's heading is undefined (lowest speed <= 0) or a
         step turns by pi or more.
@@ -482,6 +551,7 @@ class FixedWingForwardModel:
         u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps = [], [], [], [], []
         dev_sum = np.zeros(B)
         positive = np.ones(B, dtype=bool)         # rel < 1 at every step (the default path's guard of the band)
+        chain = _SpeedChain(B, d.shape[0], int(steps)) if p.tight_sets >= 2 else None
         # initial offset box (added to every step's sum)
         offset = (np.where(d[None, :, 0] > 0, d[None, :, 0] * high[:, 0:1], d[None, :, 0] * low[:, 0:1]),
                   np.where(d[None, :, 1] > 0, d[None, :, 1] * high[:, 2:3], d[None, :, 1] * low[:, 2:3]))
@@ -494,6 +564,8 @@ class FixedWingForwardModel:
                 total = np.ascontiguousarray(total[:, ::stride])
                 offset = tuple(np.ascontiguousarray(o[:, ::stride]) for o in offset)
                 u_steps = [np.ascontiguousarray(u[:, ::stride]) for u in u_steps]
+                if chain is not None:
+                    chain.keep_columns(stride)
             lo, hi = self.turn_rate_interval(k, v_lo, omega0)
             a_lo, a_hi = lo * h, hi * h
             biggest = np.maximum(np.abs(a_lo), np.abs(a_hi))
@@ -530,6 +602,16 @@ class FixedWingForwardModel:
                 u_steps.append(cmax); r_hi_steps.append(r_hi); r_lo_steps.append(r_lo); sinc_steps.append(sinc_min)
                 dist_steps.append(np.full(B, self.distance_deviation(n)))
             step_total = total.copy()
+            if chain is not None:
+                # tight_sets 2: the exact program over the relative speed changes (one initial speed for all steps)
+                eps_hi = rel
+                eps_lo = np.minimum(rel, 1.0)          # the floor: moving speed (1 + eps) |c_0| >= 0
+                # |h |c_0| S_n| <= E_n with |c_0| >= c_min (> 0 where the cell is ok; elsewhere no band: the radius)
+                F = (np.where(c_min > 0, self.distance_deviation(n) / (h * np.where(c_min > 0, c_min, 1.0)), np.inf)
+                     if banded else np.full(B, np.inf))
+                weight = np.where(cmax >= 0, cmax, sinc_min[:, None] * cmax)
+                X = chain.add(weight, eps_lo, eps_hi, F)
+                chained = h * np.maximum(c_max[:, None] * X, c_min[:, None] * X) * (1 + 1e-12) + dev_sum[:, None]
             if banded:
                 banded_total = self._distance_banded_sum(u_steps, r_hi_steps, r_lo_steps, sinc_steps, dist_steps,
                                                          c_min, c_max, tight) + dev_sum[:, None]
@@ -537,6 +619,10 @@ class FixedWingForwardModel:
                 # needs only L_n >= 0, which the floored moving speed gives at every cell
                 use = True if tight else positive[:, None]
                 step_total = np.where(use, np.minimum(step_total, banded_total), step_total)
+            if chain is not None and k >= 1:
+                # fmin: a NaN there leaves the tight_sets 1 bound.  From the second step on: one step has no coupling
+                # across steps to gain from, and the first step's join polygons (piece 1) moved by last digits
+                step_total = np.fmin(step_total, chained)
             step_total += offset[0]
             step_total += offset[1]
             step_scale = scale + offset_scale

@@ -37,6 +37,10 @@ on both sides (SAFE).  The bound is ``sum_j w_j [piece j meets O] + q_L`` with t
 ``w_j``, piece ``j`` the union of levels ``1..j`` (nested, as ``table.build.join_levels`` makes them),
 the manoeuvre piece taken to meet every obstacle (its weight ``q_L`` counts everywhere).
 
+With ``per_step`` (``calibrate --levels auto --per-step-q``) each horizon's bound weights the pieces by the
+levels' per-step probabilities at that step (the inner fits' :attr:`~premonitor.models.calibration.Fit.probability_by_step`),
+as a table with ``manoeuvre_probability_by_step`` does; the refusal test still reads the whole window's ``q_j``.
+
 What the surrogate leaves out, so its figures are not the monitor's: the filter's posterior spread over
 grid points, the reach sets' true shape (Taylor models, turn-rate bands inside the heading band), the
 measurement noise and the speed cells.  It ranks level sets by how well their nested bands separate where
@@ -227,12 +231,15 @@ def refuted_levels(levels, left, windows: int, stated) -> tuple[float, ...]:
 def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, limits: FixedWingParameters,
                   pool: tuple[float, ...] = DEFAULT_POOL, count: int = DEFAULT_COUNT, folds: int = 5,
                   cap: float = FALSE_ALARM_CAP, threshold: float = DEFAULT_THRESHOLD,
-                  miss_target: float = DEFAULT_MISS_TARGET, singles: bool = True) -> LevelChoice:
+                  miss_target: float = DEFAULT_MISS_TARGET, singles: bool = True, per_step: bool = False) -> LevelChoice:
     """The level set (``count`` of ``pool``) with the best surrogate criterion on inner held-out flights.
 
     Only ``flights`` (the training flights) are read; they are dealt round-robin into ``folds`` inner folds
     (:func:`~premonitor.models.calibration.folds_of`); a single flight is cut into ``folds`` contiguous time
     blocks (:func:`split_flight`) that stand in for flights.  See the module docstring for the criterion.
+    ``per_step``: each horizon's surrogate bound weights the pieces by the levels' per-step probabilities at that
+    step (:attr:`~premonitor.models.calibration.Fit.probability_by_step`), as a table with
+    ``manoeuvre_probability_by_step`` does.
     """
     pool = tuple(sorted(float(c) for c in pool))
     if count < 1 or count > len(pool):
@@ -262,9 +269,12 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
             continue
         entry = {}
         for c in pool:
-            params = fit(train, grid, horizon, c, limits).parameters
+            fitted = fit(train, grid, horizon, c, limits)
+            params = fitted.parameters
             left = int(np.sum(~win.steady(params, h)[:, -1]))
-            entry[c] = (params.manoeuvre_probability, left, *obstacle_hits(win, params, h, horizon_steps))
+            q_at = ([fitted.probability_by_step[n - 1] for n in horizon_steps] if per_step
+                    else [params.manoeuvre_probability] * len(horizon_steps))
+            entry[c] = (params.manoeuvre_probability, left, *obstacle_hits(win, params, h, horizon_steps), q_at)
         per_fold.append((win.count, entry))
     if not per_fold:
         raise ValueError("no prediction windows in the inner held-out flights")
@@ -282,6 +292,13 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
             q, pos_bound, neg_bound = graded_bounds([entry[c][0] for c in levels], [entry[c][2] for c in levels],
                                                     [entry[c][3] for c in levels])
             for s in range(len(horizon_steps)):
+                if per_step:      # the horizon's own probabilities (q_j(n) := max_{i >= j} q_i(n) inside)
+                    _, pos_s, neg_s = graded_bounds([entry[c][4][s] for c in levels],
+                                                    [entry[c][2][s:s + 1] for c in levels],
+                                                    [entry[c][3][s:s + 1] for c in levels])
+                    pos_rows[s].append(pos_s[0])
+                    neg_rows[s].append(neg_s[0])
+                    continue
                 pos_rows[s].append(pos_bound[s])
                 neg_rows[s].append(neg_bound[s])
             q_sum += n_win * q

@@ -225,7 +225,7 @@ class Monitor:
         head = (*pred._table_args, *pred._grid_args, k, p, q > 0, q > 0 and pred._nested, world)
         middle = (pred.noise_k > 0 or q > 0, float(pred.noise_k), pred.position_box, pred.velocity_error,
                   pred._edges_array, float(pred.table.spec.speed_cell), pred.online_fallback,
-                  float(pred.max_online_speed))
+                  float(pred.max_online_speed), pred._max_cells)
         tail = (np.array(self._batch_at, dtype=np.int64), int(self._all_steps[-1]), pred.counters, alert_within,
                 self._alert_steps if alert_within else self._batch_alert, float(self.config.threshold), float(pred.h),
                 self._alerts._history, self._alerts._slot, self._alerts._last, self._alerts.level, self._t_alert,

@@ -22,7 +22,8 @@ Nothing is computed differently: the same kernels on the same values in the same
 order, so the records are bit for bit those of the batch-of-one composition
 (``tests/test_monitor_fused.py`` compares them on randomized ticks).  A tick that
 ``_prepare`` does not settle (a speed outside the table: online fallback or UNKNOWN;
-a bad standard deviation) comes back as :data:`NOT_SETTLED` with nothing done, and
+a bad standard deviation; a speed interval wide enough for a window of joined cells,
+:mod:`premonitor.table.joined`) comes back as :data:`NOT_SETTLED` with nothing done, and
 the monitor asks ``predict_batch``; non-finite bounds come back as :data:`NONFINITE`
 (alert step not run), an UNKNOWN tick.
 """
@@ -39,9 +40,9 @@ import premonitor.prediction.base as _prediction_module
 import premonitor.table.kernels as _kernels_module
 import premonitor.table.predictor as _predictor_module
 from premonitor.monitor.alerts import _alert_step
-from premonitor.prediction.base import P_IDLE, P_OK
+from premonitor.prediction.base import P_OK
 from premonitor.table.kernels import lookup_bounds
-from premonitor.table.predictor import _prepare
+from premonitor.table.predictor import _one_row_arrays, _prepare
 
 #: :func:`reach_tick` codes: the tick is answered (bounds and alert step done); the lookup did not settle it
 #: (nothing but the lookup's scratch arrays touched: ask ``predict_batch``); its bounds are not finite (the
@@ -74,13 +75,13 @@ def _make_reach_tick(sources: int):
     def reach_tick(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
                    directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, state,
                    heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback,
-                   max_online, piece_weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h,
+                   max_online, max_cells, piece_weights, at_steps, n_within, counters, alert_within, level_steps, threshold, h,
                    history, slot, last, level, t, raise_m, hold, escalate, at_rows, within_rows, values, flags, levels):
         """One vehicle's lookup, bounds and alert step (see the module docstring).
 
         The table's arrays and flags are :meth:`TablePredictor.predict_batch`'s for ``lookup_bounds``;
         ``state (1, 4)``, ``heading``, ``speed``, ``sp``, ``sv`` ``(1,)`` the vehicle's, as ``_prepare`` takes them;
-        ``piece_weights (1, K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
+        ``piece_weights (1, R K, G)`` its posterior's piece weights (``TablePredictor._piece_weights``);
         ``at_steps``/``n_within`` the questions.  The alert arguments are :meth:`AlertTracker.step`'s
         (``alert_within``: the raw level reads the within-horizon bounds, else the at-horizon ones at
         ``level_steps``).  ``at_rows``/``within_rows`` pick the horizons of the record.
@@ -94,22 +95,15 @@ def _make_reach_tick(sources: int):
             return NOT_SETTLED
         n_o = world.shape[0]
         # predict_batch's per-call arrays, as it makes them for one row (the origin: CoordinatedTurn.pose's)
-        row = np.zeros(1, dtype=np.int64)
-        status = np.full(1, P_IDLE, dtype=np.int8)
-        scratch = np.zeros((6, 1))                 # x0, y0, cos, sin, grow, sine
-        cells = np.zeros((2, 1), dtype=np.int64)
-        why = np.zeros(1, dtype=np.int64)
-        numbers = np.zeros((1, 4))
-        origin = np.empty((1, 2))
-        origin[0, 0], origin[0, 1] = state[0, 0], state[0, 2]
+        row, status, scratch, cells, why, numbers, origin = _one_row_arrays(state)
         at = np.empty((1, at_steps.shape[0], n_o))
         at.fill(np.nan)
         n_h = at_rows.shape[0]
         within = values[2 * n_h:2 * n_h + n_within].reshape((1, n_within, n_o))     # the record's within_steps
         within.fill(np.nan)
         if _prepare(row, state, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, speed_edges, speed_cell,
-                    online_fallback, max_online, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                    cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
+                    online_fallback, max_online, max_cells, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                    scratch[5], cells[0], cells[1], status, why, numbers) != 1 or status[0] != P_OK:
             return NOT_SETTLED
         lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
                       directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,

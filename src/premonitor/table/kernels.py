@@ -968,6 +968,13 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
                     touch |= cells[off + j * size + i, 1]
     return meets, touch
 
+@njit(cache=True, nogil=True, inline="always")
+def _weight(piece_weights, v, row, k, g):
+    """The posterior weight of vehicle ``v``'s grid point ``k``, piece group ``g``, in the weights' row block
+    ``row`` (0, or ``step * K`` with per-step weights): every read of the weights."""
+    return piece_weights[v, row + k, g]
+
+
 @njit(cache=True, nogil=True)
 def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                  directions, polygon_dirs, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
@@ -1026,8 +1033,10 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
         ``(V,)`` obstacle growth for the position error and the rotation bound
         ``sin(delta / 2)`` (:func:`grow_obstacles`; both 0: the obstacles as given).
     piece_weights : numpy.ndarray
-        ``(V, K, G)`` posterior weight of each grid point's piece (``G = P`` when
-        ``additive``, else 1).
+        ``(V, R K, G)`` posterior weight of each grid point's piece (``G = P`` when
+        ``additive``, else 1), rows ``(r, k)``: ``R = 1``, the same weights at every
+        step, or ``R`` = the table's steps, per-step weights (a set after step
+        ``n`` weighted by row ``n - 1``: per-step manoeuvre probabilities).
     at_steps : numpy.ndarray
         ``(Ha,)`` 1-based steps whose set is asked about (the at-horizon question).
     n_within : int
@@ -1080,13 +1089,17 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     ``fl(c a b)`` are monotone); nothing is pruned by weight.  Sums run over grid
     points in ascending order from 0.0 (pieces in test order for ``at``,
     ascending for ``within``), so one vehicle's answer does not depend on the
-    others.
+    others.  With grids (bit masks), only the met grid points' weights are added
+    (over the bits, ascending; the within sum of step ``n`` from the masks of the
+    grid points first met at each step up to ``n``): the same sums, since a term
+    0.0 leaves a sum ``>= +0.0`` as it is.
     """
     n_h = at_steps.shape[0]
     last = n_within
     for hi in range(n_h):
         last = max(last, at_steps[hi])
     groups = p_count if additive else 1
+    per_step = piece_weights.shape[1] > k_count          # rows (step, k): the weights of each step's sets
     is_at = np.zeros(last, dtype=np.bool_)
     at_index = np.full(last, -1, dtype=np.int64)
     for hi in range(n_h):
@@ -1132,6 +1145,9 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     unmet = np.zeros(groups, dtype=np.uint64)
     outer_apart_mask = np.uint64(0)
     changes = np.zeros(max(n_within, 1), dtype=np.bool_)
+    # masked: per within step and group, the grid points that first meet at that step (bit k)
+    first_mask = np.zeros((max(n_within, 1), groups), dtype=np.uint64)
+    before = np.zeros(groups, dtype=np.uint64)
     grid_counts = counters.shape[0] >= 7
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
@@ -1197,6 +1213,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             first[:, :] = -1
             for g in range(groups):
                 unmet[g] = every_point
+            if masked:
+                first_mask[:, :] = np.uint64(0)
             for step in range(last):
                 step_near = False
                 for g in range(groups):
@@ -1207,6 +1225,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     outer_apart_mask = np.uint64(0)
                     for g in range(groups):
                         hit_mask[g] = np.uint64(0)
+                        before[g] = unmet[g]
                 else:
                     outer_apart[:] = False
                     hit[:, :] = False
@@ -1416,9 +1435,13 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             elif outer_apart[k]:
                                 outer_apart_mask |= bit
                             rest &= rest - np.uint64(1)
+                if masked and step < n_within:
+                    for g in range(groups):
+                        first_mask[step, g] = before[g] & ~unmet[g]      # first met at this step
                 if is_at[step]:
                     hi = at_index[step]
                     acc = at[v, hi, o]
+                    row = step * k_count if per_step else 0
                     # grid points ascending, groups in test order
                     if masked:
                         rest = np.uint64(0)
@@ -1430,17 +1453,45 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             for g_index in range(groups):
                                 g = groups - 1 - g_index if nested else g_index
                                 if hit_mask[g] & bit:
-                                    acc += piece_weights[v, k, g]
+                                    acc += _weight(piece_weights, v, row, k, g)
                             rest &= rest - np.uint64(1)
                     else:
                         for k in range(k_count):
                             for g_index in range(groups):
                                 g = groups - 1 - g_index if nested else g_index
                                 if hit[k, g]:
-                                    acc += piece_weights[v, k, g]
+                                    acc += _weight(piece_weights, v, row, k, g)
                     at[v, hi, o] = acc
             # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0;
-            # it changes only at a step where some grid point first meets (else the same terms in the same order)
+            # it changes only at a step where some grid point first meets (else the same terms in the same order),
+            # or at every step with per-step weights (row n's) once some grid point has met
+            if masked:
+                # the same sums over the met grid points only (a term 0.0 leaves a sum >= +0.0 as it is)
+                for g in range(groups):
+                    before[g] = np.uint64(0)                  # met by step n
+                for n in range(n_within):
+                    changed = False
+                    rest = np.uint64(0)
+                    for g in range(groups):
+                        changed = changed or first_mask[n, g] != np.uint64(0)
+                        before[g] |= first_mask[n, g]
+                        rest |= before[g]
+                    changed = changed or (per_step and rest != np.uint64(0))
+                    if not changed:
+                        if n > 0:
+                            within[v, n, o] = within[v, n - 1, o]
+                        continue
+                    acc = 0.0
+                    row = n * k_count if per_step else 0
+                    while rest != np.uint64(0):
+                        k = _lowest_bit(rest)
+                        bit = rest & (~rest + np.uint64(1))
+                        for g in range(groups):
+                            if before[g] & bit:
+                                acc += _weight(piece_weights, v, row, k, g)
+                        rest &= rest - np.uint64(1)
+                    within[v, n, o] = acc
+                continue
             lowest = last
             for k in range(k_count):
                 for g in range(groups):
@@ -1453,12 +1504,13 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     if lowest <= first[k, g] < n_within:
                         changes[first[k, g]] = True
             for n in range(lowest, n_within):
-                changed = changes[n]
+                changed = changes[n] or per_step
                 if not changed:
                     within[v, n, o] = within[v, n - 1, o]
                     continue
                 acc = 0.0
+                row = n * k_count if per_step else 0
                 for k in range(k_count):
                     for g in range(groups):
-                        acc += piece_weights[v, k, g] if 0 <= first[k, g] <= n else 0.0
+                        acc += _weight(piece_weights, v, row, k, g) if 0 <= first[k, g] <= n else 0.0
                 within[v, n, o] = acc

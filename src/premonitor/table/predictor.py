@@ -13,6 +13,13 @@ lie inside the table's boxes by construction; what can fall outside is the
 speed.  A speed outside the table is computed online with the same engine and
 spec (status ``online_fallback``) unless ``online_fallback=False``, in which case
 the answer is UNKNOWN.  Non-finite states are UNKNOWN.
+
+Noise-aware tables (:mod:`premonitor.table.noise`): a velocity error beyond the
+table's joins the speed cells of an interval, cell by cell up to
+``max_union_cells`` cells, in one window of joined cells beyond
+(:mod:`premonitor.table.joined`).  :meth:`TablePredictor.predict` answers one
+vehicle in one compiled call (:func:`_predict_one`), the same bounds as
+:meth:`TablePredictor.predict_batch` bit for bit.
 """
 
 from __future__ import annotations
@@ -22,12 +29,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from numba.core.errors import NumbaError
 
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
 from premonitor.table.kernels import (GRID_SIZE, edge_counts, lookup_bounds, polygon_directions, prepare_sets,
                                       set_grids, set_inner_polygons, set_lanes, set_supports, set_witnesses,
                                       step_unions, support_directions, table_hits)
+from premonitor.table.joined import fewer_vertices, hull_rows, union_boxes, window_of
 from premonitor.table.store import ReachTable, load_table
 
 
@@ -87,6 +96,8 @@ def _quick_answers(set_arrays: tuple, edges: np.ndarray,
     return lanes, directions, polygon_dirs
 
 
+WINDOWS_KEPT = 16
+"""Windows of joined speed cells (:mod:`premonitor.table.joined`) a predictor keeps, least recently used out."""
 GRID_SHARE = 1 / 3
 """The lookup grids take at most this share of the bytes of the kernel's other shared arrays."""
 GRID_SIZE_RANGE = (8, 128)
@@ -173,6 +184,11 @@ class TablePredictor:
         Weight of the manoeuvre piece of a fixed-wing table, the same for every grid point (default: the
         spec's: per grid point's class when the spec is mode-aware,
         :meth:`~premonitor.models.fixedwing.FixedWingParameters.manoeuvre_probabilities`).
+    max_union_cells : int
+        A speed interval (velocity error beyond the table's) of at most this many speed cells is looked up cell by
+        cell (the union of their sets); a wider one in one window of joined cells, whose sets are the convex hulls
+        of the union (:mod:`premonitor.table.joined`: an upper bound of the cell-by-cell one, looser, at about the
+        cost of one cell).  0: always cell by cell.
     """
 
     table: ReachTable
@@ -183,10 +199,11 @@ class TablePredictor:
     sigma_position: float = 1.0
     sigma_velocity: float = 0.5
     manoeuvre_probability: float | None = None
+    max_union_cells: int = 4
     _rows: dict = field(init=False, repr=False)
     _q: np.ndarray = field(init=False, repr=False)   # (K,) manoeuvre-piece weight per grid point
     _q_max: float = field(init=False, repr=False)
-    _piece_coef: np.ndarray = field(init=False, repr=False)   # (K, G) piece weights per unit posterior weight
+    _piece_coef: np.ndarray = field(init=False, repr=False)   # (R K, G) piece weights per unit posterior weight
     accepts_measurement_sigma = True
 
     def __post_init__(self) -> None:
@@ -218,6 +235,7 @@ class TablePredictor:
             raise ValueError(f"a graded table of {len(levels)} levels needs {len(levels) + 1} pieces, has {p}")
         if levels and self.manoeuvre_probability not in (None, 0.0):
             raise ValueError("a graded table weights its pieces by its levels' probabilities (or 0: joined)")
+        own_q = self.manoeuvre_probability is None          # the spec's probabilities (per step, if it has them)
         if levels and self.manoeuvre_probability is None:
             self.manoeuvre_probability = levels[0]
             self._q = np.full(k, levels[0])
@@ -234,9 +252,15 @@ class TablePredictor:
         self._q_max = float(self._q.max(initial=0.0))
         if self._q_max > 0 and p != 2 and not levels:
             raise ValueError("a manoeuvre probability needs a table with a manoeuvre piece")
-        # (K, G) weight of each grid point's pieces per unit of posterior weight: (1 - q, q), or for a graded
-        # table (1 - q_1, q_1 - q_2, ..., q_L) (docs/forward-model.md, "Graded bound")
-        if self._q_max > 0 and levels:
+        # (R K, G) weight of each grid point's pieces per unit of posterior weight, rows (step, grid point): (1 - q, q),
+        # or for a graded table (1 - q_1, q_1 - q_2, ..., q_L) (docs/forward-model.md, "Graded bound"); R = 1 (one
+        # weight for every step) or, with the spec's per-step probabilities q_j(n), R = N ("Per-step manoeuvre
+        # probability"; only when the predictor was given no probability of its own)
+        by_step = spec.piece_probabilities_by_step() if own_q else None       # (N, L) or None
+        if self._q_max > 0 and by_step is not None:
+            coef = np.concatenate([1.0 - by_step[:, :1], by_step[:, :-1] - by_step[:, 1:], by_step[:, -1:]], axis=1)
+            self._piece_coef = np.ascontiguousarray(np.repeat(coef, k, axis=0))
+        elif self._q_max > 0 and levels:
             coef = np.array([1.0 - levels[0], *(a - b for a, b in zip(levels, levels[1:])), levels[-1]])
             self._piece_coef = np.ascontiguousarray(np.tile(coef, (k, 1)))
         elif self._q_max > 0:
@@ -256,6 +280,23 @@ class TablePredictor:
         self._grid_args = _lookup_grids(self.set_arrays, self._edges_of, (n, k, p))
         self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
         self._aranges: dict[int, np.ndarray] = {}
+        self._plans: dict[tuple, tuple] = {}
+        #: the fixed arguments of :func:`_predict_one` (the single-vehicle compiled path of :meth:`predict`), or
+        #: None where the model's pose is not CoordinatedTurn's (then :meth:`predict` asks :meth:`predict_batch`)
+        from premonitor.models.ct import CoordinatedTurn
+        q = self._q_max
+        self._one = ((*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested)
+                     if type(self.forward_model.model).pose is CoordinatedTurn.pose else None)
+        if not (isinstance(self.max_union_cells, (int, np.integer)) and self.max_union_cells >= 0):
+            raise ValueError("max_union_cells must be an int >= 0")
+        self._max_cells = int(self.max_union_cells)
+        self._one_middle = (self.noise_k > 0 or q > 0, float(self.noise_k), self.position_box, self.velocity_error,
+                            self._edges_array, float(spec.speed_cell), self.online_fallback,
+                            float(self.max_online_speed), self._max_cells)
+        self._windows: dict[tuple[int, int], tuple] = {}
+        self._windows_built = 0
+        #: vertices of a window's sets at most (:func:`~premonitor.table.joined.fewer_vertices`): the table's
+        self._window_vertices = int(self.set_arrays[0].shape[2])
         #: kernel counters (:func:`~premonitor.table.kernels.lookup_bounds`), accumulated over calls
         self.counters = np.zeros(7, dtype=np.int64)
 
@@ -290,13 +331,48 @@ class TablePredictor:
         ``measurement_sigma = (sigma_position, sigma_velocity)`` of this measurement
         (m, m/s; None entries take the predictor's defaults); used when ``noise_k > 0``.
         """
-        horizon_steps = tuple(int(n) for n in horizon_steps)
+        plan = self._plans.get(horizon_steps) if type(horizon_steps) is tuple else None
+        if plan is None:
+            plan = self._plan(horizon_steps)
+        horizon_steps, at_steps, at_array, n_within, at_rows, within_rows = plan
         if grid_points is not self.grid_points and not np.array_equal(grid_points, self.grid_points):
             return Prediction.unknown(horizon_steps, len(obstacles), "filter grid differs from the table's grid")
-        if max(horizon_steps) > self.steps:
+        if n_within > self.steps:
             return Prediction.unknown(horizon_steps, len(obstacles),
-                                      f"horizon of {max(horizon_steps)} steps beyond the table's {self.steps}")
-        at_steps = tuple(sorted(set(horizon_steps)))
+                                      f"horizon of {n_within} steps beyond the table's {self.steps}")
+        one = self._one
+        if one is not None and len(obstacles):
+            # the batch of one in one compiled call (_predict_one): the same kernels on the same values, so the
+            # same bounds bit for bit; a measurement it does not settle goes the batch way below
+            s = np.ascontiguousarray(state, dtype=float).reshape(1, -1)
+            if measurement_sigma is None:
+                sp, sv = self.sigma_position, self.sigma_velocity
+            else:
+                sp, sv = measurement_sigma
+                sp = self.sigma_position if sp is None else float(sp)
+                sv = self.sigma_velocity if sv is None else float(sv)
+            # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views
+            heading, speed = np.arctan2(s[..., 3], s[..., 1]), np.hypot(s[..., 1], s[..., 3])
+            piece_weights = self._piece_weights(np.asarray(weights, dtype=float)[None])
+            n_o = len(obstacles)
+            at = np.empty((len(horizon_steps), n_o))
+            within = np.empty((len(horizon_steps), n_o))
+            prep = np.empty(8)
+            world = np.ascontiguousarray(obstacles.vertices, dtype=float)
+            try:
+                code = _predict_one(*one, world, s, heading, speed, sp, sv, *self._one_middle, piece_weights,
+                                    at_array, n_within, at_rows, within_rows, self.counters, at, within, prep)
+                if code == 2:             # a wide speed interval: the window of joined cells (else cell by cell)
+                    window = self._window_args(*window_of(int(prep[6]), int(prep[7]), len(self._by_cell)))
+                    code = 0 if window is None else 1
+                    if window is not None:
+                        _lookup_one(*window, *one[-4:], world, prep, piece_weights, at_array, n_within, at_rows,
+                                    within_rows, self.counters, at, within)
+            except (TypeError, NumbaError):   # refused at dispatch (nothing ran): the batch way from now on
+                self._one = None
+                code = 0
+            if code == 1:
+                return Prediction(horizon_steps, at, within, PredictionStatus.OK, "")
         sigma = None
         if measurement_sigma is not None:
             sp, sv = measurement_sigma
@@ -386,19 +462,23 @@ class TablePredictor:
                        np.ascontiguousarray(speed), sp, sv,
                        self.noise_k > 0 or self._q_max > 0, float(self.noise_k),
                        self.position_box, self.velocity_error, self._edges_array, float(self.table.spec.speed_cell),
-                       self.online_fallback, float(self.max_online_speed), x0, y0, cs, sn, grow, sine, c0, c1, status,
-                       why, numbers)
+                       self.online_fallback, float(self.max_online_speed), self._max_cells, x0, y0, cs, sn, grow, sine,
+                       c0, c1, status, why, numbers)
         if n_go == rows.size:
             go, unsettled = rows, []
         else:
             settled = why == _GO
             go, unsettled = rows[settled], np.flatnonzero(~settled).tolist()
         online = []
+        wide: dict[tuple[int, int], list[int]] = {}
         edges = self._edges
         k_noise = float(self.noise_k)
         for j in unsettled:
             r = int(rows[j])
             code = int(why[j])
+            if code == _WIDE:
+                wide.setdefault(window_of(int(c0[r]), int(c1[r]), len(self._by_cell)), []).append(r)
+                continue
             a, b, lo_online, hi_online = numbers[j].tolist()
             if code == _NONFINITE:
                 detail[r] = "non-finite state"
@@ -425,6 +505,18 @@ class TablePredictor:
         if go.size and n_o:
             lookup_bounds(*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1,
                           x0, y0, cs, sn, grow, sine, piece_weights, steps, int(n_within), at, within, self.counters)
+        if wide and n_o:
+            zero = np.zeros(v, dtype=np.int64)
+            for window, window_rows in wide.items():
+                args = self._window_args(*window)
+                if args is None:
+                    lookup_bounds(*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested, world,
+                                  np.array(window_rows, dtype=np.int64), c0, c1, x0, y0, cs, sn, grow, sine,
+                                  piece_weights, steps, int(n_within), at, within, self.counters)
+                    continue
+                lookup_bounds(*args, k, p, q > 0, q > 0 and self._nested, world,
+                              np.array(window_rows, dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine,
+                              piece_weights, steps, int(n_within), at, within, self.counters)
         for r, lo_online, hi_online in online:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
@@ -440,6 +532,44 @@ class TablePredictor:
             within[done] = 0.0
         return BatchPrediction(at, within, status, detail)
 
+    def _window_args(self, start: int, stop: int) -> tuple | None:
+        """``lookup_bounds``' table arguments of the window of joined cells ``start..stop-1`` (built once, kept),
+        or None where the cells' sets have a vertex that is not finite (then the lookup goes cell by cell)."""
+        args = self._windows.pop((start, stop), None)
+        if args is not None:
+            self._windows[(start, stop)] = args          # most recently used last
+            return args
+        verts = hull_rows(self.set_arrays[0], start, stop)
+        if verts.shape[0] == 0:          # a vertex not finite (never in a built table): cell by cell
+            return None
+        verts = fewer_vertices(verts, self._window_vertices)
+        low, high = union_boxes(self.set_arrays[3], start, stop)
+        n, k, p = self._shape
+        arrays = tuple(a[None] for a in _set_arrays(verts, low, high))
+        edges_of = edge_counts(arrays[1][0]).reshape(1, -1)
+        args = (*arrays, edges_of, *step_unions(arrays[3], arrays[4], arrays[5], n, k * p, p),
+                *_quick_answers(arrays, edges_of, self._shape), *_lookup_grids(arrays, edges_of, self._shape))
+        if len(self._windows) >= WINDOWS_KEPT:       # the least recently used one goes
+            self._windows.pop(next(iter(self._windows)))
+        self._windows[(start, stop)] = args
+        self._windows_built += 1
+        return args
+
+    def _plan(self, horizon_steps) -> tuple:
+        """``(horizons, at_steps, at_steps array, longest, at rows, within rows)`` of a question (cached)."""
+        key = tuple(int(n) for n in horizon_steps)
+        plan = self._plans.get(key)
+        if plan is None:
+            at_steps = tuple(sorted(set(key)))
+            plan = (key, at_steps, np.array(at_steps, dtype=np.int64), max(key),
+                    np.array([at_steps.index(n) for n in key], dtype=np.int64),
+                    np.array([n - 1 for n in key], dtype=np.int64))
+            if len(self._plans) < 8:
+                self._plans[key] = plan
+                if type(horizon_steps) is tuple:
+                    self._plans[horizon_steps] = plan
+        return plan
+
     def _arange(self, v: int) -> np.ndarray:
         out = self._aranges.get(v)
         if out is None:
@@ -449,9 +579,12 @@ class TablePredictor:
         return out
 
     def _piece_weights(self, weights: np.ndarray) -> np.ndarray:
-        """``(V, K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``)."""
+        """``(V, R K, G)`` weight of each grid point's piece(s) (mode weighting when ``q > 0``), rows (step, grid
+        point): ``R = 1`` (every step) or ``N`` (per-step probabilities; the kernel reads row ``step``)."""
         if self._q_max > 0:
-            return np.ascontiguousarray(weights[:, :, None] * self._piece_coef[None])
+            rows = self._piece_coef.shape[0] // weights.shape[1]
+            tiled = np.tile(weights, (1, rows)) if rows > 1 else weights
+            return np.ascontiguousarray(tiled[:, :, None] * self._piece_coef[None])
         return np.ascontiguousarray(weights[:, :, None])
 
     # ------------------------------------------------------------------ online sets
@@ -494,7 +627,7 @@ def load_table_predictor(path, expect_model: str | None = None, h: float | None 
 
 
 # why codes of _prepare
-_GO, _NONFINITE, _BAD_SIGMA, _NO_HEADING, _OUT, _OUT_RANGE, _ONLINE, _ONLINE_RANGE = range(8)
+_GO, _NONFINITE, _BAD_SIGMA, _NO_HEADING, _OUT, _OUT_RANGE, _ONLINE, _ONLINE_RANGE, _WIDE = range(9)
 
 
 @njit(cache=True, nogil=True)
@@ -511,12 +644,14 @@ def _speed_cell(edges, speed):
 
 @njit(cache=True, nogil=True)
 def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr, edges, speed_cell,
-             online_fallback, max_online, x0, y0, cs, sn, grow, sine, c0, c1, status, why, numbers):
+             online_fallback, max_online, max_cells, x0, y0, cs, sn, grow, sine, c0, c1, status, why, numbers):
     """Per vehicle: body frame, obstacle growth, speed cells, or why not (``numbers``: what the reason quotes).
 
     ``noisy``: the noise-aware, mode-weighted lookup (``noise_k > 0`` or ``q > 0``): sigmas are checked and a
-    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.  Returns the number
-    of vehicles that go to the lookup (``why == _GO``).
+    speed outside the table is quoted and computed online as the interval ``[v - a, v + a]``.  A speed interval of
+    more than ``max_cells`` speed cells (``max_cells > 0``) is P_OK with ``why == _WIDE``: it goes to the lookup in a
+    window of joined cells (:mod:`premonitor.table.joined`).  Returns the number of vehicles that go to the lookup
+    cell by cell (``why == _GO``).
     """
     n_go = 0
     for j in range(rows.shape[0]):
@@ -549,6 +684,9 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
         cs[r], sn[r] = math.cos(heading[j]), math.sin(heading[j])
         if edges[0] <= low and high <= edges[-1]:
             c0[r], c1[r] = _speed_cell(edges, low), _speed_cell(edges, high)
+            if max_cells > 0 and c1[r] - c0[r] >= max_cells:
+                status[r], why[j] = P_OK, _WIDE
+                continue
             status[r], why[j] = P_OK, _GO
             n_go += 1
             continue
@@ -567,3 +705,91 @@ def _prepare(rows, s, origin, heading, speed, sp, sv, noisy, k_noise, box, verr,
         else:
             status[r], why[j] = P_FALLBACK, (_ONLINE_RANGE if ranged else _ONLINE)
     return n_go
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _one_row_arrays(state):
+    """:meth:`TablePredictor.predict_batch`'s per-call arrays for one row ``state (1, 4)``, as it makes them:
+    ``row``, ``status``, ``scratch (6, 1)`` (x0, y0, cos, sin, grow, sine), ``cells (2, 1)``, ``why``,
+    ``numbers (1, 4)`` and ``origin (1, 2)`` (CoordinatedTurn.pose's)."""
+    row = np.zeros(1, dtype=np.int64)
+    status = np.full(1, P_IDLE, dtype=np.int8)
+    scratch = np.zeros((6, 1))
+    cells = np.zeros((2, 1), dtype=np.int64)
+    why = np.zeros(1, dtype=np.int64)
+    numbers = np.zeros((1, 4))
+    origin = np.empty((1, 2))
+    origin[0, 0], origin[0, 1] = state[0, 0], state[0, 2]
+    return row, status, scratch, cells, why, numbers, origin
+
+
+@njit(cache=True, nogil=True)
+def _predict_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, state, heading, speed, sp,
+                 sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback, max_online, max_cells,
+                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out, prep):
+    """:meth:`TablePredictor.predict_batch` of one vehicle in one compiled call, for :meth:`TablePredictor.predict`.
+
+    The same functions on the same values as ``predict_batch`` (``_prepare``, then ``lookup_bounds``), so the same
+    bounds bit for bit; ``state (1, 4)``, ``heading``, ``speed`` ``(1,)`` (CoordinatedTurn.pose's), ``sp``/``sv``
+    the standard deviations.  Returns 1 with ``at_out``/``within_out (H, O)`` the rows ``at_rows`` of the
+    at-horizon bounds at ``at_steps`` and ``within_rows`` of the within bounds of steps ``1..n_within``; 2 for a
+    speed interval of more than ``max_cells`` cells, with ``prep (8,)`` = body frame, growth, rotation sine and the
+    two cells, for :func:`_lookup_one` on a window of joined cells; 0 (nothing but scratch touched) where
+    ``_prepare`` does not settle the measurement (speed outside the table, bad sigma, non-finite state):
+    ``predict_batch`` answers it.
+    """
+    n_o = world.shape[0]
+    row, status, scratch, cells, why, numbers, origin = _one_row_arrays(state)
+    sps = np.empty(1)
+    svs = np.empty(1)
+    sps[0], svs[0] = sp, sv
+    n_go = _prepare(row, state, origin, heading, speed, sps, svs, noisy, k_noise, box, verr, speed_edges, speed_cell,
+                    online_fallback, max_online, max_cells, scratch[0], scratch[1], scratch[2], scratch[3],
+                    scratch[4], scratch[5], cells[0], cells[1], status, why, numbers)
+    if why[0] == _WIDE:
+        for i in range(6):
+            prep[i] = scratch[i, 0]
+        prep[6], prep[7] = cells[0, 0], cells[1, 0]
+        return 2
+    if n_go != 1 or status[0] != P_OK:
+        return 0
+    _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, cells[0], cells[1],
+                 scratch, piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
+    return 1
+
+
+@njit(cache=True, nogil=True)
+def _lookup_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, prep, piece_weights,
+                at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
+    """The lookup of :func:`_predict_one`'s code 2 in the one cell of a window of joined cells (``prep`` its)."""
+    row = np.zeros(1, dtype=np.int64)
+    scratch = np.empty((6, 1))
+    for i in range(6):
+        scratch[i, 0] = prep[i]
+    zero = np.zeros(1, dtype=np.int64)
+    _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, zero, zero, scratch,
+                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
+
+
+@njit(cache=True, nogil=True)
+def _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, c0, c1, scratch,
+                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
+    """``lookup_bounds`` of the one vehicle ``row = [0]``, its rows ``at_rows``/``within_rows`` into the outputs."""
+    n_o = world.shape[0]
+    at = np.empty((1, at_steps.shape[0], n_o))
+    at.fill(np.nan)
+    within = np.empty((1, n_within, n_o))
+    within.fill(np.nan)
+    lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
+                  directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
+                  c0, c1, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
+                  piece_weights, at_steps, n_within, at, within, counters)
+    for i in range(at_rows.shape[0]):
+        for o in range(n_o):
+            at_out[i, o] = at[0, at_rows[i], o]
+            within_out[i, o] = within[0, within_rows[i], o]

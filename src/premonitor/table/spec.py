@@ -18,6 +18,10 @@ Loadable from TOML::
     position_box = 0.1
     lateral_velocity_box = 0.1
 
+A fixed-wing spec may carry per-step manoeuvre probabilities at top level,
+``manoeuvre_probability_by_step = [[q_1(1), ..., q_1(N)], ...]`` (one row per steady
+level; :attr:`TableSpec.manoeuvre_probability_by_step`).
+
 Input axes are inclusive ``linspace(low, high, count)`` grids; the table's grid
 is their product (first input slowest), and the monitor's filter uses exactly
 this grid.  ``grid = "cell_centres"`` at top level uses cell centres instead
@@ -92,6 +96,14 @@ class TableSpec:
         default): one steady level; written only when set, so older specs keep their JSON.
     level_forward : tuple of forward tuples
         The inner levels' forward parameters (``L - 1`` of them, ascending coverage), each as ``forward``.
+    manoeuvre_probability_by_step : tuple of tuple of float
+        Optional per-step manoeuvre probabilities (fixed-wing tables with a manoeuvre piece): one row per
+        steady level (ascending coverage; one row for a one-level table), ``steps`` values each, ``q_j(n)``
+        for the set after step ``n``: non-decreasing in ``n``, each at most the level's
+        ``manoeuvre_probability`` (the whole window's), non-increasing across levels at every ``n``, > 0
+        (docs/forward-model.md, "Per-step manoeuvre probability").  The sets do not depend on them, only
+        the pieces' weights.  Empty (the default): one weight for every step; written only when set, so
+        older specs and tables keep their JSON and checksums.
     """
 
     model: str = "ct"
@@ -110,6 +122,7 @@ class TableSpec:
     noise_k: float = 0.0
     steady_levels: tuple[float, ...] = ()
     level_forward: tuple[tuple[tuple[str, float], ...], ...] = ()
+    manoeuvre_probability_by_step: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         model = get_model(self.model)
@@ -150,6 +163,36 @@ class TableSpec:
         full = dataclasses.asdict(self.forward_parameters())   # validates values
         object.__setattr__(self, "forward", tuple(sorted((k, float(v)) for k, v in full.items())))
         self._check_levels(known)
+        self._check_by_step()
+
+    def _check_by_step(self) -> None:
+        """Validate (and spell out) ``manoeuvre_probability_by_step``."""
+        rows = tuple(tuple(float(v) for v in row) for row in self.manoeuvre_probability_by_step)
+        object.__setattr__(self, "manoeuvre_probability_by_step", rows)
+        if not rows:
+            return
+        if self.forward_kind != "fixed-wing" or self.manoeuvre_probability <= 0:
+            raise ValueError("manoeuvre_probability_by_step needs a fixed-wing table with a manoeuvre probability")
+        params = self.level_parameters()
+        if any(p.mode_aware for p in params):
+            raise ValueError("manoeuvre_probability_by_step and mode-aware manoeuvre probabilities do not combine")
+        if len(rows) != len(params):
+            raise ValueError(f"manoeuvre_probability_by_step needs one row per steady level ({len(params)}), "
+                             f"got {len(rows)}")
+        if any(len(row) != self.steps for row in rows):
+            raise ValueError(f"manoeuvre_probability_by_step rows need {self.steps} finite values each")
+        q = np.array(rows, dtype=float)
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"manoeuvre_probability_by_step rows need {self.steps} finite values each")
+        if not np.all((q > 0) & (q <= 1)):
+            raise ValueError("manoeuvre_probability_by_step values must be in (0, 1]")
+        if np.any(np.diff(q, axis=1) < 0):
+            raise ValueError("manoeuvre_probability_by_step must be non-decreasing in the step")
+        if np.any(np.diff(q, axis=0) > 0):
+            raise ValueError("manoeuvre_probability_by_step must be non-increasing across levels at every step")
+        whole = np.array([p.manoeuvre_probability for p in params])
+        if np.any(q > whole[:, None]):
+            raise ValueError("manoeuvre_probability_by_step must be at most each level's manoeuvre_probability")
 
     def _check_levels(self, known: set) -> None:
         """Validate (and spell out) the graded levels: see ``steady_levels``."""
@@ -207,6 +250,12 @@ class TableSpec:
             return ()
         return tuple(p.manoeuvre_probability for p in self.level_parameters())
 
+    def piece_probabilities_by_step(self) -> np.ndarray | None:
+        """``(steps, L)`` per-step manoeuvre probabilities ``q_j(n)`` (row ``n - 1``), or None (one per level)."""
+        if not self.manoeuvre_probability_by_step or self.manoeuvre_probability <= 0:
+            return None
+        return np.array(self.manoeuvre_probability_by_step, dtype=float).T.copy()
+
     def level_forward_models(self) -> list:
         """The steady level's forward models, ascending coverage (fixed-wing tables)."""
         return [FixedWingForwardModel(p, h=self.h, steady=True) for p in self.level_parameters()]
@@ -261,6 +310,8 @@ class TableSpec:
             doc["steady_levels"] = list(self.steady_levels)
             doc["level_forward"] = [{k: v for k, v in f if not (k in _LEVEL_WRITTEN_WHEN_SET and v == 0.0)}
                                     for f in self.level_forward]
+        if self.manoeuvre_probability_by_step:   # per-step probabilities only: older specs keep their JSON
+            doc["manoeuvre_probability_by_step"] = [list(row) for row in self.manoeuvre_probability_by_step]
         return doc
 
     def to_json(self) -> str:
@@ -284,7 +335,9 @@ class TableSpec:
             levels = tuple(float(c) for c in doc.get("steady_levels", ()))
             level_forward = tuple(tuple(sorted((str(k), float(v)) for k, v in f.items()))
                                   for f in doc.get("level_forward", ()))
-            unknown = set(doc) - set(scalars) - {"model", "inputs", "forward", "steady_levels", "level_forward"}
+            by_step = tuple(tuple(float(v) for v in row) for row in doc.get("manoeuvre_probability_by_step", ()))
+            unknown = set(doc) - set(scalars) - {"model", "inputs", "forward", "steady_levels", "level_forward",
+                                                 "manoeuvre_probability_by_step"}
             if unknown:
                 raise ValueError(f"unknown key(s) {sorted(unknown)}")
             for k in ("steps", "degree", "split", "max_generators"):
@@ -294,7 +347,7 @@ class TableSpec:
                 if k in scalars:
                     scalars[k] = float(scalars[k])
             return cls(model=model, inputs=inputs, forward=forward, steady_levels=levels, level_forward=level_forward,
-                       **scalars)
+                       manoeuvre_probability_by_step=by_step, **scalars)
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise InputError(source, f"invalid table spec: {exc}") from None
 
@@ -321,13 +374,18 @@ def _toml_value(v) -> str:
     return repr(float(v))
 
 
+def _toml_list(value: list) -> str:
+    """A TOML array (of values or of arrays)."""
+    return "[" + ", ".join(_toml_list(v) if isinstance(v, list) else _toml_value(v) for v in value) + "]"
+
+
 def spec_to_toml(spec: TableSpec, header: str = "") -> str:
     """TOML text of ``spec`` that :meth:`TableSpec.from_toml` reads back to an equal spec."""
     doc = spec.to_dict()
     lines = [f"# {line}" for line in header.splitlines()] if header else []
     for key in sorted(k for k in doc if k not in ("inputs", "forward", "level_forward")):
         value = doc[key]
-        text = "[" + ", ".join(_toml_value(v) for v in value) + "]" if isinstance(value, list) else _toml_value(value)
+        text = _toml_list(value) if isinstance(value, list) else _toml_value(value)
         lines.append(f"{key} = {text}")
     lines.append("")
     lines.append("[inputs]")
