@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 from scipy.special import logsumexp
 
+from premonitor import libm
 from premonitor.estimation.base import FilterEvent, FilterUpdate
 from premonitor.models.base import VehicleModel
 
@@ -609,23 +610,23 @@ class BatchGridFilter:
         b = buffers
         if _has_zero(prior):
             with np.errstate(divide="ignore"):
-                log_prior = np.log(prior) if b is None else np.log(prior, out=b.log_prior)
+                log_prior = libm.log(prior) if b is None else libm.log(prior, out=b.log_prior)
         else:
-            log_prior = np.log(prior) if b is None else np.log(prior, out=b.log_prior)
+            log_prior = libm.log(prior) if b is None else libm.log(prior, out=b.log_prior)
         if b is None:
             log_post, shifted, a_max, count = np.empty((n, k)), np.empty((n, k)), np.empty(n), np.empty(n)
         else:
             log_post, shifted, a_max, count = b.log_post, b.shifted, b.a_max, b.count
         _log_posterior(log_prior, chi2, log_post, shifted, a_max, count)
         # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
-        terms = np.exp(shifted) if b is None else np.exp(shifted, out=b.terms)
-        ok = _normalise(log_post, np.log1p(_sum(terms, axis=-1) / count), np.log(count), a_max)
+        terms = libm.exp(shifted) if b is None else libm.exp(shifted, out=b.terms)
+        ok = _normalise(log_post, libm.log1p(_sum(terms, axis=-1) / count), libm.log(count), a_max)
         # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
         if not (_all(ok) if b is None else ok[0]):
             bad = np.flatnonzero(~ok)
             log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
             log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
-        post = np.exp(log_post) if b is None else np.exp(log_post, out=b.post)
+        post = libm.exp(log_post) if b is None else libm.exp(log_post, out=b.post)
         _store(rows.astype(np.int64, copy=False), post, _sum(post, axis=-1), float(self.config.epsilon),
                self.grid.base, self.posterior, self.prior, t, state, event, self.anchor_t, self.anchor_state)
         return rows

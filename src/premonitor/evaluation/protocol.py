@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.geometry.tests import points_in_convex_polygons
 from premonitor.io.errors import InputError
@@ -158,7 +159,7 @@ def load_tracks(paths, h: float = 0.4, format: str = "auto") -> list[Track]:
 
 def headings(track: Track) -> np.ndarray:
     """Unwrapped velocity heading (rad, CCW from east); NaN where the velocity is not finite."""
-    psi = np.arctan2(track.vy, track.vx)
+    psi = libm.arctan2(track.vy, track.vx)
     out = np.full(len(track), np.nan)
     ok = np.isfinite(psi)
     # unwrap within finite runs only (segments never span a NaN row)

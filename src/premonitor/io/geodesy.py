@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from premonitor import libm
+
 #: WGS-84 semi-major axis (m) and flattening.
 WGS84_A = 6378137.0
 WGS84_F = 1.0 / 298.257223563
@@ -126,11 +128,11 @@ def _plane_to_geodetic(east, north, lat0, lon0):
     X = X0 - np.sin(lam) * east - np.sin(phi) * np.cos(lam) * north
     Y = Y0 + np.cos(lam) * east - np.sin(phi) * np.sin(lam) * north
     Z = Z0 + np.cos(phi) * north
-    lon = np.arctan2(Y, X)
+    lon = libm.arctan2(Y, X)
     p = np.hypot(X, Y)
-    lat = np.arctan2(Z, p * (1.0 - WGS84_E2))
+    lat = libm.arctan2(Z, p * (1.0 - WGS84_E2))
     for _ in range(6):
         n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(lat) ** 2)
         h = p / np.cos(lat) - n
-        lat = np.arctan2(Z, p * (1.0 - WGS84_E2 * n / (n + h)))
+        lat = libm.arctan2(Z, p * (1.0 - WGS84_E2 * n / (n + h)))
     return np.degrees(lat), np.degrees(lon)

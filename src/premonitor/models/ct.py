@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.models.base import NUMPY_OPS, Ops, step_arrays
 
 
@@ -55,7 +56,7 @@ class CoordinatedTurn:
     def pose(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position ``[..., 2]``, heading (rad, from the velocity) and speed of states ``[..., 4]``."""
         state = np.asarray(state, dtype=float)
-        return state[..., [0, 2]], np.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
+        return state[..., [0, 2]], libm.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
 
     def noise_from_track(self, sigma_position, sigma_velocity, speed=None) -> np.ndarray:
         """Measurement standard deviations ``(x, vx, y, vy)``."""

@@ -16,6 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.models.base import NUMPY_OPS, Ops, step_arrays
 
 
@@ -43,7 +44,7 @@ class Dubins:
     def state_from_track(self, x, y, vx, vy) -> np.ndarray:
         """Dubins states ``[..., 4]`` from ENU position and velocity."""
         x, y, vx, vy = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, vx, vy)))
-        return np.stack([x, y, np.hypot(vx, vy), np.arctan2(vy, vx)], axis=-1)
+        return np.stack([x, y, np.hypot(vx, vy), libm.arctan2(vy, vx)], axis=-1)
 
     def pose(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position ``[..., 2]``, heading and speed of states ``[..., 4]``."""

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 from numba.core.errors import NumbaError
 
+from premonitor import libm
 from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
 from premonitor.geometry.obstacles import ObstacleSet
@@ -335,7 +336,7 @@ class Monitor:
         self._sp1[0], self._sv1[0] = sp, sv
         self._t_alert[0] = base["t"]
         # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views of the (1, 4) state
-        heading, speed = np.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
+        heading, speed = libm.arctan2(state[..., 3], state[..., 1]), np.hypot(state[..., 1], state[..., 3])
         n_h, n_o = len(self.steps), len(self.obstacles)
         values = np.empty((2 * n_h + self._all_steps[-1] + 1, n_o))   # the record's arrays, side by side
         flags = np.empty((2 * n_h, n_o), dtype=np.bool_)

@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 from numba.core.errors import NumbaError
 
+from premonitor import libm
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
 from premonitor.table.kernels import (GRID_SIZE, edge_counts, lookup_bounds, polygon_directions, prepare_sets,
@@ -352,7 +353,7 @@ class TablePredictor:
                 sp = self.sigma_position if sp is None else float(sp)
                 sv = self.sigma_velocity if sv is None else float(sv)
             # CoordinatedTurn.pose's heading and speed: the same ufuncs on the same (1,) views
-            heading, speed = np.arctan2(s[..., 3], s[..., 1]), np.hypot(s[..., 1], s[..., 3])
+            heading, speed = libm.arctan2(s[..., 3], s[..., 1]), np.hypot(s[..., 1], s[..., 3])
             piece_weights = self._piece_weights(np.asarray(weights, dtype=float)[None])
             n_o = len(obstacles)
             at = np.empty((len(horizon_steps), n_o))
