@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.models.fixedwing import GRAVITY, FixedWingForwardModel, FixedWingParameters
 
 
@@ -129,13 +130,13 @@ def flight_steps(track, h: float, min_speed: float = 3.0, name: str = "") -> Fli
     vx = np.asarray(track.vx, dtype=float)
     vy = np.asarray(track.vy, dtype=float)
     speed = np.hypot(vx, vy)
-    psi = np.arctan2(vy, vx)
+    psi = libm.arctan2(vy, vx)
     slow = ~(speed >= min_speed)
     dpsi = (np.diff(psi) + np.pi) % (2 * np.pi) - np.pi
     omega = dpsi / h
     omega[slow[:-1] | slow[1:]] = np.nan
     v_mid = 0.5 * (speed[:-1] + speed[1:])
-    bank = np.arctan(omega * v_mid / GRAVITY)
+    bank = libm.arctan(omega * v_mid / GRAVITY)
     roll = np.abs(np.diff(bank)) / h
     c, s = np.cos(omega * h), np.sin(omega * h)
     rx = vx[1:] - (c * vx[:-1] - s * vy[:-1])

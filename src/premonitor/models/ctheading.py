@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.models.ct import CTForwardModel
 from premonitor.reachability.heading import drift_position_support, split_drift_position_support, sup_abs_cos_sin, sup_cos
 
@@ -143,13 +144,13 @@ class CTHeadingForwardModel(CTForwardModel):
         h = self.h
         W = self.parameters.velocity_disturbance
         d = np.asarray(directions, dtype=float)
-        theta = np.arctan2(d[:, 1], d[:, 0])[None, :]
+        theta = libm.arctan2(d[:, 1], d[:, 0])[None, :]
         B = low.shape[0]
         v_lo = low[:, 1]
         ok = v_lo > 0
         safe = np.where(ok, v_lo, 1.0)
-        beta_lo = np.nextafter(np.arctan2(low[:, 3], safe), -np.inf) - 1e-15
-        beta_hi = np.nextafter(np.arctan2(high[:, 3], safe), np.inf) + 1e-15
+        beta_lo = np.nextafter(libm.arctan2(low[:, 3], safe), -np.inf) - 1e-15
+        beta_hi = np.nextafter(libm.arctan2(high[:, 3], safe), np.inf) + 1e-15
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
                          np.maximum(np.abs(low[:, 3]), np.abs(high[:, 3])))
         c_min = np.maximum(v_lo, 0.0)

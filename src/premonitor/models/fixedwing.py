@@ -59,6 +59,7 @@ from typing import Sequence
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.models.base import NUMPY_OPS, Ops
 from premonitor.models.ct import CoordinatedTurn
 
@@ -531,7 +532,7 @@ class FixedWingForwardModel:
         tight = bool(p.tight_sets)
         h = self.h
         d = np.asarray(directions, dtype=float)                     # (D, 2)
-        theta = np.arctan2(d[:, 1], d[:, 0])
+        theta = libm.arctan2(d[:, 1], d[:, 0])
         B = low.shape[0]
         v_lo = low[:, 1]
         c_max = np.hypot(np.maximum(np.abs(low[:, 1]), np.abs(high[:, 1])),
@@ -539,8 +540,8 @@ class FixedWingForwardModel:
         c_min = np.maximum(v_lo, 0.0)
         ok = v_lo > 0
         safe = np.where(ok, v_lo, 1.0)
-        beta_lo = np.arctan2(low[:, 3], safe)
-        beta_hi = np.arctan2(high[:, 3], safe)
+        beta_lo = libm.arctan2(low[:, 3], safe)
+        beta_hi = libm.arctan2(high[:, 3], safe)
         omega0 = inputs[:, 0]
         total = np.zeros((B, d.shape[0]))
         scale = np.zeros(B)

@@ -49,6 +49,8 @@ from functools import lru_cache
 import numpy as np
 from scipy.ndimage import maximum_filter1d
 
+from premonitor import libm
+
 _TWO_PI = 2.0 * math.pi
 
 
@@ -273,7 +275,7 @@ def drift_position_support(step: int, low: np.ndarray, high: np.ndarray, omega0:
     """
     n = int(step) + 1
     d = np.asarray(directions, dtype=float)
-    theta = np.arctan2(d[:, 1], d[:, 0])
+    theta = libm.arctan2(d[:, 1], d[:, 0])
     offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
     angles = (offsets[None, :] - theta[:, None]).ravel()             # (D * 7,)
     sel = slice(None)
@@ -476,7 +478,7 @@ def split_drift_position_support(step: int, low: np.ndarray, high: np.ndarray, o
     cols = np.arange(len(d)) if subset is None else np.asarray(subset, dtype=np.int64)
     if n <= split_layers:
         return np.full((B, len(cols)), np.inf)
-    theta = np.arctan2(d[:, 1], d[:, 0])
+    theta = libm.arctan2(d[:, 1], d[:, 0])
     D = len(theta)
     offsets = np.array([0.0, np.pi / 2, -np.pi / 2] + [np.pi / 4 + m * np.pi / 2 for m in range(4)])
     angles = np.ascontiguousarray((offsets[None, :] - theta[:, None]).ravel())

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from premonitor import libm
 from premonitor.reachability.taylor import pad_up
 
 
@@ -78,7 +79,7 @@ def zonotope_vertices(centre: np.ndarray, gens: np.ndarray, box: np.ndarray) -> 
     # orient every generator into the upper half plane (angle in [0, pi))
     flip = (g[..., 1] < 0) | ((g[..., 1] == 0) & (g[..., 0] < 0))
     g = np.where(flip[..., None], -g, g)
-    ang = np.arctan2(g[..., 1], g[..., 0])
+    ang = libm.arctan2(g[..., 1], g[..., 0])
     order = np.argsort(ang, axis=1, kind="stable")
     g = np.take_along_axis(g, order[..., None], axis=1)
     start = centre - g.sum(axis=1)  # lowest vertex (then steps turn counter-clockwise)
