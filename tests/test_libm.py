@@ -115,3 +115,15 @@ def test_replay_of_a_real_flight_gives_the_same_bytes_with_and_without_avx512(tm
         outs.append(proc.stdout)
     assert len(outs[0].splitlines()) > 100
     assert outs[0] == outs[1]
+
+
+def test_versions_name_the_cpu_features_numpy_may_use():
+    """``summary.json``'s ``software`` says whether numpy's AVX-512 loops were on (they are the reason the
+    bits of an evaluation depended on the CPU before ``premonitor.libm``)."""
+    code = "from premonitor.versions import software_versions as s; print(s()['cpu_features'])"
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES="AVX512_ICL AVX512_SKX X86_V4")
+    off = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert off.stdout.strip() and "AVX512" not in off.stdout and "X86_V4" not in off.stdout
+    from premonitor.versions import software_versions
+    here = software_versions()["cpu_features"]
+    assert isinstance(here, str) and here

@@ -1,9 +1,10 @@
 """The software a table or an evaluation was computed with.
 
 Reach sets are sound on any platform (every floating-point function is padded by its documented error),
-but their last bits depend on the numerical libraries (numpy's SIMD ``sin``/``cos``, for one, can differ by a
-few ulp between releases and CPUs). A table rebuilt from the same spec with other versions can then have
-another checksum, and an evaluation can move a row between reliability bins. ``precompute`` prints these
+but their last bits can depend on the numerical libraries (numpy's loops for some elementary functions, for
+one, differ by an ulp between releases and CPUs; ``premonitor.libm`` takes the CPU out for the functions that
+mattered). A table rebuilt from the same spec with other versions can then have another checksum, and an
+evaluation can move a row between reliability bins. ``precompute`` prints these
 versions beside the checksum and ``evaluate`` writes them into ``summary.json``, so that a figure can be rerun
 with what made it.
 """
@@ -23,8 +24,8 @@ def software_versions() -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        ``{"python": ..., "machine": ..., "numpy": ..., ...}``; a package that is not installed is
-        ``"not installed"``.
+        ``{"python": ..., "machine": ..., "numpy": ..., ..., "cpu_features": ...}``; a package that is not
+        installed is ``"not installed"``; ``cpu_features`` is :func:`numpy_cpu_features`.
     """
     versions = {"python": platform.python_version(), "machine": f"{platform.system()} {platform.machine()}"}
     for name in NUMERICAL_PACKAGES:
@@ -32,7 +33,21 @@ def software_versions() -> dict[str, str]:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             versions[name] = "not installed"
+    versions["cpu_features"] = numpy_cpu_features()
     return versions
+
+
+def numpy_cpu_features() -> str:
+    """The CPU features numpy's dispatched loops may use here, space-separated (``np.show_runtime``'s
+    "found" list; ``"unknown"`` where this numpy does not say), e.g. ``"X86_V3 X86_V4 AVX512_ICL"``.
+
+    Numpy's AVX-512 loops are switched off by ``NPY_DISABLE_CPU_FEATURES``, which this reports too."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        return "unknown"
+    found = [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
+    return " ".join(found) if found else "none"
 
 
 def versions_line() -> str:
