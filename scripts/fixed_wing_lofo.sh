@@ -5,7 +5,8 @@
 # Usage: scripts/fixed_wing_lofo.sh OUT_DIR TABLE_DIR COVERAGE...   (from the repository root)
 # Environment: CALIBRATE_ARGS, extra `premonitor calibrate` options (e.g. "--mode-aware"); PAPER_CT=0 skips the
 # paper-ct runs (docs/results/fixed-wing-lofo-mode-aware/README.md); SPEC_FORWARD, forward parameters set in every
-# calibrated spec (every level) before it is built, e.g. SPEC_FORWARD="tight_sets=1" (docs/results/fixed-wing-lofo-tight).
+# calibrated spec (every level, every per-horizon steady model) before it is built, e.g. SPEC_FORWARD="tight_sets=1"
+# (docs/results/fixed-wing-lofo-tight); CALIBRATE_ARGS="--per-horizon-bands" (docs/results/fixed-wing-lofo-per-horizon).
 set -euo pipefail
 out=$1; tables=$2; shift 2
 D=../shared/data/alfa-merged/no_failure
@@ -22,7 +23,8 @@ for c in "$@"; do
 kv = dict((k, float(v)) for k, v in (a.split('=') for a in sys.argv[2].split(',')))
 s = TableSpec.from_toml(sys.argv[1]); head = ''.join(l[2:] for l in open(sys.argv[1]) if l.startswith('# '))
 upd = lambda f: tuple(sorted({**dict(f), **kv}.items()))
-write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward)),
+write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward),
+                                    horizon_forward=tuple(upd(f) for f in s.horizon_forward)),
                 sys.argv[1], head.rstrip())" "$dir/spec.toml" "$SPEC_FORWARD"
     fi
     # a table already built from an equal spec by the same engine source is reused (its precompute.txt is

@@ -48,6 +48,15 @@ def register(subparsers) -> None:
                              "(--folds) that left level j by step n, at most the whole window's q_j "
                              "(docs/forward-model.md, 'Per-step manoeuvre probability'); with --levels auto the "
                              "surrogate uses them too")
+    parser.add_argument("--per-horizon-bands", action="store_true",
+                        help="per-horizon steady bands (opt-in, one level): the steady sets up to each of "
+                             "--band-horizons use bands fitted on windows truncated there (the longest horizon's "
+                             "on whole windows), and the set after step n weights its pieces by q(n), the larger "
+                             "Wilson upper bound of the fitting and the held-out windows (--folds) that left the "
+                             "band of some step m <= n by step m (docs/forward-model.md, 'Per-horizon steady bands')")
+    parser.add_argument("--band-horizons", type=_levels, default=None, metavar="T1,T2,...",
+                        help="with --per-horizon-bands: the shorter horizons in seconds, ascending, below "
+                             "--horizon (default 2,4)")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -99,6 +108,11 @@ def run(args) -> int:
     if args.level_pool == "auto" or (args.level_pool is not None and (
             not all(0.0 < c < 1.0 for c in args.level_pool) or len(set(args.level_pool)) != len(args.level_pool))):
         raise InputError("--level-pool", "need distinct coverages in (0, 1)")
+    if args.band_horizons is not None and not args.per_horizon_bands:
+        raise InputError("--band-horizons", "only with --per-horizon-bands")
+    if args.per_horizon_bands and (args.levels is not None or args.mode_aware or args.per_step_q):
+        raise InputError("--per-horizon-bands", "does not combine with --levels, --mode-aware or --per-step-q "
+                                                "(it carries its own per-step manoeuvre probabilities)")
     if args.per_step_q and args.mode_aware:
         raise InputError("--per-step-q", "per-step and mode-aware manoeuvre probabilities do not combine")
     if auto and args.mode_aware:
@@ -113,6 +127,16 @@ def run(args) -> int:
     steps = round(args.horizon / args.h)
     if steps < 1 or abs(steps * args.h - args.horizon) > 1e-9:
         raise InputError("--horizon", f"{args.horizon} s is not a whole number of {args.h} s steps")
+    ends = ()
+    if args.per_horizon_bands:
+        times = (2.0, 4.0) if args.band_horizons is None else args.band_horizons
+        if times == "auto" or not times:
+            raise InputError("--band-horizons", "need horizons in seconds, e.g. 2,4")
+        ends = tuple(round(t / args.h) for t in times)
+        if (any(abs(n * args.h - t) > 1e-9 for n, t in zip(ends, times)) or ends[0] < 1 or ends[-1] >= steps
+                or any(b <= a for a, b in zip(ends, ends[1:]))):
+            raise InputError("--band-horizons", f"{','.join(map(str, times))}: need ascending whole numbers of "
+                                                f"{args.h} s steps below --horizon {args.horizon} s")
     files = expand_paths(args.data)
     tracks = load_tracks(files, args.h, args.format)
     from premonitor.io import read_flight
@@ -224,7 +248,65 @@ def run(args) -> int:
               f"held-out {held}; the larger Wilson upper bound, at most q {p.manoeuvre_probability:.4f})")
         return p, tuple(float(v) for v in by_step)
 
-    if args.levels is None:
+    def calibrate_horizons(coverage):
+        """``--per-horizon-bands``: fit per horizon on all flights, print the folds' held-out figures; the whole
+        window's parameters (``q`` raised to the largest per-step one), the shorter horizons', and ``q(n)``."""
+        import dataclasses
+        from premonitor.models.calibration import fit_horizons, left_own_band
+
+        def fit_all(idx):
+            noise = estimate_noise([raw[i] for i in idx])
+            whole, parts = fit_horizons([flights[i] for i in idx], grid, steps, ends, coverage, limits, noise,
+                                        args.noise_k, declared(idx))
+            return whole, parts, [f.parameters for f in parts] + [whole.parameters]
+
+        at = [min(m, steps) - 1 for m in (5, 10, 15)]
+        label = "/".join(f"{(n + 1) * args.h:g}s" for n in at)
+        print(f"{len(flights)} flights, {len(folds)} folds, coverage {coverage}, horizon {steps} x {args.h} s, "
+              f"per-horizon steady bands up to steps {', '.join(map(str, ends))} and {steps}")
+        held_within = np.zeros(steps, dtype=np.int64)
+        held_windows = 0
+        if len(folds) > 1:
+            print(f"fold  flights  held-out windows  in own band at {label}  in every band so far at {label}")
+            for j, test in enumerate(folds):
+                train = [i for i in range(len(flights)) if i not in test]
+                _, _, params = fit_all(train)
+                own, within, count = left_own_band([flights[i] for i in test], params, ends, grid, steps)
+                held_within += within
+                held_windows += count
+                print(f"{j:>4}  {len(test):>7}  {count:>16}  "
+                      f"{'/'.join(f'{1 - own[m] / max(count, 1):.3f}' for m in at):<22}  "
+                      f"{'/'.join(f'{1 - within[m] / max(count, 1):.3f}' for m in at)}")
+        whole, parts, params = fit_all(list(range(len(flights))))
+        own, within, count = left_own_band(flights, params, ends, grid, steps)
+        by_step = per_step_probabilities(within, count, coverage)
+        if held_windows:
+            by_step = np.maximum(by_step, per_step_probabilities(held_within, held_windows, coverage))
+        by_step = np.minimum(np.maximum.accumulate(by_step), 1.0)
+        p = whole.parameters
+        for n, f in zip([*ends, steps], [*parts, whole]):
+            b = f.parameters
+            print(f"bands fitted on {n}-step windows ({f.windows} windows, {f.band_exceedance:.4f} not steady): "
+                  f"turn-rate band at step {n} {b.band(n):.3f} rad/s (whole-window fit {p.band(n):.3f}), heading "
+                  f"{b.heading_deviation(n, args.h):.3f} / {b.heading_deviation(n, args.h, inner=True):.3f} rad "
+                  f"(whole {p.heading_deviation(n, args.h):.3f} / {p.heading_deviation(n, args.h, inner=True):.3f}), "
+                  f"distance {b.distance_deviation(n, args.h):.2f} m (whole {p.distance_deviation(n, args.h):.2f})")
+        held = ("/".join(f"{held_within[m] / held_windows:.3f}" for m in at) if held_windows else "-")
+        q = max(p.manoeuvre_probability, float(by_step.max()))
+        print(f"per-step manoeuvre probability q(n) at {label}: {'/'.join(f'{by_step[m]:.4f}' for m in at)} (fitting "
+              f"windows outside their step's own band by then {'/'.join(f'{own[m] / max(count, 1):.3f}' for m in at)}, "
+              f"outside some step's band so far {'/'.join(f'{within[m] / max(count, 1):.3f}' for m in at)}, held-out "
+              f"{held}; the larger Wilson upper bound of the last two); manoeuvre_probability {q:.4f} (whole-window "
+              f"fit {p.manoeuvre_probability:.4f}; the largest q(n) if larger)")
+        p = dataclasses.replace(p, manoeuvre_probability=q)
+        inner = tuple(tuple(sorted((k, float(v)) for k, v in vars(f.parameters).items())) for f in parts)
+        return p, inner, (tuple(float(v) for v in by_step),)
+
+    horizon_forward = ()
+    if args.per_horizon_bands:
+        p, horizon_forward, by_step = calibrate_horizons(args.coverage)
+        levels, inner = (), ()
+    elif args.levels is None:
         p, by_step = calibrate_level(args.coverage)
         levels, inner = (), ()
         by_step = (by_step,) if by_step else ()
@@ -257,8 +339,11 @@ def run(args) -> int:
                   + "; ".join(f"{c:g} {'/'.join(f'{row[m]:.4f}' for m in at)}" for c, row in zip(levels, by_step)))
     spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())),
-                     steady_levels=levels, level_forward=inner, manoeuvre_probability_by_step=by_step)
+                     steady_levels=levels, level_forward=inner, manoeuvre_probability_by_step=by_step,
+                     horizon_steps=ends if horizon_forward else (), horizon_forward=horizon_forward)
     what = f"coverage {args.coverage}" if not levels else f"steady levels {', '.join(f'{c:g}' for c in levels)}"
+    if horizon_forward:
+        what += f", per-horizon steady bands up to steps {', '.join(map(str, ends))}"
     if auto:
         what += " (chosen by --levels auto on inner held-out flights)"
     write_spec_toml(spec, args.out, header=f"premonitor calibrate: {len(flights)} flights, {what}")

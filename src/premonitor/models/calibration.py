@@ -312,9 +312,12 @@ def fraction_values(profile: tuple[float, float, float], horizon: int) -> np.nda
 
 
 def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: float, limits: FixedWingParameters,
-        noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0, mode_aware: bool = False) -> Fit:
+        noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0, mode_aware: bool = False,
+        speed_from: FixedWingParameters | None = None) -> Fit:
     """Fit the fixed-wing parameters on ``flights`` (see the module docstring); ``mode_aware``: per-class
-    manoeuvre probabilities from the fitting windows' exceedance counts."""
+    manoeuvre probabilities from the fitting windows' exceedance counts; ``speed_from``: take the speed band
+    (an assumption of both modes) and the manoeuvre mode's distance scale from these parameters instead of
+    fitting them (a per-horizon fit on truncated windows shares the whole window's, :func:`fit_horizons`)."""
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
@@ -336,7 +339,10 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         raise ValueError(f"too few windows ({dspeed.shape[0]}) for the speed band's coverage {speed_coverage}")
     speed_band = speed_scale * _profile_values(speed_profile, horizon)
     speed_params = (speed_scale * speed_profile[0], speed_profile[1], speed_scale * speed_profile[2])
-    if speed_params[2] < MIN_SPEED_BAND:
+    if speed_from is not None:
+        speed_params = (speed_from.speed_band_first_step, speed_from.speed_band_rate, speed_from.speed_band)
+        speed_band = np.array([speed_from.speed_deviation(m) for m in range(1, horizon + 1)])
+    elif speed_params[2] < MIN_SPEED_BAND:
         # a track flown at an exactly constant speed (synthetic) would get a band of ~1e-19 m/s, below the
         # rounding of the distances it must hold (fit and check would disagree): a constant floor instead
         speed_params = (MIN_SPEED_BAND, 0.0, MIN_SPEED_BAND)
@@ -413,13 +419,72 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         distance_band_rate=float(distance_profile[1]),
         velocity_error=float(noise_k * max(sv, declared_sigma_velocity)),
         position_box=limits.position_box,
-        manoeuvre_distance_scale=float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0,
+        manoeuvre_distance_scale=(speed_from.manoeuvre_distance_scale if speed_from is not None else
+                                  float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0),
         manoeuvre_probability=float(min(q, 1.0)),
         manoeuvre_probability_straight=float(q_straight),
         manoeuvre_probability_turning=float(q_turning))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv, counts,
                tuple(int(k) for k in left_by_step), tuple(min(float(v), params.manoeuvre_probability) for v in by_step))
+
+
+def fit_horizons(flights: list[FlightSteps], grid: np.ndarray, horizon: int, ends: tuple[int, ...],
+                 coverage: float, limits: FixedWingParameters, noise=None, noise_k: float = 3.0,
+                 declared_sigma_velocity: float = 0.0) -> tuple[Fit, list[Fit]]:
+    """Per-horizon steady bands: the whole-window fit and one fit per shorter horizon.
+
+    Each shorter horizon ``H`` of ``ends`` (steps, ascending, below ``horizon``) is fitted by :func:`fit` on the
+    windows truncated at ``H`` steps (every window with ``H`` future steps), with the whole window's speed band
+    (an assumption of both modes, not refitted) and its bank and roll limits (the same flights and coverage give
+    the same); the split-conformal scale of its bands then holds a new exchangeable ``H``-step window with
+    probability at least ``coverage``.
+
+    Returns
+    -------
+    (Fit, list of Fit)
+        The whole-window fit and the shorter horizons' fits (ascending).
+    """
+    whole = fit(flights, grid, horizon, coverage, limits, noise, noise_k, declared_sigma_velocity)
+    parts = [fit(flights, grid, int(n), coverage, limits, noise, noise_k, declared_sigma_velocity,
+                 speed_from=whole.parameters) for n in ends]
+    return whole, parts
+
+
+def left_own_band(flights: list[FlightSteps], params: list[FixedWingParameters], ends: tuple[int, ...],
+                  grid: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per step ``n``: windows that left *their step's own band* by step ``n``, two ways.
+
+    ``params`` are the steady models per horizon group (``ends``' groups, then the whole window's), as the
+    spliced table uses them: the set after step ``m`` is group ``g(m)``'s steady set.  Over the ``horizon``-step
+    windows of ``flights``:
+
+    * ``at[n - 1]``: windows outside group ``g(n)``'s steady mode by step ``n`` (the event the at-horizon set
+      after step ``n`` needs);
+    * ``within[n - 1]``: windows outside group ``g(m)``'s steady mode by step ``m`` for some ``m <= n`` (the event
+      the within-horizon question up to step ``n`` needs: staying in every ``g(m)``'s mode up to ``m`` puts every
+      position ``x_m``, ``m <= n``, in its set); non-decreasing in ``n``, ``>= at``.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray, int)
+        ``at`` and ``within`` ``(horizon,)`` counts, and the number of windows.
+    """
+    win = _windows(flights, grid, horizon)
+    h = flights[0].h if flights else 0.4
+    bounds = [0, *(int(n) for n in ends), horizon]
+    at = np.zeros(horizon, dtype=np.int64)
+    within = np.zeros(horizon, dtype=np.int64)
+    if win.count == 0:
+        return at, within, 0
+    left_any = np.zeros(win.count, dtype=bool)
+    for (first, stop), p in zip(zip(bounds[:-1], bounds[1:]), params):
+        out = ~win.steady(p, h)[:, :stop]              # (W, stop): left group g's mode by step m
+        at[first:stop] = out[:, first:stop].sum(axis=0)
+        for m in range(first, stop):
+            left_any |= out[:, m]
+            within[m] = int(left_any.sum())
+    return at, within, int(win.count)
 
 
 def per_step_probabilities(left_by_step, windows: int, coverage: float, floor: bool = False) -> np.ndarray:

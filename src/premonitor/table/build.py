@@ -34,19 +34,55 @@ def compute_chunk(spec_json: str, first: int, stop: int) -> dict[str, np.ndarray
     edges = spec.speed_edges()
     k = len(grid)
     speeds = np.repeat(np.arange(first, stop), k)
-    run = lambda fm: compute_reach_sets(fm, edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)),  # noqa: E731
-                                        steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
-                                        config=ReachConfig(max_generators=spec.max_generators))
+    run = lambda fm, steps=spec.steps: compute_reach_sets(  # noqa: E731
+        fm, edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)), steps=steps, h=spec.h,
+        degree=spec.degree, split=spec.split, config=ReachConfig(max_generators=spec.max_generators))
     if spec.steady_levels:          # graded table: every level, nested, then the manoeuvre piece
         out = join_levels([run(fm) for fm in spec.level_forward_models()], run(spec.manoeuvre_forward_model()))
         shape = (stop - first, k)
         return {name: a.reshape(shape + a.shape[1:]) for name, a in out.items()}
-    sets = run(spec.forward_model())
-    out = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high", "input_low", "input_high")}
+    out = steady_sets(spec, run)
     if spec.manoeuvre_probability > 0:
         out = join_manoeuvre(out, run(spec.manoeuvre_forward_model()))
     shape = (stop - first, k)
     return {name: a.reshape(shape + a.shape[1:]) for name, a in out.items()}
+
+
+SET_ARRAYS = ("vertices", "hull_low", "hull_high", "input_low", "input_high")
+
+
+def steady_sets(spec: TableSpec, run) -> dict[str, np.ndarray]:
+    """The steady sets of a one-level table, ``{name: array}`` of :data:`SET_ARRAYS` (``(B, N, ...)``).
+
+    Without per-horizon bands, the sets of ``spec.forward_model()``.  With them (``spec.horizon_steps``), the
+    sets after steps ``first + 1 .. stop`` of each horizon group (:meth:`TableSpec.steady_step_groups`) are
+    those of the group's own steady model, computed from step 1 with that model's bands at every step up to
+    ``stop`` (so a trajectory that stays in the group's bands up to step ``n`` is in the set after step ``n``);
+    polygons padded to the largest vertex count by repeating the last vertex (never separates).
+
+    Parameters
+    ----------
+    spec : TableSpec
+    run : callable
+        ``run(forward_model, steps)``: the :class:`~premonitor.reachability.ReachSets` of the batch's cells.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+    """
+    groups = spec.steady_step_groups()
+    if len(groups) == 1:
+        sets = run(groups[0][2], spec.steps)
+        return {name: getattr(sets, name) for name in SET_ARRAYS}
+    parts = [(first, stop, run(fm, stop)) for first, stop, fm in groups]
+    vmax = max(p.vertices.shape[-2] for _, _, p in parts)
+    out = {}
+    for name in SET_ARRAYS:
+        pieces = [getattr(p, name)[:, first:stop] for first, stop, p in parts]
+        if name == "vertices":
+            pieces = [_pad(v, vmax) for v in pieces]
+        out[name] = np.ascontiguousarray(np.concatenate(pieces, axis=1))
+    return out
 
 
 def join_manoeuvre(steady: dict, manoeuvre) -> dict:

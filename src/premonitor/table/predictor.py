@@ -591,22 +591,21 @@ class TablePredictor:
     def _online_arrays(self, speed_low: float, speed_high: float):
         """Kernel arrays ``(1, R, ...)`` and unions of sets computed online for one speed interval."""
         from premonitor.reachability import ReachConfig, compute_reach_sets
-        from premonitor.table.build import join_levels, join_manoeuvre
+        from premonitor.table.build import join_levels, join_manoeuvre, steady_sets
         spec = self.table.spec
         k = len(self.grid_points)
-        run = lambda fm: compute_reach_sets(fm, np.full(k, speed_low), np.full(k, speed_high), self.grid_points,  # noqa: E731
-                                            steps=spec.steps, h=spec.h, degree=spec.degree, split=spec.split,
-                                            config=ReachConfig(max_generators=spec.max_generators))
+        run = lambda fm, steps=spec.steps: compute_reach_sets(  # noqa: E731
+            fm, np.full(k, speed_low), np.full(k, speed_high), self.grid_points, steps=steps, h=spec.h,
+            degree=spec.degree, split=spec.split, config=ReachConfig(max_generators=spec.max_generators))
         n, _, p = self._shape
         if spec.steady_levels:
             arrays = join_levels([run(fm) for fm in spec.level_forward_models()], run(spec.manoeuvre_forward_model()))
             sets = None
         else:
-            sets = run(self.forward_model)
-            arrays = {name: getattr(sets, name) for name in ("vertices", "hull_low", "hull_high")}
+            sets = steady_sets(spec, run)       # per-horizon bands spliced by step, as the table's
+            arrays = {name: sets[name] for name in ("vertices", "hull_low", "hull_high")}
         if sets is not None and p == 2 and spec.manoeuvre_forward_model() is not None:
-            arrays = join_manoeuvre(arrays | {"input_low": sets.input_low, "input_high": sets.input_high},
-                                    run(spec.manoeuvre_forward_model()))
+            arrays = join_manoeuvre(sets, run(spec.manoeuvre_forward_model()))
         verts = arrays["vertices"]                                                  # (K, N, P, V, 2)
         verts = np.ascontiguousarray(verts.transpose(1, 0, 2, 3, 4).reshape(n * k * p, *verts.shape[-2:]))
         low, high = _position_hull(self.forward_model, arrays["hull_low"], arrays["hull_high"])      # (K, N, 2)

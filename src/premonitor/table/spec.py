@@ -51,6 +51,11 @@ FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
 _WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning", "tight_sets")
 #: the same for a graded table's ``level_forward`` entries: parameters added after graded tables existed
 _LEVEL_WRITTEN_WHEN_SET = ("tight_sets",)
+#: forward parameters that a per-horizon steady model must share with ``forward`` (the assumptions of both modes
+#: and the engine's options; only the steady mode's bands and probabilities are fitted per horizon)
+HORIZON_SHARED = ("bank_limit", "roll_rate", "velocity_disturbance", "speed_band", "speed_band_first_step",
+                  "speed_band_rate", "velocity_error", "position_box", "turning_threshold", "manoeuvre_speed_scale",
+                  "manoeuvre_distance_scale", "tight_sets")
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,18 @@ class TableSpec:
         (docs/forward-model.md, "Per-step manoeuvre probability").  The sets do not depend on them, only
         the pieces' weights.  Empty (the default): one weight for every step; written only when set, so
         older specs and tables keep their JSON and checksums.
+    horizon_steps : tuple of int
+        Per-horizon steady bands (opt-in, one-level fixed-wing tables): the last step of each shorter horizon,
+        strictly ascending in ``[1, steps)``, e.g. ``(5, 10)`` for 2 s and 4 s at 0.4 s steps.  The steady set
+        after step ``n`` is the steady set of ``horizon_forward[g]``'s model, ``g`` the first horizon with
+        ``n <= horizon_steps[g]``, and of ``forward``'s beyond the last (each horizon's bands fitted on windows
+        truncated at it: ``premonitor calibrate --per-horizon-bands``); the manoeuvre mode is ``forward``'s.
+        Needs ``manoeuvre_probability_by_step`` (the probability of leaving the step's own band, not the whole
+        window's; docs/forward-model.md, "Per-horizon steady bands").  Empty (the default): one steady model;
+        written only when set, so older specs and tables keep their JSON and checksums.
+    horizon_forward : tuple of forward tuples
+        The shorter horizons' steady parameters, one per ``horizon_steps`` entry, each as ``forward``; the fields
+        of :data:`HORIZON_SHARED` must equal ``forward``'s.
     """
 
     model: str = "ct"
@@ -123,6 +140,8 @@ class TableSpec:
     steady_levels: tuple[float, ...] = ()
     level_forward: tuple[tuple[tuple[str, float], ...], ...] = ()
     manoeuvre_probability_by_step: tuple[tuple[float, ...], ...] = ()
+    horizon_steps: tuple[int, ...] = ()
+    horizon_forward: tuple[tuple[tuple[str, float], ...], ...] = ()
 
     def __post_init__(self) -> None:
         model = get_model(self.model)
@@ -163,7 +182,50 @@ class TableSpec:
         full = dataclasses.asdict(self.forward_parameters())   # validates values
         object.__setattr__(self, "forward", tuple(sorted((k, float(v)) for k, v in full.items())))
         self._check_levels(known)
+        self._check_horizons(known)
         self._check_by_step()
+
+    def _check_horizons(self, known: set) -> None:
+        """Validate (and spell out) the per-horizon steady bands: see ``horizon_steps``."""
+        try:
+            ends = tuple(int(n) for n in self.horizon_steps)
+        except (TypeError, ValueError):
+            raise ValueError(f"horizon_steps must be integers, got {self.horizon_steps!r}") from None
+        if any(int(n) != n for n in self.horizon_steps):
+            raise ValueError(f"horizon_steps must be integers, got {list(self.horizon_steps)}")
+        object.__setattr__(self, "horizon_steps", ends)
+        if not ends:
+            if self.horizon_forward:
+                raise ValueError("horizon_forward needs horizon_steps")
+            return
+        if self.forward_kind != "fixed-wing" or self.manoeuvre_probability <= 0:
+            raise ValueError("horizon_steps need a fixed-wing table with a manoeuvre probability")
+        if self.steady_levels:
+            raise ValueError("horizon_steps and steady_levels do not combine")
+        if ends[0] < 1 or ends[-1] >= self.steps or any(b <= a for a, b in zip(ends, ends[1:])):
+            raise ValueError(f"horizon_steps must be strictly ascending steps in [1, {self.steps}), got {list(ends)}")
+        if len(self.horizon_forward) != len(ends):
+            raise ValueError(f"{len(ends)} horizon_steps need {len(ends)} horizon_forward entries, "
+                             f"got {len(self.horizon_forward)}")
+        if not self.manoeuvre_probability_by_step:
+            raise ValueError("horizon_steps need manoeuvre_probability_by_step (the probability of leaving each "
+                             "step's own band)")
+        whole = dict(self.forward)
+        inner = []
+        for forward in self.horizon_forward:
+            unknown = [k for k, _ in forward if k not in known]
+            if unknown:
+                raise ValueError(f"unknown forward-model parameter(s) {unknown} in horizon_forward")
+            full = dataclasses.asdict(FixedWingParameters(**dict(forward)))
+            differ = [k for k in HORIZON_SHARED if full[k] != whole[k]]
+            if differ:
+                raise ValueError(f"horizon_forward must share {differ} with forward (assumptions of both modes)")
+            if FixedWingParameters(**full).mode_aware:
+                raise ValueError("horizon_forward and mode-aware manoeuvre probabilities do not combine")
+            inner.append(tuple(sorted((k, float(v)) for k, v in full.items())))
+        object.__setattr__(self, "horizon_forward", tuple(inner))
+        if self.forward_parameters().mode_aware:
+            raise ValueError("horizon_steps and mode-aware manoeuvre probabilities do not combine")
 
     def _check_by_step(self) -> None:
         """Validate (and spell out) ``manoeuvre_probability_by_step``."""
@@ -256,6 +318,19 @@ class TableSpec:
             return None
         return np.array(self.manoeuvre_probability_by_step, dtype=float).T.copy()
 
+    def horizon_parameters(self) -> list:
+        """The steady model's :class:`FixedWingParameters` per horizon: ``horizon_forward``'s, then ``forward``'s."""
+        return [FixedWingParameters(**dict(f)) for f in self.horizon_forward] + [self.forward_parameters()]
+
+    def steady_step_groups(self) -> list[tuple[int, int, object]]:
+        """``(first, stop, forward model)`` per horizon: the steady sets after steps ``first + 1 .. stop`` are that
+        model's (one group, ``forward``'s model, without per-horizon bands)."""
+        if not self.horizon_steps:
+            return [(0, self.steps, self.forward_model())]
+        bounds = [0, *self.horizon_steps, self.steps]
+        models = [FixedWingForwardModel(p, h=self.h, steady=True) for p in self.horizon_parameters()]
+        return [(a, b, m) for a, b, m in zip(bounds[:-1], bounds[1:], models)]
+
     def level_forward_models(self) -> list:
         """The steady level's forward models, ascending coverage (fixed-wing tables)."""
         return [FixedWingForwardModel(p, h=self.h, steady=True) for p in self.level_parameters()]
@@ -312,6 +387,10 @@ class TableSpec:
                                     for f in self.level_forward]
         if self.manoeuvre_probability_by_step:   # per-step probabilities only: older specs keep their JSON
             doc["manoeuvre_probability_by_step"] = [list(row) for row in self.manoeuvre_probability_by_step]
+        if self.horizon_steps:      # per-horizon steady bands only: older specs keep their JSON
+            doc["horizon_steps"] = list(self.horizon_steps)
+            doc["horizon_forward"] = [{k: v for k, v in f if not (k in _WRITTEN_WHEN_SET and v == 0.0)}
+                                      for f in self.horizon_forward]
         return doc
 
     def to_json(self) -> str:
@@ -336,8 +415,11 @@ class TableSpec:
             level_forward = tuple(tuple(sorted((str(k), float(v)) for k, v in f.items()))
                                   for f in doc.get("level_forward", ()))
             by_step = tuple(tuple(float(v) for v in row) for row in doc.get("manoeuvre_probability_by_step", ()))
+            horizon_steps = tuple(doc.get("horizon_steps", ()))
+            horizon_forward = tuple(tuple(sorted((str(k), float(v)) for k, v in f.items()))
+                                    for f in doc.get("horizon_forward", ()))
             unknown = set(doc) - set(scalars) - {"model", "inputs", "forward", "steady_levels", "level_forward",
-                                                 "manoeuvre_probability_by_step"}
+                                                 "manoeuvre_probability_by_step", "horizon_steps", "horizon_forward"}
             if unknown:
                 raise ValueError(f"unknown key(s) {sorted(unknown)}")
             for k in ("steps", "degree", "split", "max_generators"):
@@ -347,7 +429,8 @@ class TableSpec:
                 if k in scalars:
                     scalars[k] = float(scalars[k])
             return cls(model=model, inputs=inputs, forward=forward, steady_levels=levels, level_forward=level_forward,
-                       manoeuvre_probability_by_step=by_step, **scalars)
+                       manoeuvre_probability_by_step=by_step, horizon_steps=horizon_steps,
+                       horizon_forward=horizon_forward, **scalars)
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise InputError(source, f"invalid table spec: {exc}") from None
 
@@ -383,7 +466,7 @@ def spec_to_toml(spec: TableSpec, header: str = "") -> str:
     """TOML text of ``spec`` that :meth:`TableSpec.from_toml` reads back to an equal spec."""
     doc = spec.to_dict()
     lines = [f"# {line}" for line in header.splitlines()] if header else []
-    for key in sorted(k for k in doc if k not in ("inputs", "forward", "level_forward")):
+    for key in sorted(k for k in doc if k not in ("inputs", "forward", "level_forward", "horizon_forward")):
         value = doc[key]
         text = _toml_list(value) if isinstance(value, list) else _toml_value(value)
         lines.append(f"{key} = {text}")
@@ -398,6 +481,9 @@ def spec_to_toml(spec: TableSpec, header: str = "") -> str:
         lines.append(f"{key} = {_toml_value(value)}")
     for level, forward in zip(doc.get("steady_levels", ()), doc.get("level_forward", ())):
         lines += ["", f"[[level_forward]]   # steady level at coverage {level}"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in sorted(forward.items())]
+    for last, forward in zip(doc.get("horizon_steps", ()), doc.get("horizon_forward", ())):
+        lines += ["", f"[[horizon_forward]]   # steady bands of the steps up to {last}"]
         lines += [f"{key} = {_toml_value(value)}" for key, value in sorted(forward.items())]
     return "\n".join(lines) + "\n"
 
