@@ -103,8 +103,9 @@ def test_spec_validation(over, match):
 
 
 def test_spec_refuses_levels_and_mode_aware():
+    inner = _forward(dataclasses.replace(TWO, manoeuvre_probability=0.5))
     with pytest.raises(ValueError, match="steady_levels do not combine"):
-        horizon_spec(steady_levels=(0.5, 0.9), level_forward=(_forward(dataclasses.replace(TWO, manoeuvre_probability=0.5)),),
+        horizon_spec(steady_levels=(0.5, 0.9), level_forward=(inner,),
                      manoeuvre_probability_by_step=(Q, Q))
     aware = dataclasses.replace(WHOLE, manoeuvre_probability_straight=0.1, manoeuvre_probability_turning=0.4)
     with pytest.raises(ValueError, match="mode-aware"):

@@ -48,6 +48,12 @@ bound (:func:`clopper_pearson_upper`, 97.5 %) of its exceedance count: a finite-
 the bound on the fitting windows and the bound on the held-out windows of its folds (each fold's windows
 against a fit on the other folds), since the fitting windows' own count is optimistic for the bands fitted
 on them.
+
+Per-horizon steady bands (``premonitor calibrate --per-horizon-bands``, :func:`fit_horizons`): each shorter horizon
+``H`` gets its own steady bands, :func:`fit` on the windows truncated at ``H`` steps with the whole window's speed band
+(``speed_from``), so the sets up to ``H`` are not as wide as the whole window's one conformal scale makes them; the
+per-step manoeuvre probability then counts the windows that left, for some step ``m <= n``, the band of ``m``'s own
+horizon by step ``m`` (:func:`left_own_band`; docs/forward-model.md, "Per-horizon steady bands").
 """
 
 from __future__ import annotations

@@ -20,7 +20,8 @@ Loadable from TOML::
 
 A fixed-wing spec may carry per-step manoeuvre probabilities at top level,
 ``manoeuvre_probability_by_step = [[q_1(1), ..., q_1(N)], ...]`` (one row per steady
-level; :attr:`TableSpec.manoeuvre_probability_by_step`).
+level; :attr:`TableSpec.manoeuvre_probability_by_step`), and per-horizon steady bands,
+``horizon_steps = [5, 10]`` with one ``[[horizon_forward]]`` table per entry (:attr:`TableSpec.horizon_steps`).
 
 Input axes are inclusive ``linspace(low, high, count)`` grids; the table's grid
 is their product (first input slowest), and the monitor's filter uses exactly
