@@ -83,9 +83,23 @@ def test_horizons_must_be_whole_steps():
 
 
 # ------------------------------------------------------------------ the batch filter against plain numpy
+def _logsumexp(a):
+    """scipy.special.logsumexp of a real vector, its steps (scipy 1.17: the maxima's terms left out and counted)
+    with the C library's ``exp``, ``log``, ``log1p`` (premonitor.libm, the filter's functions on every CPU)."""
+    from premonitor import libm
+    top = np.max(a)
+    at_top = a == top
+    count = float(np.sum(at_top))
+    s = np.sum(libm.exp(np.where(at_top, -np.inf, a - top)))
+    s = s / count if s != 0 else s
+    return libm.log1p(s) + libm.log(count) + top
+
+
 def _reference_filter_step(model, points, base, config, prior, anchor_state, t, anchor_t, state, sigma):
-    """The grid filter's Bayes step in plain numpy and scipy (the implementation before the batch filter)."""
+    """The grid filter's Bayes step in plain numpy (the implementation before the batch filter, scipy's
+    logsumexp in :func:`_logsumexp`'s steps, the C library's ``exp`` and ``log``)."""
     from scipy.special import logsumexp
+    from premonitor import libm
     predicted = model.step(anchor_state[None, :], points, t - anchor_t)
     residual = state[None, :] - predicted
     for i in model.angle_components:
@@ -93,16 +107,18 @@ def _reference_filter_step(model, points, base, config, prior, anchor_state, t, 
     chi2 = np.sum((residual / sigma) ** 2, axis=-1)
     if not float(np.min(chi2)) <= config.mismatch_chi2:
         return None, None
-    log_post = np.log(prior) - 0.5 * chi2
-    log_post -= logsumexp(log_post)
-    posterior = np.exp(log_post)
+    log_post = libm.log(prior) - 0.5 * chi2
+    normaliser = _logsumexp(log_post)
+    assert abs(normaliser - logsumexp(log_post)) <= 1e-13 * max(1.0, abs(normaliser))   # scipy's, to an ulp or so
+    log_post -= normaliser
+    posterior = libm.exp(log_post)
     posterior /= posterior.sum()
     return posterior, (1.0 - config.epsilon) * posterior + config.epsilon * base
 
 
 @pytest.mark.parametrize("model_name", ["ct", "dubins"])
 def test_batch_filter_is_the_plain_numpy_filter_bit_for_bit(model_name):
-    """Compiled CT step and chi-square, numpy logs and exps in scipy's order: the same posteriors, bit for bit,
+    """Compiled CT step and chi-square, the C library's logs and exps in scipy's order: the same posteriors, bit for bit,
     for every vehicle of a batch, whatever the other vehicles do (irregular steps, noise per measurement)."""
     from premonitor.estimation.grid import EV_UPDATED, BatchGridFilter, FilterConfig, InputGrid
     from premonitor.models import CoordinatedTurn, Dubins

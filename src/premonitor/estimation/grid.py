@@ -25,9 +25,10 @@ Batch first: :class:`BatchGridFilter` holds ``V`` filters (one per vehicle) as
 the CT model the step, the residuals and the chi-square run in one compiled
 loop (the step's coefficients ``sin``, ``cos``, ``h sinc``, ``h versinc`` of
 ``Omega_j dt`` are computed with numpy once per distinct ``dt`` and kept); the
-logarithms and exponentials are numpy's, on the same values in the same order as
-:func:`scipy.special.logsumexp`, so the posteriors are bit for bit those of the
-plain numpy filter (tested).  Other models step with numpy, one vehicle at a
+logarithms and exponentials are the C library's (:mod:`premonitor.libm`, the same
+bits on every CPU; numpy's own would differ in the last bit with AVX-512), on the
+same values in the same order as :func:`scipy.special.logsumexp`, so the posteriors
+are bit for bit those of the plain filter with those functions (tested).  Other models step with numpy, one vehicle at a
 time.
 """
 
