@@ -55,6 +55,14 @@ def exact_inside(p, poly) -> bool:
     return True
 
 
+def read_only(world):
+    """``world`` as :attr:`ObstacleSet.vertices` hands obstacles to the kernels: C-contiguous and read-only.  The
+    kernels then run in the specialisation the predictor uses (no second compilation of the lookup kernel)."""
+    out = np.ascontiguousarray(world, dtype=np.float64).copy()
+    out.flags.writeable = False
+    return out
+
+
 def distinct(poly):
     keep = [0] + [i for i in range(1, len(poly)) if np.any(poly[i] != poly[i - 1])]
     return poly[keep]
@@ -188,7 +196,7 @@ def kernel_hits(verts, world, lanes=None):
     at = np.zeros((1, 1, n_o))
     weights = np.ascontiguousarray((2.0 ** -np.arange(1, k + 1))[None, :, None])
     counters = np.zeros(5, dtype=np.int64)
-    batch_bounds(*arrays, edges, *unions, quick_lanes, directions, polygon_dirs, k, 1, False, False, np.ascontiguousarray(world),
+    batch_bounds(*arrays, edges, *unions, quick_lanes, directions, polygon_dirs, k, 1, False, False, read_only(world),
                  np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), zero, zero,
                  np.ones(1), zero, zero, zero, weights, np.array([1]), 0, at, np.zeros((1, 0, n_o)), counters)
     hits = np.zeros((k, n_o), dtype=bool)
@@ -381,7 +389,7 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
     at = np.zeros((1, len(at_steps), n_o))
     within = np.zeros((1, n_within, n_o))
     counters = np.zeros(7, dtype=np.int64)
-    rest = (k, pieces, additive, nested, np.ascontiguousarray(world), np.zeros(1, dtype=np.int64),
+    rest = (k, pieces, additive, nested, read_only(world), np.zeros(1, dtype=np.int64),
             np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
             at_steps, n_within, at, within)
     if with_grids:

@@ -88,7 +88,15 @@ def test_compiled_predict_equals_the_batch_of_one(tables, name, max_union_cells,
     rng = np.random.default_rng(3)
     grid = table.grid_points
     statuses = set()
-    for state, sigma, horizons in _measurements(rng, 140):
+    measurements = _measurements(rng, 140)
+    if online_fallback:
+        # a finite speed outside the table (60 % of these draws) is declined by the compiled call and computed
+        # online the same way in both (reach sets in Python, ~0.1 s each): 12 of them check the hand-over; every
+        # other measurement (the in-table bulk, the bad ones) is kept
+        outside = [i for i, (state, sigma, _) in enumerate(measurements)
+                   if np.all(np.isfinite(state)) and not 12.0 <= np.hypot(state[1], state[3]) <= 15.0]
+        measurements = [m for i, m in enumerate(measurements) if i not in outside[12:]]
+    for state, sigma, horizons in measurements:
         weights = rng.dirichlet(np.ones(len(grid)))
         if rng.random() < 0.05:
             weights[0] = np.nan                                      # NaN weights: NaN bounds, never SAFE
@@ -113,19 +121,24 @@ def test_window_bound_is_never_below_the_cell_by_cell_union(tables, name):
     joined, cells = TablePredictor(table), TablePredictor(table, max_union_cells=0)
     rng = np.random.default_rng(11)
     grid = table.grid_points
-    wide = looser = 0
+    wide = looser = online = 0
     for _ in range(120):
         speed, heading = rng.uniform(12.5, 14.5), rng.uniform(-np.pi, np.pi)
         state = np.array([0.0, speed * np.cos(heading), 0.0, speed * np.sin(heading)])
         sv = float(rng.uniform(0.0, 0.7))
         weights = rng.dirichlet(np.ones(len(grid)))
         obstacles = _obstacles(rng, np.zeros(2), n=8)
+        error = 3.0 * sv - joined.velocity_error
+        low, high = (speed - error, speed + error) if error > 0 else (speed, speed)
+        outside = not table.speed_edges[0] <= low <= high <= table.speed_edges[-1]
+        if outside and online >= 6:
+            continue                # (computed online in both, ~0.1 s a set: six of them check that)
         a = joined.predict(state, grid, weights, obstacles, (2, 4, 6), measurement_sigma=(0.5, sv))
         b = cells.predict(state, grid, weights, obstacles, (2, 4, 6), measurement_sigma=(0.5, sv))
         assert a.status is b.status and a.detail == b.detail
-        error = 3.0 * sv - joined.velocity_error
-        low, high = (speed - error, speed + error) if error > 0 else (speed, speed)
-        if not table.speed_edges[0] <= low <= high <= table.speed_edges[-1]:
+        if outside:
+            online += 1
+            assert a.status is PredictionStatus.ONLINE_FALLBACK
             _same_prediction(a, b)                                     # computed online in both
             continue
         if table.speed_cell(high) - table.speed_cell(low) + 1 <= joined.max_union_cells:
@@ -206,8 +219,10 @@ def test_fused_monitor_tick_with_wide_intervals_equals_the_batch_of_one(tables):
     fused, reference = make(), make()
     assert fused._fused is not None
     reference._fused = None
-    for row in _ticks(4, n=80, speeds=(12.5, 14.5)):
-        sv = row["sv"] if row["sv"] is not None else 0.6               # wide: 3 x 0.6 - 0.3 = 1.5 m/s, 31 cells
+    # wide: 3 x 0.45 - 0.3 = 1.05 m/s, 22 cells; speeds near the table's middle keep most intervals inside it (the
+    # windows answer 28 ticks, 4 windows), the bad ticks and sped-up ones still go online or unknown
+    for row in _ticks(4, n=80, speeds=(13.1, 13.9)):
+        sv = row["sv"] if row["sv"] is not None else 0.45
         args = (row["t"], row["x"], row["y"], row["vx"], row["vy"], row["sp"], sv)
         _assert_same(fused.update(*args), reference.update(*args))
     assert fused.predictor._windows

@@ -202,7 +202,9 @@ def test_table_kernel_never_misses_a_meeting_pair_at_any_offset(p_body, p_obs, o
     count = np.array([len(body)])
     normals, offs, bbox, scale, nscale = prepare_sets(verts, count, np.zeros((1, 2)), np.zeros((1, 2)), False)
     out = np.zeros((1, 1, 1), dtype=np.bool_)
-    table_hits(verts, normals, offs, bbox, scale, nscale, 1, 1, 1, np.ascontiguousarray(world[None]),
+    stored = np.ascontiguousarray(world[None]).copy()
+    stored.flags.writeable = False                           # as ObstacleSet.vertices: the predictor's specialisation
+    table_hits(verts, normals, offs, bbox, scale, nscale, 1, 1, 1, stored,
                float(ox), float(oy), c, s, out)
     if meets:
         assert out[0, 0, 0]
