@@ -34,6 +34,10 @@ def _tight(p: FixedWingParameters) -> FixedWingParameters:
     return dataclasses.replace(p, tight_sets=1.0)
 
 
+def _tight2(p: FixedWingParameters) -> FixedWingParameters:
+    return dataclasses.replace(p, tight_sets=2.0)
+
+
 def _cells(speeds, omegas):
     v = np.repeat(np.asarray(speeds, dtype=float), len(omegas))
     o = np.tile(np.asarray(omegas, dtype=float), len(speeds))
@@ -53,17 +57,45 @@ def _containment(params, speeds, omegas, per_cell, seed, shrink=0.0):
             centre = verts.mean(axis=-2, keepdims=True)
             verts = centre + (1 - shrink) * (verts - centre)
         d = directions(TIGHT_CANDIDATES)
+        low, high = map(np.array, zip(*[fm.initial_box(a, a + 0.1) for a in v]))
+        caps = fm.position_support_steps(STEPS, low, high, o[:, None], d)       # every cell at once (bit for bit)
         for b in range(len(v)):
-            low, high = fm.initial_box(v[b], v[b] + 0.1)
-            caps = fm.position_support_steps(STEPS, low[None], high[None], np.array([[o[b]]]), d)
             traj = fixed_wing_trajectories(fm, v[b], v[b] + 0.1, o[b], rng, per_cell)
             for k in range(STEPS):
                 inside = points_in_polygons(verts[b, k], traj[:, k])
                 if not shrink:
-                    inside &= np.all(traj[:, k] @ d.T <= caps[k][0][None, :] + 1e-9, axis=1)
+                    inside &= np.all(traj[:, k] @ d.T <= caps[k][b][None, :] + 1e-9, axis=1)
                     inside &= np.all((traj[:, k] >= sets.hull_low[b, k, [0, 2]] - 1e-9)
                                      & (traj[:, k] <= sets.hull_high[b, k, [0, 2]] + 1e-9), axis=1)
                 bad += int((~inside).sum())
+            total += len(traj)
+    return bad, total
+
+
+def _containment_levels(levels, speeds, omegas, per_cell, seed):
+    """:func:`_containment` of several tight levels of one model on the same trajectories: violations per level.
+
+    ``tight_sets`` changes the bounds, not the model, so one draw of adversarial trajectories per cell and mode is
+    checked against every level's sets (polygon, caps, position box); each level sees all of them."""
+    assert len({dataclasses.replace(p, tight_sets=0.0) for p in levels}) == 1      # one model, several levels
+    rng = np.random.default_rng(seed)
+    v, o = _cells(speeds, omegas)
+    bad, total = [0] * len(levels), 0
+    d = directions(TIGHT_CANDIDATES)
+    for steady in (True, False):
+        models = [FixedWingForwardModel(p, h=H, steady=steady) for p in levels]
+        sets = [compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H) for fm in models]
+        low, high = map(np.array, zip(*[models[0].initial_box(a, a + 0.1) for a in v]))
+        caps = [fm.position_support_steps(STEPS, low, high, o[:, None], d) for fm in models]   # every cell at once
+        for b in range(len(v)):
+            traj = fixed_wing_trajectories(models[0], v[b], v[b] + 0.1, o[b], rng, per_cell)
+            for i, level in enumerate(sets):
+                for k in range(STEPS):
+                    inside = points_in_polygons(level.vertices[b, k], traj[:, k])
+                    inside &= np.all(traj[:, k] @ d.T <= caps[i][k][b][None, :] + 1e-9, axis=1)
+                    inside &= np.all((traj[:, k] >= level.hull_low[b, k, [0, 2]] - 1e-9)
+                                     & (traj[:, k] <= level.hull_high[b, k, [0, 2]] + 1e-9), axis=1)
+                    bad[i] += int((~inside).sum())
             total += len(traj)
     return bad, total
 
@@ -84,13 +116,14 @@ def test_tight_sets_hold_adversarial_trajectories():
 
 @pytest.mark.slow
 def test_tight_sets_hold_many_more_trajectories():
-    """10^6 more adversarial trajectories over a denser grid of cells (grid ends included)."""
+    """10^6 more adversarial trajectories over a denser grid of cells (grid ends and slow cells included), each
+    checked against both tight levels' sets (level 1 and level 2: ``tight_sets`` 1 and 2)."""
     speeds = (2.0, 4.5, 7.0, 11.0, 14.0, 18.0, 21.5, 25.0, 27.5, 29.9)
     omegas = (-0.6, -0.54, -0.36, -0.18, -0.06, 0.0, 0.06, 0.24, 0.48, 0.6)
     total = 0
-    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
-        bad, n = _containment(params, speeds, omegas, 2500, seed=140 + i)
-        assert bad == 0, (i, bad)
+    for i, params in enumerate((BANDED, ALFA)):
+        bad, n = _containment_levels((_tight(params), _tight2(params)), speeds, omegas, 2500, seed=140 + i)
+        assert bad == [0, 0], (i, bad)
         total += n
     assert total >= 1_000_000
 
@@ -231,10 +264,6 @@ def test_tight_candidates_pass_equals_separate_passes():
 
 # ---- tight_sets = 2: the exact program over the speed changes (docs/forward-model.md, "Tighter sets, level 2") ----
 
-def _tight2(p: FixedWingParameters) -> FixedWingParameters:
-    return dataclasses.replace(p, tight_sets=2.0)
-
-
 def test_tight2_sets_hold_adversarial_trajectories():
     """0 violations (polygon, caps in 96 directions, position box) in >= 10^5 adversarial trajectories (x 15 steps)
     over 69 cells, both modes, three models, slow cells (3 m/s: speed band above the lowest speed) included."""
@@ -248,19 +277,6 @@ def test_tight2_sets_hold_adversarial_trajectories():
     assert bad == 0
     total += n
     assert total >= 100_000
-
-
-@pytest.mark.slow
-def test_tight2_sets_hold_many_more_trajectories():
-    """10^6 more over a denser grid of cells (grid ends and slow cells included)."""
-    speeds = (2.0, 4.5, 7.0, 11.0, 14.0, 18.0, 21.5, 25.0, 27.5, 29.9)
-    omegas = (-0.6, -0.54, -0.36, -0.18, -0.06, 0.0, 0.06, 0.24, 0.48, 0.6)
-    total = 0
-    for i, params in enumerate((_tight2(BANDED), _tight2(ALFA))):
-        bad, n = _containment(params, speeds, omegas, 2500, seed=340 + i)
-        assert bad == 0, (i, bad)
-        total += n
-    assert total >= 1_000_000
 
 
 def test_shrunk_tight2_sets_are_escaped():
