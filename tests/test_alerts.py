@@ -217,7 +217,7 @@ def test_fleet_alert_levels_equal_single_monitors(table):
     rng = np.random.default_rng(1)
     obstacles = _fleet_obstacles(rng)
     config = FleetConfig()
-    data = _scenario()
+    data = _scenario(v=12)              # every special vehicle (0-7) and four plain ones; one single monitor each
     v = data["t"].shape[1]
     fleet = FleetMonitor(table, obstacles, config, vehicles=v)
     singles = [single_monitor(table, obstacles, config) for _ in range(v)]
