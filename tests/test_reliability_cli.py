@@ -52,16 +52,20 @@ def _replay(files, *extra, track="track.csv", **kw):
 @pytest.mark.parametrize("method", ["sampling", "reach"])
 @pytest.mark.parametrize("column,value", [("x", 1e308), ("y", -1e308), ("vx", 1e308), ("vy", 1e300),
                                           ("x", 1e9)])
-def test_non_physical_measurement_is_never_a_prediction(files, method, column, value):
+def test_non_physical_measurement_is_never_a_prediction(files, capsys, method, column, value):
+    """The CLI's ``replay`` (its ``main``, in this process: the subprocess start adds nothing to this check; the
+    robustness script runs such rows through a real subprocess) never predicts from the non-physical rows."""
     rows = [list(r) for r in _track_rows()]
     k = ("t", "x", "y", "vx", "vy").index(column)
     for i in (0, 10, 11, 25):
         rows[i][k] = value
     _write_csv(files / "bad.csv", rows)
     extra = ["--method", method] + (["--table", str(_small_table(files.parent))] if method == "reach" else [])
-    proc = _replay(files, "--jsonl", "-", *extra, track="bad.csv")
-    assert proc.returncode == 0, proc.stderr
-    ticks = [json.loads(line) for line in proc.stdout.splitlines()]
+    code = main(["replay", str(files / "bad.csv"), "--obstacles", str(files / "obs.toml"), "--samples", "5",
+                 "--jsonl", "-", *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    ticks = [json.loads(line) for line in out.splitlines()]
     for i in (0, 10, 11, 25):
         assert ticks[i]["status"] in ("SKIPPED", "UNKNOWN"), ticks[i]
         assert ticks[i]["probability"] is None and ticks[i]["alarm"] is None
