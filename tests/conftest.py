@@ -1,4 +1,7 @@
-"""Shared test helpers: synthetic constant-turn tracks with known noise."""
+"""Shared test helpers: synthetic constant-turn tracks with known noise; the command line in process."""
+
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -43,3 +46,34 @@ def small_fixed_wing_table():
                               ("speed_band", 1.5), ("speed_band_first_step", 0.4), ("speed_band_rate", 0.8),
                               ("velocity_disturbance", 0.05)))
     return precompute(spec, workers=1)
+
+
+@dataclass(frozen=True)
+class CliRun:
+    """What a ``premonitor`` run gave: exit status and the text it wrote (as ``subprocess.run`` reports them)."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def cli(capsys):
+    """``cli(*argv)``: the command line's ``main`` in this process, as a user's run of ``premonitor ...`` would go
+    (argparse's exit becomes the status).  For checks of what the command answers; checks of the process itself
+    (signals, closed or full outputs, pipes, memory) start a real subprocess."""
+    import premonitor.cli.main as command_line
+
+    def run(*argv) -> CliRun:
+        capsys.readouterr()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")          # what the interpreter would print on stderr (once a place)
+            try:
+                code = command_line.main([str(a) for a in argv])
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+        out, err = capsys.readouterr()
+        err += "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno) for w in caught
+                       if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning)))
+        return CliRun(code, out, err)
+    return run

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -138,12 +136,8 @@ def _stonesoup_csv(path: Path, lat0=REF[0], lon0=REF[1], n=40, speed=15.0):
     path.write_text("\n".join(lines) + "\n")
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "premonitor.cli.main", *args], capture_output=True, text=True,
-                          timeout=300)
-
-
-def test_converted_track_and_lonlat_obstacles_meet(tmp_path):
+def test_converted_track_and_lonlat_obstacles_meet(cli, tmp_path):
+    _cli = cli                          # the command line's main, in process (conftest.cli)
     log = tmp_path / "uav.csv"
     _stonesoup_csv(log)
     track_path = tmp_path / "track.csv"

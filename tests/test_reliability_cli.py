@@ -110,13 +110,13 @@ def test_closed_stdout_is_an_error_not_a_silent_success(files):
 # --------------------------------------------------------------- item 5: a field over 128 KB
 
 @pytest.mark.parametrize("suffix", [".csv", ".jsonl"])
-def test_huge_field_is_a_one_line_error(files, suffix):
+def test_huge_field_is_a_one_line_error(cli, files, suffix):
     if suffix == ".csv":
         (files / "big.csv").write_text("t,x,y,vx,vy\n0,0,0,1,0\n0.4," + "1" * 200_000 + ",0,1,0\n")
     else:
         (files / "big.jsonl").write_text('{"t":0,"x":0,"y":0,"vx":1,"vy":0}\n{"t":0.4,"x":"' + "1" * 200_000
                                          + 'x","y":0,"vx":1,"vy":0}\n')
-    proc = _replay(files, track="big" + suffix)
+    proc = cli("replay", files / ("big" + suffix), "--obstacles", files / "obs.toml", "--samples", "5")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert f"big{suffix}:3" in proc.stderr or f"big{suffix}:2" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and len(proc.stderr) < 500

@@ -6,8 +6,6 @@ convexity wrongly.
 """
 
 import json
-import subprocess
-import sys
 from fractions import Fraction
 
 import numpy as np
@@ -169,10 +167,8 @@ def _dart_files(tmp_path, offset, obstacles_text):
     (tmp_path / "obs.toml").write_text(obstacles_text)
 
 
-def _replay(tmp_path, *extra):
-    return subprocess.run([sys.executable, "-m", "premonitor.cli.main", "replay", str(tmp_path / "track.csv"),
-                           "--obstacles", str(tmp_path / "obs.toml"), "--jsonl", "-", *extra],
-                          capture_output=True, text=True, timeout=300)
+def _replay(cli, tmp_path, *extra):
+    return cli("replay", tmp_path / "track.csv", "--obstacles", tmp_path / "obs.toml", "--jsonl", "-", *extra)
 
 
 def _toml(polygons):
@@ -182,16 +178,16 @@ def _toml(polygons):
 
 @pytest.mark.parametrize("offset", OFFSETS)
 @pytest.mark.parametrize("method", ["reach", "sampling"])
-def test_dart_end_to_end(tmp_path, slow_table, offset, method):
+def test_dart_end_to_end(cli, tmp_path, slow_table, offset, method):
     """The dart is refused with a clear error; split in two convex parts it is seen by both predictors."""
     extra = ["--method", method] + (["--table", str(slow_table)] if method == "reach" else ["--samples", "20"])
     _dart_files(tmp_path, offset, _toml([("dart", DART + offset)]))
-    proc = _replay(tmp_path, *extra)
+    proc = _replay(cli, tmp_path, *extra)
     assert proc.returncode == 2 and "not convex" in proc.stderr and "Traceback" not in proc.stderr
     assert proc.stdout == ""
     parts = [("lower", DART[[0, 1, 3]] + offset), ("upper", DART[[3, 1, 2]] + offset)]
     _dart_files(tmp_path, offset, _toml(parts))
-    proc = _replay(tmp_path, *extra)
+    proc = _replay(cli, tmp_path, *extra)
     assert proc.returncode == 0, proc.stderr
     ticks = [json.loads(line) for line in proc.stdout.splitlines()]
     hit = [t for t in ticks if t["probability"] is not None and max(t["probability"][0]) > 0.5]
