@@ -11,9 +11,8 @@ from premonitor.cli.main import SUBCOMMANDS, main
 from premonitor.io.track import write_track
 
 
-def _run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "premonitor.cli.main", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+# the command line's main in process (conftest.cli): what a command answers; the robustness script and
+# tests/test_reliability_cli.py start real processes for the process itself (signals, pipes, closed outputs)
 
 
 @pytest.fixture
@@ -28,9 +27,9 @@ def files(tmp_path):
     return tmp_path
 
 
-def test_replay_writes_one_json_object_per_tick(files):
+def test_replay_writes_one_json_object_per_tick(cli, files):
     out = files / "ticks.jsonl"
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", str(out),
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", str(out),
                 "--samples", "20")
     assert proc.returncode == 0, proc.stderr
     ticks = [json.loads(line) for line in out.read_text().splitlines()]
@@ -43,8 +42,8 @@ def test_replay_writes_one_json_object_per_tick(files):
     assert summary["ticks"] == 30
 
 
-def test_replay_to_stdout_keeps_summary_on_stderr(files):
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", "-",
+def test_replay_to_stdout_keeps_summary_on_stderr(cli, files):
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", "-",
                 "--samples", "5", "--horizons", "2")
     assert proc.returncode == 0
     lines = proc.stdout.splitlines()
@@ -58,10 +57,10 @@ def test_replay_to_stdout_keeps_summary_on_stderr(files):
     ("t,x,y,vx,vy\n0,0,0,1\n", ":2: expected 5 fields"),
     ("", "empty file"),
 ])
-def test_bad_track_is_one_line_error_exit_2(files, content, words):
+def test_bad_track_is_one_line_error_exit_2(cli, files, content, words):
     bad = files / "bad.csv"
     bad.write_text(content)
-    proc = _run("replay", str(bad), "--obstacles", str(files / "obs.toml"))
+    proc = cli("replay", str(bad), "--obstacles", str(files / "obs.toml"))
     assert proc.returncode == 2
     assert words in proc.stderr and str(bad) in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
@@ -73,35 +72,35 @@ def test_bad_track_is_one_line_error_exit_2(files, content, words):
     ("[[obstacle]\n", "invalid TOML"),
     ('[[obstacle]]\ntype = "box"\nxmin = nan\nxmax = 1\nymin = 0\nymax = 1\n', "finite"),
 ])
-def test_bad_obstacles_are_one_line_errors(files, content, words):
+def test_bad_obstacles_are_one_line_errors(cli, files, content, words):
     bad = files / "bad.toml"
     bad.write_text(content)
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(bad))
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(bad))
     assert proc.returncode == 2 and words in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_geojson_obstacles(files):
+def test_geojson_obstacles(cli, files):
     (files / "obs.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {"name": "g"},
          "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [5, 0], [5, 5], [0, 5], [0, 0]]]}}]}))
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.geojson"), "--samples", "5",
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.geojson"), "--samples", "5",
                 "--obstacle-crs", "local", "--jsonl", "-")
     assert proc.returncode == 0 and json.loads(proc.stdout.splitlines()[0])["obstacles"] == ["g"]
 
 
-def test_bad_horizons_and_missing_table(files):
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--horizons", "2,x")
+def test_bad_horizons_and_missing_table(cli, files):
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--horizons", "2,x")
     assert proc.returncode == 2 and "--horizons" in proc.stderr
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--horizons", "2.1")
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--horizons", "2.1")
     assert proc.returncode == 2 and "whole number" in proc.stderr
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--method", "reach")
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--method", "reach")
     assert proc.returncode == 2 and "--table" in proc.stderr
-    proc = _run("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--method", "reach",
+    proc = cli("replay", str(files / "track.csv"), "--obstacles", str(files / "obs.toml"), "--method", "reach",
                 "--table", str(files / "nope.npz"))
     assert proc.returncode == 2 and "not found" in proc.stderr
 
 
-def test_nan_rows_are_skipped_not_safe(files):
+def test_nan_rows_are_skipped_not_safe(cli, files):
     text = (files / "track.csv").read_text().splitlines()
     header, rows = text[0], text[1:]
     fields = rows[10].split(",")
@@ -109,7 +108,7 @@ def test_nan_rows_are_skipped_not_safe(files):
     rows[10] = ",".join(fields)
     rows.insert(12, rows[11])  # a repeated timestamp
     (files / "holes.csv").write_text("\n".join([header] + rows) + "\n")
-    proc = _run("replay", str(files / "holes.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", "-",
+    proc = cli("replay", str(files / "holes.csv"), "--obstacles", str(files / "obs.toml"), "--jsonl", "-",
                 "--samples", "5")
     ticks = [json.loads(l) for l in proc.stdout.splitlines()]
     assert ticks[10]["status"] == "SKIPPED" and ticks[10]["probability"] is None and ticks[10]["alarm"] is None
@@ -125,8 +124,8 @@ def test_every_command_has_help(command, capsys):
     assert "usage: premonitor" in capsys.readouterr().out
 
 
-def test_example_dubins_prints_posterior_and_probability(tmp_path):
-    proc = _run("example", "dubins", "--figure", str(tmp_path / "fig.png"))
+def test_example_dubins_prints_posterior_and_probability(cli, tmp_path):
+    proc = cli("example", "dubins", "--figure", str(tmp_path / "fig.png"))
     assert proc.returncode == 0, proc.stderr
     assert "posterior support" in proc.stdout and "sampling probability" in proc.stdout
     prob = float(proc.stdout.split("sampling probability ")[1].split()[0])
