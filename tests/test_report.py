@@ -127,7 +127,7 @@ def _shots_dir(tmp_path: Path) -> Path:
     return path
 
 
-def test_report_cli_page_in_headless_chromium(tmp_path, reach_table):
+def test_report_cli_page_in_headless_chromium(cli, tmp_path, reach_table):
     chromium_or_skip()
     n = 60
     t = np.arange(n) * 0.4
@@ -144,7 +144,7 @@ def test_report_cli_page_in_headless_chromium(tmp_path, reach_table):
     obstacle_path = tmp_path / "site.toml"
     write_obstacles_toml(obstacles, obstacle_path)
     out = tmp_path / "report.html"
-    proc = _cli("report", str(track_path), "--obstacles", str(obstacle_path), "--table", str(reach_table),
+    proc = cli("report", str(track_path), "--obstacles", str(obstacle_path), "--table", str(reach_table),
                 "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = _page_data(out)
@@ -168,8 +168,8 @@ def test_demo_report_page_in_headless_chromium(tmp_path):
     _check_page_in_chromium(page, _shots_dir(tmp_path), tmp_path / "profile")
 
 
-def test_report_cli_errors(tmp_path):
-    proc = _cli("report", str(DEMO), "--obstacles", str(tmp_path / "missing.toml"), "--method", "sampling",
+def test_report_cli_errors(cli, tmp_path):
+    proc = cli("report", str(DEMO), "--obstacles", str(tmp_path / "missing.toml"), "--method", "sampling",
                 "--out", str(tmp_path / "r.html"))
     assert proc.returncode == 2 and "missing.toml" in proc.stderr and "Traceback" not in proc.stderr
 
