@@ -47,6 +47,12 @@ def _replay(files, *extra, track="track.csv", **kw):
                            "--samples", "5", *extra], capture_output=True, text=True, env=ENV, timeout=300, **kw)
 
 
+def _replay_here(cli, files, *extra, track="track.csv"):
+    """:func:`_replay` through the command line's main in this process (conftest.cli): for what the command
+    answers; the process itself (signals, pipes, closed stdout, memory) takes :func:`_replay`."""
+    return cli("replay", files / track, "--obstacles", files / "obs.toml", "--samples", "5", *extra)
+
+
 # ------------------------------------------------------------------ item 3: garbage measurements
 
 @pytest.mark.parametrize("method", ["sampling", "reach"])
@@ -161,13 +167,13 @@ def test_replay_writes_records_before_the_end_of_the_track(files):
     assert out.read_text().count("\n") == CHUNK_ROWS + 10
 
 
-def test_bad_last_row_keeps_the_records_before_it(files):
+def test_bad_last_row_keeps_the_records_before_it(cli, files):
     rows = _track_rows(30)
     _write_csv(files / "cut.csv", rows)
     with open(files / "cut.csv", "a") as f:
         f.write("12.0,1.0,2.0\n")
     out = files / "ticks.jsonl"
-    proc = _replay(files, "--jsonl", str(out), track="cut.csv")
+    proc = _replay_here(cli, files, "--jsonl", str(out), track="cut.csv")
     assert proc.returncode == 2 and "cut.csv:32: expected 5 fields, found 3" in proc.stderr
     assert [json.loads(line)["index"] for line in out.read_text().splitlines()] == list(range(30))
     summary = json.loads(proc.stdout)                  # the rows before the bad one are summarised too
@@ -189,10 +195,10 @@ def test_chunked_reader_equals_whole_reader(tmp_path):
 
 # ------------------------------------------------------------------ item 7: errors name the file/port
 
-def test_full_disk_names_the_file(files):
+def test_full_disk_names_the_file(cli, files):
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
-    proc = _replay(files, "--jsonl", "/dev/full")
+    proc = _replay_here(cli, files, "--jsonl", "/dev/full")
     assert proc.returncode == 2 and "/dev/full" in proc.stderr and "No space left" in proc.stderr
     assert "Traceback" not in proc.stderr
 
