@@ -37,6 +37,23 @@ def ct_track():
 
 
 @pytest.fixture(scope="session")
+def small_ct_table():
+    """The ``small-ct`` preset's table (5-25 m/s in 0.5 m/s cells, 11 turn rates), built once per session; read only.
+    (Several worker counts give it bit for bit: tests/test_table.py checks that on its own builds.)"""
+    from premonitor.table import preset
+    return precompute(preset("small-ct"), workers=1)
+
+
+@pytest.fixture(scope="session")
+def small_ct_table_path(small_ct_table, tmp_path_factory):
+    """:func:`small_ct_table` saved once per session (``.npz``); read only."""
+    from premonitor.table import save_table
+    path = tmp_path_factory.mktemp("small-ct") / "small-ct.npz"
+    save_table(small_ct_table, path)
+    return path
+
+
+@pytest.fixture(scope="session")
 def small_fixed_wing_table():
     """A small noise-aware (noise_k = 3) fixed-wing table, speeds 12-18 m/s: two pieces weighted by q (the
     manoeuvre piece holds the steady one). Shared by the fixed-wing, fleet and fused-tick tests; read only."""

@@ -14,14 +14,11 @@ from premonitor.evaluation.protocol import (CURVED, STRAIGHT, ProtocolConfig, dr
 from premonitor.evaluation.report import TABLE1_COLUMNS
 from premonitor.io.errors import InputError
 from premonitor.io.track import Track, write_track
-from premonitor.table import precompute, preset, save_table
 
 
 @pytest.fixture(scope="module")
-def small_table(tmp_path_factory):
-    path = tmp_path_factory.mktemp("eval-table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)
-    return path
+def small_table(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest), speeds 5-25 m/s
 
 
 def path_track(heading_rate, speed=15.0, duration=60.0, dt=0.2, heading0=0.0, name="synthetic"):

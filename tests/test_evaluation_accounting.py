@@ -7,14 +7,11 @@ import pytest
 
 from premonitor.cli.main import main
 from premonitor.io.track import Track, write_track
-from premonitor.table import precompute, preset, save_table
 
 
 @pytest.fixture(scope="module")
-def small_table(tmp_path_factory):
-    path = tmp_path_factory.mktemp("acct-table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)      # speeds 5-25 m/s
-    return path
+def small_table(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest), speeds 5-25 m/s
 
 
 def straight(speed, n=12):

@@ -16,16 +16,13 @@ from premonitor.evaluation.stream import UnselectedConfig
 from premonitor.io.errors import InputError
 from premonitor.io.track import write_track
 from premonitor.prediction.baselines import ConstantVelocityPredictor
-from premonitor.table import precompute, preset, save_table
 
 from test_evaluation import path_track
 
 
 @pytest.fixture(scope="module")
-def small_table(tmp_path_factory):
-    path = tmp_path_factory.mktemp("unsel-table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)
-    return path
+def small_table(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest), speeds 5-25 m/s
 
 
 class Backwards(ConstantVelocityPredictor):

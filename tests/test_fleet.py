@@ -9,14 +9,12 @@ from premonitor.fleet.scaleout import worker_of
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.models import CoordinatedTurn
 from premonitor.monitor import Status
-from premonitor.table import load_table, precompute, preset, save_table
+from premonitor.table import load_table
 
 
 @pytest.fixture(scope="module")
-def table_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("fleet-table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)
-    return path
+def table_path(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest)
 
 
 @pytest.fixture(scope="module")

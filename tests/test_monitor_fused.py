@@ -11,12 +11,12 @@ from premonitor.models import CoordinatedTurn
 from premonitor.monitor import Monitor, MonitorConfig, Status
 from premonitor.monitor.alerts import AlertConfig
 from premonitor.monitor.base import TickResult
-from premonitor.table import TablePredictor, precompute, preset
+from premonitor.table import TablePredictor
 
 
 @pytest.fixture(scope="module")
-def table():
-    return precompute(preset("small-ct"), workers=1)                 # speeds 5-25 m/s
+def table(small_ct_table):
+    return small_ct_table                                            # speeds 5-25 m/s (conftest, one a session)
 
 
 def _pair(table, obstacles, alerts=AlertConfig(), **predictor_options):

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from premonitor.table import load_table, precompute, preset, save_table
+from premonitor.table import load_table, preset
 
 DOC = Path(__file__).parents[1] / "docs" / "reachability.md"
 
@@ -17,9 +17,8 @@ def _bytes_per_cell(table) -> tuple[int, int]:
     return per // (s * k * n), table.vertices.shape
 
 
-def test_table_size_and_dtype_in_the_docs_are_the_real_ones(tmp_path):
-    path = tmp_path / "small.npz"
-    save_table(precompute(preset("small-ct"), workers=1), path)
+def test_table_size_and_dtype_in_the_docs_are_the_real_ones(small_ct_table_path):
+    path = small_ct_table_path                 # small-ct, saved once a session (conftest)
     table = load_table(path)
     assert table.vertices.dtype == np.float64
     per_cell, shape = _bytes_per_cell(table)

@@ -21,10 +21,8 @@ TINY = TableSpec(speed_min=10.0, speed_max=15.0, speed_cell=0.5, steps=5, inputs
 
 
 @pytest.fixture(scope="module")
-def small_table(tmp_path_factory):
-    path = tmp_path_factory.mktemp("table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)
-    return path
+def small_table(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest), speeds 5-25 m/s
 
 
 def test_lookup_matches_direct_reach_computation(small_table):
