@@ -251,6 +251,7 @@ def test_noise_aware_mode_weighted_fleet_equals_single_monitors(small_fixed_wing
     scale = np.clip(speed, 1e-9, None)
     target = np.linspace(12.5, 17.5, 10)
     target[9] = 19.5                                  # beyond the table: online fallback or UNKNOWN
+    target[3] = 15.0                                  # its 3 x 1.0 m/s interval inside the 12-18 m/s table (below)
     with np.errstate(invalid="ignore"):               # the scenario's NaN and infinite rows stay so
         for k in ("vx", "vy"):
             data[k] = data[k] / scale * target[None, :]
