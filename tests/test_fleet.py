@@ -9,14 +9,12 @@ from premonitor.fleet.scaleout import worker_of
 from premonitor.geometry.obstacles import ObstacleSet, square
 from premonitor.models import CoordinatedTurn
 from premonitor.monitor import Status
-from premonitor.table import load_table, precompute, preset, save_table
+from premonitor.table import load_table
 
 
 @pytest.fixture(scope="module")
-def table_path(tmp_path_factory):
-    path = tmp_path_factory.mktemp("fleet-table") / "small-ct.npz"
-    save_table(precompute(preset("small-ct"), workers=2), path)
-    return path
+def table_path(small_ct_table_path):
+    return small_ct_table_path                 # the session's small-ct table (conftest)
 
 
 @pytest.fixture(scope="module")
@@ -253,6 +251,7 @@ def test_noise_aware_mode_weighted_fleet_equals_single_monitors(small_fixed_wing
     scale = np.clip(speed, 1e-9, None)
     target = np.linspace(12.5, 17.5, 10)
     target[9] = 19.5                                  # beyond the table: online fallback or UNKNOWN
+    target[3] = 15.0                                  # its 3 x 1.0 m/s interval inside the 12-18 m/s table (below)
     with np.errstate(invalid="ignore"):               # the scenario's NaN and infinite rows stay so
         for k in ("vx", "vy"):
             data[k] = data[k] / scale * target[None, :]

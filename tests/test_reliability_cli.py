@@ -47,21 +47,31 @@ def _replay(files, *extra, track="track.csv", **kw):
                            "--samples", "5", *extra], capture_output=True, text=True, env=ENV, timeout=300, **kw)
 
 
+def _replay_here(cli, files, *extra, track="track.csv"):
+    """:func:`_replay` through the command line's main in this process (conftest.cli): for what the command
+    answers; the process itself (signals, pipes, closed stdout, memory) takes :func:`_replay`."""
+    return cli("replay", files / track, "--obstacles", files / "obs.toml", "--samples", "5", *extra)
+
+
 # ------------------------------------------------------------------ item 3: garbage measurements
 
 @pytest.mark.parametrize("method", ["sampling", "reach"])
 @pytest.mark.parametrize("column,value", [("x", 1e308), ("y", -1e308), ("vx", 1e308), ("vy", 1e300),
                                           ("x", 1e9)])
-def test_non_physical_measurement_is_never_a_prediction(files, method, column, value):
+def test_non_physical_measurement_is_never_a_prediction(files, capsys, method, column, value):
+    """The CLI's ``replay`` (its ``main``, in this process: the subprocess start adds nothing to this check; the
+    robustness script runs such rows through a real subprocess) never predicts from the non-physical rows."""
     rows = [list(r) for r in _track_rows()]
     k = ("t", "x", "y", "vx", "vy").index(column)
     for i in (0, 10, 11, 25):
         rows[i][k] = value
     _write_csv(files / "bad.csv", rows)
     extra = ["--method", method] + (["--table", str(_small_table(files.parent))] if method == "reach" else [])
-    proc = _replay(files, "--jsonl", "-", *extra, track="bad.csv")
-    assert proc.returncode == 0, proc.stderr
-    ticks = [json.loads(line) for line in proc.stdout.splitlines()]
+    code = main(["replay", str(files / "bad.csv"), "--obstacles", str(files / "obs.toml"), "--samples", "5",
+                 "--jsonl", "-", *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    ticks = [json.loads(line) for line in out.splitlines()]
     for i in (0, 10, 11, 25):
         assert ticks[i]["status"] in ("SKIPPED", "UNKNOWN"), ticks[i]
         assert ticks[i]["probability"] is None and ticks[i]["alarm"] is None
@@ -106,13 +116,13 @@ def test_closed_stdout_is_an_error_not_a_silent_success(files):
 # --------------------------------------------------------------- item 5: a field over 128 KB
 
 @pytest.mark.parametrize("suffix", [".csv", ".jsonl"])
-def test_huge_field_is_a_one_line_error(files, suffix):
+def test_huge_field_is_a_one_line_error(cli, files, suffix):
     if suffix == ".csv":
         (files / "big.csv").write_text("t,x,y,vx,vy\n0,0,0,1,0\n0.4," + "1" * 200_000 + ",0,1,0\n")
     else:
         (files / "big.jsonl").write_text('{"t":0,"x":0,"y":0,"vx":1,"vy":0}\n{"t":0.4,"x":"' + "1" * 200_000
                                          + 'x","y":0,"vx":1,"vy":0}\n')
-    proc = _replay(files, track="big" + suffix)
+    proc = cli("replay", files / ("big" + suffix), "--obstacles", files / "obs.toml", "--samples", "5")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert f"big{suffix}:3" in proc.stderr or f"big{suffix}:2" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and len(proc.stderr) < 500
@@ -157,13 +167,13 @@ def test_replay_writes_records_before_the_end_of_the_track(files):
     assert out.read_text().count("\n") == CHUNK_ROWS + 10
 
 
-def test_bad_last_row_keeps_the_records_before_it(files):
+def test_bad_last_row_keeps_the_records_before_it(cli, files):
     rows = _track_rows(30)
     _write_csv(files / "cut.csv", rows)
     with open(files / "cut.csv", "a") as f:
         f.write("12.0,1.0,2.0\n")
     out = files / "ticks.jsonl"
-    proc = _replay(files, "--jsonl", str(out), track="cut.csv")
+    proc = _replay_here(cli, files, "--jsonl", str(out), track="cut.csv")
     assert proc.returncode == 2 and "cut.csv:32: expected 5 fields, found 3" in proc.stderr
     assert [json.loads(line)["index"] for line in out.read_text().splitlines()] == list(range(30))
     summary = json.loads(proc.stdout)                  # the rows before the bad one are summarised too
@@ -185,10 +195,10 @@ def test_chunked_reader_equals_whole_reader(tmp_path):
 
 # ------------------------------------------------------------------ item 7: errors name the file/port
 
-def test_full_disk_names_the_file(files):
+def test_full_disk_names_the_file(cli, files):
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
-    proc = _replay(files, "--jsonl", "/dev/full")
+    proc = _replay_here(cli, files, "--jsonl", "/dev/full")
     assert proc.returncode == 2 and "/dev/full" in proc.stderr and "No space left" in proc.stderr
     assert "Traceback" not in proc.stderr
 
