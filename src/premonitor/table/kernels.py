@@ -141,7 +141,7 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     return out[0]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, n, ob, on, oo, o, out):
     """The exact test (:func:`pair_meets`) of the sets ``(cells[j], rows[j])``, ``j < n``, and obstacle ``o``.
 
@@ -150,7 +150,11 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, 
     polygon's vertices after its ``max(n_e, 1)`` first are repeats of earlier
     ones (compacted arrays), so the vertex minima stop there: the same values.
     One call for many pairs, with the test written inline: a call per pair
-    costs more than most pairs' test.  ``groups[j]`` (ascending runs): once a
+    costs more than most pairs' test.  Inlined where it is called (``inline="always"``:
+    the same operations on the same values, so the same answers): a compiled call
+    with these fifteen array arguments cost :func:`lookup_bounds` about a fifth of
+    its time on a dense fleet (``benchmarks/bench_kernel_grid.py --baseline``).
+    ``groups[j]`` (ascending runs): once a
     pair of a group meets, the group's later pairs are not tested (``out`` False:
     only "any pair of the group meets" is asked).
     """
