@@ -991,7 +991,11 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                   at_steps, n_within, at, within, counters)
 
 
-@njit(cache=True, nogil=True)
+# error_model="numpy": no zero-divisor branch at each division.  The divisors here are never zero (an
+# obstacle's vertex count n_w >= 1 wherever a vertex mean is formed: an obstacle without vertices is never near;
+# pieces per cell >= 1; an edge normal's 1-norm, the edges being those before the first zero normal), so the
+# results are those of the default model bit for bit, sooner (benchmarks/bench_kernel_grid.py --baseline).
+@njit(cache=True, nogil=True, error_model="numpy")
 def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                   directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, rows, c0, c1,
                   x0, y0, cs, sn, grow, sine, piece_weights, at_steps, n_within, at, within, counters):
