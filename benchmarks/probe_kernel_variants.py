@@ -18,6 +18,8 @@ question alone and with the within-horizon question at every step:
   certificate on the same computed values);
 * ``branch-free exact test``: the exact test with every certificate and witness evaluated, without early exits
   (bit masks of the witnesses; the same answers);
+* ``vertex scan from start``: in the exact test's obstacle-vertex witness, each vertex's edge scan started at
+  the edge its vertex mean lies farthest beyond (a conjunction: the same answers);
 * ``exact test says meets``: the exact test replaced by "meets" (timing only: wrong bounds).
 
 For each: the best time, the median of the per-pair ratios (``as is`` / variant: above 1, the variant is faster)
@@ -129,6 +131,10 @@ VARIANTS = {
     "vertex witness first": [(MEAN, VERTEX_FIRST),
                              (WITNESS_LOOP, WITNESS_LOOP.replace("answer >= 0", "answer >= 0 or tried"))],
     "branch-free exact test": [(UNDECIDED, BRANCH_FREE + UNDECIDED)],
+    "vertex scan from start": [(OUTSIDE, OUTSIDE.replace(
+        "                    for i in range(n_e):\n",
+        "                    for step_i in range(n_e):\n                        i = start + step_i\n"
+        "                        if i >= n_e:\n                            i -= n_e\n"))],
     "exact test says meets": [(MR_CALL, "                        result[:m] = True")],
 }
 # per step (counters[7 + i * 15 + step]): grid lookups, grid points asked, left to the tests per set, exact tests
