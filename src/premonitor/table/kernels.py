@@ -141,7 +141,7 @@ def pair_meets(verts, normals, offsets, bbox, r, ob, on, oo, o, tol):
     return out[0]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, n, ob, on, oo, o, out):
     """The exact test (:func:`pair_meets`) of the sets ``(cells[j], rows[j])``, ``j < n``, and obstacle ``o``.
 
@@ -150,7 +150,11 @@ def meets_rows(verts, normals, offsets, bbox, edges, cells, rows, tols, groups, 
     polygon's vertices after its ``max(n_e, 1)`` first are repeats of earlier
     ones (compacted arrays), so the vertex minima stop there: the same values.
     One call for many pairs, with the test written inline: a call per pair
-    costs more than most pairs' test.  ``groups[j]`` (ascending runs): once a
+    costs more than most pairs' test.  Inlined where it is called (``inline="always"``:
+    the same operations on the same values, so the same answers): a compiled call
+    with these fifteen array arguments cost :func:`lookup_bounds` about a fifth of
+    its time on a dense fleet (``benchmarks/bench_kernel_grid.py --baseline``).
+    ``groups[j]`` (ascending runs): once a
     pair of a group meets, the group's later pairs are not tested (``out`` False:
     only "any pair of the group meets" is asked).
     """
@@ -987,7 +991,11 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
                   at_steps, n_within, at, within, counters)
 
 
-@njit(cache=True, nogil=True)
+# error_model="numpy": no zero-divisor branch at each division.  The divisors here are never zero (an
+# obstacle's vertex count n_w >= 1 wherever a vertex mean is formed: an obstacle without vertices is never near;
+# pieces per cell >= 1; an edge normal's 1-norm, the edges being those before the first zero normal), so the
+# results are those of the default model bit for bit, sooner (benchmarks/bench_kernel_grid.py --baseline).
+@njit(cache=True, nogil=True, error_model="numpy")
 def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                   directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, rows, c0, c1,
                   x0, y0, cs, sn, grow, sine, piece_weights, at_steps, n_within, at, within, counters):
