@@ -212,3 +212,79 @@ def test_fused_monitor_tick_with_wide_intervals_equals_the_batch_of_one(tables):
         _assert_same(fused.update(*args), reference.update(*args))
     assert fused.predictor._windows
     np.testing.assert_array_equal(fused.predictor.counters, reference.predictor.counters)
+
+
+# ---------------------------------------------------------------- nested pieces decided by bisection
+def _kernel_args(predictor, pieces):
+    """``lookup_bounds``' table arguments of ``predictor``'s pieces ``pieces`` (a piece may repeat: coinciding
+    sets), with and without lookup grids."""
+    from premonitor.table.kernels import edge_counts, step_unions
+    from premonitor.table.predictor import _lookup_grids, _quick_answers
+    n, k, p = predictor._shape
+    chosen = []
+    for a in predictor.set_arrays:
+        b = a.reshape(a.shape[0], n, k, p, *a.shape[2:])[:, :, :, list(pieces)]
+        chosen.append(np.ascontiguousarray(b.reshape(a.shape[0], n * k * len(pieces), *a.shape[2:])))
+    chosen = tuple(chosen)
+    shape = (n, k, len(pieces))
+    edges = edge_counts(chosen[1].reshape(-1, chosen[1].shape[2], 2)).reshape(chosen[1].shape[0], -1)
+    common = (*chosen, edges, *step_unions(chosen[3], chosen[4], chosen[5], n, k * len(pieces), len(pieces)),
+              *_quick_answers(chosen, edges, shape))
+    return common, _lookup_grids(chosen, edges, shape)
+
+
+@pytest.mark.parametrize("name, pieces", [("graded", (0, 1, 2)), ("two-piece", (0, 1)), ("graded", (0, 0, 1, 2)),
+                                          ("graded", (0, 1, 1, 2, 2)), ("graded", (2, 2, 2, 2)),
+                                          ("two-piece", (0, 0, 0, 1))])
+def test_nested_bisection_equals_every_piece_tested(tables, name, pieces):
+    """The kernel decides nested pieces by bisection (``nested_order``: a piece that meets implies the outer ones
+    meet, one apart that the inner ones are apart); every piece tested on its own (``nested=False``) must give the
+    same answer for every (grid point, piece, step, obstacle), with and without lookup grids.  Weights 2^-i make
+    each sum exact in any order, so equal sums are equal answers; repeated pieces are sets that coincide."""
+    from premonitor.table.kernels import batch_bounds, lookup_bounds, nested_order
+    predictor = TablePredictor(tables[name])
+    common, grids = _kernel_args(predictor, pieces)
+    n, k, _ = predictor._shape
+    g = len(pieces)
+    assert sorted(nested_order(g).tolist()) == list(range(g)) and nested_order(g)[0] == g - 1
+    weights = np.ldexp(1.0, -1 - np.arange(k * g)).reshape(1, k, g)          # bit k g + piece: exact sums
+    rng = np.random.default_rng(17)
+    asked = met = 0
+    for trial in range(150):
+        speed, heading = rng.uniform(12.2, 14.8), rng.uniform(-np.pi, np.pi)
+        cell = tables[name].speed_cell(speed)
+        c1 = min(cell + int(rng.integers(0, 3)), len(tables[name].speed_edges) - 2)
+        spread = [8.0, 30.0, 80.0][trial % 3]
+        world = _obstacles(rng, np.zeros(2), n=int(rng.integers(1, 9))).vertices * rng.uniform(0.2, 1.0)
+        world = world + rng.uniform(-spread, spread, 2)
+        at_steps = np.unique(rng.integers(1, n + 1, size=int(rng.integers(1, 4))))
+        n_within = int(rng.choice([0, n, int(rng.integers(1, n + 1))]))
+        grow = float(rng.choice([0.0, rng.uniform(0, 3)]))
+        sine = float(rng.choice([0.0, rng.uniform(0, 0.05)]))
+        state = (np.zeros(1, dtype=np.int64), np.array([cell]), np.array([c1]), np.zeros(1), np.zeros(1),
+                 np.array([np.cos(heading)]), np.array([np.sin(heading)]), np.array([grow]), np.array([sine]))
+        answers = []
+        for nested in (True, False):
+            for grid in (True, False):
+                at = np.full((1, at_steps.size, world.shape[0]), np.nan)
+                within = np.full((1, n_within, world.shape[0]), np.nan)
+                counters = np.zeros(7, dtype=np.int64)
+                if grid:
+                    lookup_bounds(*common, *grids, k, g, True, nested, world, *state, weights, at_steps, n_within,
+                                  at, within, counters)
+                else:
+                    batch_bounds(*common, k, g, True, nested, world, *state, weights, at_steps, n_within, at,
+                                 within, counters)
+                answers.append((at, within))
+        for at, within in answers[1:]:
+            np.testing.assert_array_equal(at, answers[0][0])
+            np.testing.assert_array_equal(within, answers[0][1])
+        asked += answers[0][0].size
+        met += int(np.count_nonzero(answers[0][0]))
+        if len(set(pieces)) == len(pieces):         # nested, distinct: some grid point meets an outer piece only
+            bits = (answers[0][0] * 2.0 ** (k * g)).astype(np.int64)
+            for kk in range(k):
+                outer = (bits >> (k * g - 1 - (kk * g + g - 1))) & 1
+                inner = (bits >> (k * g - 1 - kk * g)) & 1
+                assert np.all(inner <= outer)                                # nested: inner meets => outer meets
+    assert 0 < met < asked                                                   # both answers were given

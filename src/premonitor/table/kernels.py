@@ -968,6 +968,108 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
                     touch |= cells[off + j * size + i, 1]
     return meets, touch
 
+@njit(cache=True, nogil=True)
+def nested_order(groups):
+    """The order in which :func:`lookup_bounds` tests nested piece groups: the outermost (``groups - 1``) first, then
+    the inner ones ``0..groups - 2`` by bisection (midpoints breadth first, the upper one of two): ``(3, 1, 0, 2)``
+    for four.  With :func:`_nested_wanted`'s rule each grid point's answers are then found by bisection."""
+    order = np.empty(groups, dtype=np.int64)
+    queue = np.empty((groups + 1, 2), dtype=np.int64)
+    order[0] = groups - 1
+    n = 1
+    head = 0
+    tail = 0
+    if groups > 1:
+        queue[0, 0], queue[0, 1] = 0, groups - 2
+        tail = 1
+    while head < tail:
+        a, b = queue[head, 0], queue[head, 1]
+        head += 1
+        mid = (a + b + 1) // 2
+        order[n] = mid
+        n += 1
+        if a <= mid - 1:
+            queue[tail, 0], queue[tail, 1] = a, mid - 1
+            tail += 1
+        if mid + 1 <= b:
+            queue[tail, 0], queue[tail, 1] = mid + 1, b
+            tail += 1
+    return order
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nested_wanted(g, groups, at_step, within_step, unmet, every_point, decided):
+    """Nested pieces, as masks of grid points (bit ``k``): those whose group ``g`` is tested at this step.
+
+    A grid point is asked about group ``g2`` at an at-step, or at a within step while ``g2`` has not met
+    (``unmet``); ``decided[g2]``: its group ``g2`` answer is known at this step (tested, or implied: a group that
+    meets implies every outer one meets, one apart that every inner one is apart, the pieces nesting).  Group ``g``
+    is tested where it is not decided and some asked, undecided group lies at or below it and some at or above:
+    then either answer decides at least one asked group, and every asked group is decided when its own turn
+    in :func:`nested_order` comes."""
+    below = np.uint64(0)
+    above = np.uint64(0)
+    for g2 in range(groups):
+        asked = every_point if at_step else (unmet[g2] if within_step else np.uint64(0))
+        open_ = asked & ~decided[g2]
+        if g2 <= g:
+            below |= open_
+        if g2 >= g:
+            above |= open_
+    return below & above & ~decided[g]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step):
+    """Nested pieces, masks: group ``g`` tested on ``wanted`` (its meets in ``hit_mask[g]``); what that implies.
+
+    Where it meets, every outer group meets (set in ``hit_mask``, ``unmet`` and ``first`` as a test's meeting
+    would be); where it is apart, every inner group is apart; all of them decided (``decided``)."""
+    met = wanted & hit_mask[g]
+    apart = wanted & ~met
+    decided[g] |= wanted
+    for g2 in range(g + 1, groups):
+        new = met & ~decided[g2]
+        decided[g2] |= met
+        hit_mask[g2] |= new
+        newly = new & unmet[g2]
+        unmet[g2] &= ~new
+        while newly != np.uint64(0):
+            first[_lowest_bit(newly), g2] = step
+            newly &= newly - np.uint64(1)
+    for g2 in range(g):
+        decided[g2] |= apart
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nested_needed(k, g, groups, at_step, within_step, first, decided_k):
+    """:func:`_nested_wanted` for grid point ``k`` alone (``first[k, g2] < 0``: not met; ``decided_k[k, g2]``)."""
+    below = False
+    above = False
+    for g2 in range(groups):
+        if decided_k[k, g2] or not (at_step or (within_step and first[k, g2] < 0)):
+            continue
+        below = below or g2 <= g
+        above = above or g2 >= g
+    return below and above and not decided_k[k, g]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nested_record_one(k, g, groups, hit, first, decided_k, step):
+    """:func:`_nested_record` for grid point ``k`` alone, its group ``g`` tested (``hit[k, g]``: it meets)."""
+    decided_k[k, g] = True
+    if hit[k, g]:
+        for g2 in range(g + 1, groups):
+            if not decided_k[k, g2]:
+                decided_k[k, g2] = True
+                hit[k, g2] = True
+                if first[k, g2] < 0:
+                    first[k, g2] = step
+    else:
+        for g2 in range(g):
+            decided_k[k, g2] = True
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _weight(piece_weights, v, row, k, g):
     """The posterior weight of vehicle ``v``'s grid point ``k``, piece group ``g``, in the weights' row block
@@ -1111,7 +1213,9 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     any_near = np.zeros(n_o, dtype=np.bool_)
     first = np.empty((k_count, groups), dtype=np.int64)
     hit = np.zeros((k_count, groups), dtype=np.bool_)
-    outer_apart = np.zeros(k_count, dtype=np.bool_)
+    # nested pieces: per step, the groups whose answer is known, tested or implied (_nested_wanted)
+    decided_k = np.zeros((k_count, groups), dtype=np.bool_)
+    order = nested_order(groups)
     most = 1
     for j in range(rows.shape[0]):
         most = max(most, c1[rows[j]] - c0[rows[j]] + 1)
@@ -1143,7 +1247,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     every_point = (np.uint64(1) << np.uint64(k_count)) - np.uint64(1) if k_count < 64 else ~np.uint64(0)
     hit_mask = np.zeros(groups, dtype=np.uint64)
     unmet = np.zeros(groups, dtype=np.uint64)
-    outer_apart_mask = np.uint64(0)
+    decided = np.zeros(groups, dtype=np.uint64)
     changes = np.zeros(max(n_within, 1), dtype=np.bool_)
     # masked: per within step and group, the grid points that first meet at that step (bit k)
     first_mask = np.zeros((max(n_within, 1), groups), dtype=np.uint64)
@@ -1222,35 +1326,35 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                 if not step_near:
                     continue
                 if masked:
-                    outer_apart_mask = np.uint64(0)
                     for g in range(groups):
                         hit_mask[g] = np.uint64(0)
                         before[g] = unmet[g]
+                        decided[g] = np.uint64(0)
                 else:
-                    outer_apart[:] = False
+                    decided_k[:, :] = False
                     hit[:, :] = False
                 for g_index in range(groups):
-                    # nested pieces (piece 1 holds piece 0): the outer one is tested first; where it is apart, so
-                    # is the inner one (a subset), which is then not tested; the outer one is tested whenever
-                    # any piece is still asked about, since it decides whether the inner ones are tested
-                    g = groups - 1 - g_index if nested else g_index
+                    # nested pieces (each holds the one before): the outermost one first, then the inner ones by
+                    # bisection (nested_order); a group that meets implies every outer one meets, one apart that
+                    # every inner one is apart, and those are not tested (_nested_wanted, _nested_record)
+                    g = order[g_index] if nested else g_index
                     p_lo = g if additive else 0
                     p_hi = g + 1 if additive else p_count
                     # which grid points are asked about (the quick answers are computed only if any is)
                     k_hi = -1
                     k_lo = 0
                     still = np.uint64(0)
+                    wanted = np.uint64(0)
                     if masked:
                         # as masks of grid points (bit k); the same rules as the loop below
-                        wanted = every_point if is_at[step] else (unmet[g] if step < n_within else np.uint64(0))
-                        if nested and g == groups - 1 and step < n_within:
-                            for g2 in range(groups - 1):
-                                wanted |= unmet[g2]
-                        if nested and g < groups - 1:
-                            wanted &= ~outer_apart_mask
+                        if nested:
+                            wanted = _nested_wanted(g, groups, is_at[step], step < n_within, unmet, every_point,
+                                                    decided)
+                        else:
+                            wanted = every_point if is_at[step] else (unmet[g] if step < n_within else np.uint64(0))
                         if not near[step, o, g]:
-                            if nested and g == groups - 1:
-                                outer_apart_mask |= wanted
+                            if nested:                 # apart from the union box: apart
+                                _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step)
                             wanted = np.uint64(0)
                         if wanted != np.uint64(0):
                             # 0. the lookup grid: grid points that meet, grid points that may touch
@@ -1265,8 +1369,6 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             while newly != np.uint64(0):
                                 first[_lowest_bit(newly), g] = step
                                 newly &= newly - np.uint64(1)
-                            if nested and g == groups - 1:
-                                outer_apart_mask |= apart
                             if grid_counts:
                                 counters[5] += _bit_count(met)
                                 counters[6] += _bit_count(apart)
@@ -1279,21 +1381,17 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                                     k = _lowest_bit(rest)
                                     asked[k] = True
                                     hit[k, g] = False
-                                    outer_apart[k] = False
                                     k_hi = k
                                     rest &= rest - np.uint64(1)
                     else:
                         for k in range(k_count):
-                            needed = is_at[step] or (first[k, g] < 0 and step < n_within)
-                            if nested and g == groups - 1 and not needed:
-                                for g2 in range(groups - 1):
-                                    if first[k, g2] < 0 and step < n_within:
-                                        needed = True
-                            if needed and nested and g < groups - 1 and outer_apart[k]:
-                                needed = False
+                            if nested:
+                                needed = _nested_needed(k, g, groups, is_at[step], step < n_within, first, decided_k)
+                            else:
+                                needed = is_at[step] or (first[k, g] < 0 and step < n_within)
                             if needed and not near[step, o, g]:
-                                if nested and g == groups - 1:
-                                    outer_apart[k] = True
+                                if nested:             # apart from the union box: apart
+                                    _nested_record_one(k, g, groups, hit, first, decided_k, step)
                                 needed = False
                             asked[k] = needed
                             if needed:
@@ -1405,8 +1503,6 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             hit[k, g] = True
                             if first[k, g] < 0:
                                 first[k, g] = step
-                        elif m == start and nested and g == groups - 1:
-                            outer_apart[k] = True
                     counters[2] += m
                     if m > 0:                          # (a call with many array arguments is not free)
                         meets_rows(verts, normals, offsets, bbox, edges, cand_c, cand_r, cand_t, cand_k, m, ob, on,
@@ -1422,8 +1518,6 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             hit[k, g] = True
                             if first[k, g] < 0:
                                 first[k, g] = step
-                        elif nested and g == groups - 1:
-                            outer_apart[k] = True
                     if masked and still != np.uint64(0):
                         rest = still
                         while rest != np.uint64(0):
@@ -1432,9 +1526,13 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             if hit[k, g]:
                                 hit_mask[g] |= bit
                                 unmet[g] &= ~bit
-                            elif outer_apart[k]:
-                                outer_apart_mask |= bit
                             rest &= rest - np.uint64(1)
+                    if nested and masked:
+                        _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step)
+                    elif nested:
+                        for k in range(k_lo, k_hi + 1):
+                            if asked[k]:
+                                _nested_record_one(k, g, groups, hit, first, decided_k, step)
                 if masked and step < n_within:
                     for g in range(groups):
                         first_mask[step, g] = before[g] & ~unmet[g]      # first met at this step
