@@ -1120,8 +1120,13 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
         ``additive``: a grid point adds ``piece_weights[v, k, p]`` for every
         piece that meets (mode weighting), else its pieces are one set (their
         union) weighted by ``piece_weights[v, k, 0]``.  ``nested`` (with
-        ``additive``): each piece contains the one before, so a piece is not
-        tested when a larger one is apart.
+        ``additive``): each piece contains the one before, so a piece that
+        meets implies every outer one meets and one apart that every inner one
+        is apart: per grid point the pieces are decided by bisection, the
+        outermost first (:func:`nested_order`), and an implied answer is not
+        tested (the answers every piece tested on its own gives, where the
+        tests' answers nest as the sets do:
+        ``tests/test_predict_fused.py``).
     world : numpy.ndarray
         ``(O, Vo, 2)`` obstacles, world frame.
     rows : numpy.ndarray

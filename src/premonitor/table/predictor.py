@@ -20,6 +20,11 @@ table's joins the speed cells of an interval, cell by cell up to
 (:mod:`premonitor.table.joined`).  :meth:`TablePredictor.predict` answers one
 vehicle in one compiled call (:func:`_predict_one`), the same bounds as
 :meth:`TablePredictor.predict_batch` bit for bit.
+
+Nested pieces (a fixed-wing table's steady and manoeuvre pieces, a graded
+table's levels): the kernel decides them per grid point by bisection, outermost
+first (:func:`~premonitor.table.kernels.nested_order`): a piece that meets
+implies every outer one meets, one apart that every inner one is apart.
 """
 
 from __future__ import annotations
