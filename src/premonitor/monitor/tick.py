@@ -30,8 +30,6 @@ the monitor asks ``predict_batch``; non-finite bounds come back as :data:`NONFIN
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
 from numba import njit
 
@@ -39,6 +37,7 @@ import premonitor.monitor.alerts as _alerts_module
 import premonitor.prediction.base as _prediction_module
 import premonitor.table.kernels as _kernels_module
 import premonitor.table.predictor as _predictor_module
+from premonitor.compiled import sources_fingerprint
 from premonitor.monitor.alerts import _alert_step
 from premonitor.prediction.base import P_OK
 from premonitor.table.kernels import lookup_bounds
@@ -51,21 +50,15 @@ SETTLED, NOT_SETTLED, NONFINITE = 0, 1, 2
 
 
 def _sources_fingerprint() -> int:
-    """A hash of the sources of the modules whose compiled functions and constants :func:`reach_tick` uses.
+    """:func:`premonitor.compiled.sources_fingerprint` of the modules whose compiled functions and constants
+    :func:`reach_tick` uses.
 
     Numba compiles those functions into ``reach_tick`` and, with ``cache=True``, checks only this file's
     time stamp before loading the cached machine code, so an edit of ``kernels.py`` (a merge, say) would
     leave a stale ``lookup_bounds`` inside it.  The fingerprint is a closure constant of ``reach_tick``, which
     numba's cache key includes: other sources, another cache entry.
     """
-    digest = hashlib.sha256()
-    for module in (_kernels_module, _predictor_module, _alerts_module, _prediction_module):
-        try:
-            with open(module.__file__, "rb") as source:
-                digest.update(source.read())
-        except (OSError, TypeError):      # no readable source file: its name
-            digest.update(module.__name__.encode())
-    return int.from_bytes(digest.digest()[:7], "big")
+    return sources_fingerprint(_kernels_module, _predictor_module, _alerts_module, _prediction_module)
 
 
 def _make_reach_tick(sources: int):

@@ -36,7 +36,9 @@ import numpy as np
 from numba import njit
 from numba.core.errors import NumbaError
 
+import premonitor.table.kernels as _kernels_module
 from premonitor import libm
+from premonitor.compiled import sources_fingerprint
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.prediction.base import P_FALLBACK, P_IDLE, P_OK, P_UNKNOWN, BatchPrediction, Prediction, PredictionStatus  # noqa: F401
 from premonitor.table.kernels import (GRID_SIZE, edge_counts, lookup_bounds, polygon_directions, prepare_sets,
@@ -728,73 +730,111 @@ def _one_row_arrays(state):
     return row, status, scratch, cells, why, numbers, origin
 
 
-@njit(cache=True, nogil=True)
-def _predict_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, state, heading, speed, sp,
-                 sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback, max_online, max_cells,
-                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out, prep):
-    """:meth:`TablePredictor.predict_batch` of one vehicle in one compiled call, for :meth:`TablePredictor.predict`.
+#: :func:`premonitor.compiled.sources_fingerprint` of ``kernels.py``: a closure constant of the cached one-vehicle
+#: calls below, which have ``lookup_bounds`` compiled in (numba checks only this file's time stamp).
+_KERNEL_SOURCES = sources_fingerprint(_kernels_module)
 
-    The same functions on the same values as ``predict_batch`` (``_prepare``, then ``lookup_bounds``), so the same
-    bounds bit for bit; ``state (1, 4)``, ``heading``, ``speed`` ``(1,)`` (CoordinatedTurn.pose's), ``sp``/``sv``
-    the standard deviations.  Returns 1 with ``at_out``/``within_out (H, O)`` the rows ``at_rows`` of the
-    at-horizon bounds at ``at_steps`` and ``within_rows`` of the within bounds of steps ``1..n_within``; 2 for a
-    speed interval of more than ``max_cells`` cells, with ``prep (8,)`` = body frame, growth, rotation sine and the
-    two cells, for :func:`_lookup_one` on a window of joined cells; 0 (nothing but scratch touched) where
-    ``_prepare`` does not settle the measurement (speed outside the table, bad sigma, non-finite state):
-    ``predict_batch`` answers it.
-    """
-    n_o = world.shape[0]
-    row, status, scratch, cells, why, numbers, origin = _one_row_arrays(state)
-    sps = np.empty(1)
-    svs = np.empty(1)
-    sps[0], svs[0] = sp, sv
-    n_go = _prepare(row, state, origin, heading, speed, sps, svs, noisy, k_noise, box, verr, speed_edges, speed_cell,
-                    online_fallback, max_online, max_cells, scratch[0], scratch[1], scratch[2], scratch[3],
-                    scratch[4], scratch[5], cells[0], cells[1], status, why, numbers)
-    if why[0] == _WIDE:
+
+def _make_predict_one(sources: int):
+    """:func:`_predict_one` with ``sources`` (:data:`_KERNEL_SOURCES`) in numba's cache key:
+    ``lookup_bounds`` (through :func:`_lookup_rows`) is compiled into it."""
+
+    @njit(cache=True, nogil=True)
+    def _predict_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                     polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, state, heading, speed, sp,
+                     sv, noisy, k_noise, box, verr, speed_edges, speed_cell, online_fallback, max_online, max_cells,
+                     piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out, prep):
+        """:meth:`TablePredictor.predict_batch` of one vehicle in one compiled call, for :meth:`TablePredictor.predict`.
+
+        The same functions on the same values as ``predict_batch`` (``_prepare``, then ``lookup_bounds``), so the same
+        bounds bit for bit; ``state (1, 4)``, ``heading``, ``speed`` ``(1,)`` (CoordinatedTurn.pose's), ``sp``/``sv``
+        the standard deviations.  Returns 1 with ``at_out``/``within_out (H, O)`` the rows ``at_rows`` of the
+        at-horizon bounds at ``at_steps`` and ``within_rows`` of the within bounds of steps ``1..n_within``; 2 for a
+        speed interval of more than ``max_cells`` cells, with ``prep (8,)`` = body frame, growth, rotation sine and the
+        two cells, for :func:`_lookup_one` on a window of joined cells; 0 (nothing but scratch touched) where
+        ``_prepare`` does not settle the measurement (speed outside the table, bad sigma, non-finite state):
+        ``predict_batch`` answers it.
+        """
+        if sources < 0:                        # never: ``sources`` only keys the cache
+            return 0
+        n_o = world.shape[0]
+        row, status, scratch, cells, why, numbers, origin = _one_row_arrays(state)
+        sps = np.empty(1)
+        svs = np.empty(1)
+        sps[0], svs[0] = sp, sv
+        n_go = _prepare(row, state, origin, heading, speed, sps, svs, noisy, k_noise, box, verr, speed_edges, speed_cell,
+                        online_fallback, max_online, max_cells, scratch[0], scratch[1], scratch[2], scratch[3],
+                        scratch[4], scratch[5], cells[0], cells[1], status, why, numbers)
+        if why[0] == _WIDE:
+            for i in range(6):
+                prep[i] = scratch[i, 0]
+            prep[6], prep[7] = cells[0, 0], cells[1, 0]
+            return 2
+        if n_go != 1 or status[0] != P_OK:
+            return 0
+        _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                     polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, cells[0], cells[1],
+                     scratch, piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
+        return 1
+
+    return _predict_one
+
+
+_predict_one = _make_predict_one(_KERNEL_SOURCES)
+
+
+def _make_lookup_one(sources: int):
+    """:func:`_lookup_one` with ``sources`` (:data:`_KERNEL_SOURCES`) in numba's cache key:
+    ``lookup_bounds`` (through :func:`_lookup_rows`) is compiled into it."""
+
+    @njit(cache=True, nogil=True)
+    def _lookup_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                    polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, prep, piece_weights,
+                    at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
+        """The lookup of :func:`_predict_one`'s code 2 in the one cell of a window of joined cells (``prep`` its)."""
+        if sources < 0:                        # never: ``sources`` only keys the cache
+            return
+        row = np.zeros(1, dtype=np.int64)
+        scratch = np.empty((6, 1))
         for i in range(6):
-            prep[i] = scratch[i, 0]
-        prep[6], prep[7] = cells[0, 0], cells[1, 0]
-        return 2
-    if n_go != 1 or status[0] != P_OK:
-        return 0
-    _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, cells[0], cells[1],
-                 scratch, piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
-    return 1
+            scratch[i, 0] = prep[i]
+        zero = np.zeros(1, dtype=np.int64)
+        _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                     polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, zero, zero, scratch,
+                     piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
+
+    return _lookup_one
 
 
-@njit(cache=True, nogil=True)
-def _lookup_one(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, prep, piece_weights,
-                at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
-    """The lookup of :func:`_predict_one`'s code 2 in the one cell of a window of joined cells (``prep`` its)."""
-    row = np.zeros(1, dtype=np.int64)
-    scratch = np.empty((6, 1))
-    for i in range(6):
-        scratch[i, 0] = prep[i]
-    zero = np.zeros(1, dtype=np.int64)
-    _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, zero, zero, scratch,
-                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out)
+_lookup_one = _make_lookup_one(_KERNEL_SOURCES)
 
 
-@njit(cache=True, nogil=True)
-def _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
-                 polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, c0, c1, scratch,
-                 piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
-    """``lookup_bounds`` of the one vehicle ``row = [0]``, its rows ``at_rows``/``within_rows`` into the outputs."""
-    n_o = world.shape[0]
-    at = np.empty((1, at_steps.shape[0], n_o))
-    at.fill(np.nan)
-    within = np.empty((1, n_within, n_o))
-    within.fill(np.nan)
-    lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
-                  directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
-                  c0, c1, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                  piece_weights, at_steps, n_within, at, within, counters)
-    for i in range(at_rows.shape[0]):
-        for o in range(n_o):
-            at_out[i, o] = at[0, at_rows[i], o]
-            within_out[i, o] = within[0, within_rows[i], o]
+def _make_lookup_rows(sources: int):
+    """:func:`_lookup_rows` with ``sources`` (:data:`_KERNEL_SOURCES`) in numba's cache key: ``lookup_bounds``
+    is compiled into it."""
+
+    @njit(cache=True, nogil=True)
+    def _lookup_rows(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes, directions,
+                     polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row, c0, c1, scratch,
+                     piece_weights, at_steps, n_within, at_rows, within_rows, counters, at_out, within_out):
+        """``lookup_bounds`` of the one vehicle ``row = [0]``, its rows ``at_rows``/``within_rows`` into the outputs."""
+        if sources < 0:                        # never: ``sources`` only keys the cache
+            return
+        n_o = world.shape[0]
+        at = np.empty((1, at_steps.shape[0], n_o))
+        at.fill(np.nan)
+        within = np.empty((1, n_within, n_o))
+        within.fill(np.nan)
+        lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
+                      directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
+                      c0, c1, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
+                      piece_weights, at_steps, n_within, at, within, counters)
+        for i in range(at_rows.shape[0]):
+            for o in range(n_o):
+                at_out[i, o] = at[0, at_rows[i], o]
+                within_out[i, o] = within[0, within_rows[i], o]
+
+    return _lookup_rows
+
+
+_lookup_rows = _make_lookup_rows(_KERNEL_SOURCES)
