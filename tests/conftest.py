@@ -94,3 +94,14 @@ def cli(capsys):
                        if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning)))
         return CliRun(code, out, err)
     return run
+
+
+# A small graded fixed-wing spec's parts (tests/test_graded.py, tests/test_per_step_probability.py): three steady
+# levels; narrower turn-rate bands leave the steady mode more often (q falls as the band widens).
+_GRADED_COMMON = (("velocity_error", 0.3), ("speed_band", 1.0), ("speed_band_first_step", 0.3),
+                  ("speed_band_rate", 0.8), ("velocity_disturbance", 0.05))
+GRADED_LEVELS = [_GRADED_COMMON + (("turn_rate_band", 0.04), ("manoeuvre_probability", 0.5)),
+                 _GRADED_COMMON + (("turn_rate_band", 0.1), ("manoeuvre_probability", 0.2)),
+                 _GRADED_COMMON + (("turn_rate_band", 0.25), ("manoeuvre_probability", 0.05))]
+GRADED_BASE = dict(speed_min=12.0, speed_max=14.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),), steps=8,
+                   forward_kind="fixed-wing")

@@ -100,15 +100,19 @@ def _containment_levels(levels, speeds, omegas, per_cell, seed):
     return bad, total
 
 
-def test_tight_sets_hold_adversarial_trajectories():
-    """0 violations in >= 10^5 adversarial trajectories (x 15 steps) over 120 cells, both modes, three models."""
+@pytest.mark.parametrize("level", [1, 2])
+def test_tight_sets_hold_adversarial_trajectories(level):
+    """0 violations (polygon, caps in 96 directions, position box) in >= 10^5 adversarial trajectories (x 15 steps)
+    over 69 cells, both modes, three models, slow cells (3 m/s: speed band above the lowest speed) included, for
+    ``tight_sets = 1`` and ``2`` (level 2: the exact program over the speed changes, "Tighter sets, level 2")."""
+    tight, seed = {1: (_tight, 40), 2: (_tight2, 240)}[level]
     speeds, omegas = (3.0, 9.0, 16.0, 23.0, 29.8), (-0.6, -0.3, 0.0, 0.12, 0.42, 0.6)
     total = 0
-    for i, params in enumerate((_tight(BANDED), _tight(ALFA))):
-        bad, n = _containment(params, speeds, omegas, 900, seed=40 + i)
+    for i, params in enumerate((tight(BANDED), tight(ALFA))):
+        bad, n = _containment(params, speeds, omegas, 900, seed=seed + i)
         assert bad == 0, (i, bad)
         total += n
-    bad, n = _containment(_tight(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=44)
+    bad, n = _containment(tight(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=seed + 4)
     assert bad == 0
     total += n
     assert total >= 100_000
@@ -263,21 +267,6 @@ def test_tight_candidates_pass_equals_separate_passes():
 
 
 # ---- tight_sets = 2: the exact program over the speed changes (docs/forward-model.md, "Tighter sets, level 2") ----
-
-def test_tight2_sets_hold_adversarial_trajectories():
-    """0 violations (polygon, caps in 96 directions, position box) in >= 10^5 adversarial trajectories (x 15 steps)
-    over 69 cells, both modes, three models, slow cells (3 m/s: speed band above the lowest speed) included."""
-    speeds, omegas = (3.0, 9.0, 16.0, 23.0, 29.8), (-0.6, -0.3, 0.0, 0.12, 0.42, 0.6)
-    total = 0
-    for i, params in enumerate((_tight2(BANDED), _tight2(ALFA))):
-        bad, n = _containment(params, speeds, omegas, 900, seed=240 + i)
-        assert bad == 0, (i, bad)
-        total += n
-    bad, n = _containment(_tight2(PX4), speeds[1:4], (-0.6, 0.0, 0.3), 300, seed=244)
-    assert bad == 0
-    total += n
-    assert total >= 100_000
-
 
 def test_shrunk_tight2_sets_are_escaped():
     """The same simulation reaches the level-2 sets' edges: shrunk by 2 % about their vertex mean they lose points,

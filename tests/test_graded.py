@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from conftest import GRADED_BASE as BASE, GRADED_LEVELS as LEVELS
 from premonitor.geometry.obstacles import ObstacleSet, box
 from premonitor.reachability.zonotope import points_in_polygons
 from premonitor.table import TablePredictor, precompute
@@ -15,14 +16,6 @@ from premonitor.table.build import join_levels
 from premonitor.table.spec import PRESETS, TableSpec, spec_to_toml
 from premonitor.table.store import ReachTable
 
-COMMON = (("velocity_error", 0.3), ("speed_band", 1.0), ("speed_band_first_step", 0.3), ("speed_band_rate", 0.8),
-          ("velocity_disturbance", 0.05))
-# three steady levels: narrower turn-rate bands leave the steady mode more often (q falls as the band widens)
-LEVELS = [COMMON + (("turn_rate_band", 0.04), ("manoeuvre_probability", 0.5)),
-          COMMON + (("turn_rate_band", 0.1), ("manoeuvre_probability", 0.2)),
-          COMMON + (("turn_rate_band", 0.25), ("manoeuvre_probability", 0.05))]
-BASE = dict(speed_min=12.0, speed_max=14.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),), steps=8,
-            forward_kind="fixed-wing")
 
 
 def graded_spec(levels=LEVELS, coverages=(0.5, 0.7, 0.99)):

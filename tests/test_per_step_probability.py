@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import GRADED_BASE as BASE, GRADED_LEVELS as LEVELS
 from premonitor.estimation.grid import FilterConfig, GridBayesFilter, InputGrid
 from premonitor.geometry.obstacles import ObstacleSet, box, square
 from premonitor.io.errors import InputError
@@ -20,13 +21,6 @@ from premonitor.prediction.base import P_FALLBACK
 from premonitor.table import TablePredictor, precompute
 from premonitor.table.spec import TableSpec, spec_to_toml
 
-COMMON = (("velocity_error", 0.3), ("speed_band", 1.0), ("speed_band_first_step", 0.3), ("speed_band_rate", 0.8),
-          ("velocity_disturbance", 0.05))
-LEVELS = [COMMON + (("turn_rate_band", 0.04), ("manoeuvre_probability", 0.5)),
-          COMMON + (("turn_rate_band", 0.1), ("manoeuvre_probability", 0.2)),
-          COMMON + (("turn_rate_band", 0.25), ("manoeuvre_probability", 0.05))]
-BASE = dict(speed_min=12.0, speed_max=14.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),), steps=8,
-            forward_kind="fixed-wing")
 STEPS = BASE["steps"]
 
 
