@@ -62,6 +62,19 @@ def test_reliability_calibrated_figure_holds_and_nan_is_left_out():
     assert all(r["bound_holds"] for r in rows if r["n"])
 
 
+def test_reliability_bins_hold_every_finite_figure_once():
+    # a bound summed from posterior weights can come out a rounding above 1 (or, for another
+    # method, anywhere above the last edge): it belongs to the last bin, not to none
+    truth = np.array([True, False, True, False, True, False])
+    p = np.array([1.0, 1.0 + 2.0 ** -52, np.nextafter(1.0, 2.0), 0.97, 0.0, 3.0])
+    rows = reliability_rows(scoreset(truth, {"m": p}), "m")
+    assert sum(r["n"] for r in rows) == len(p)
+    top = next(r for r in rows if r["bin_high"] == 1.0)
+    assert top["n"] == 5 and top["collisions"] == 2 and top["bound_holds"] is True
+    zero = next(r for r in rows if r["bin_high"] == 0.0)
+    assert zero["n"] == 1 and zero["collisions"] == 1 and zero["bound_holds"] is False
+
+
 def test_rates_and_operating_point_count_unknown_as_alarm():
     truth = [True, True, True, False, False, False, False]
     p = [1.0, 0.5, np.nan, 0.99, 0.0, np.nan, 0.2]

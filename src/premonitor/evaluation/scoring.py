@@ -79,8 +79,11 @@ def reliability_rows(scores: ScoreSet, method: str, question: str = "at_horizon"
                      edges=RELIABILITY_EDGES) -> list[dict]:
     """Observed collision frequency per bin of the method's figure, per horizon.
 
-    Bins: ``[0, 0]`` (exactly zero), then ``(edges[i], edges[i+1]]``.  An upper
-    bound is contradicted in a bin where ``wilson_low > bin_high``.
+    Bins: ``[0, 0]`` (exactly zero), then ``(edges[i], edges[i+1]]``; the last
+    bin also holds every figure above its top edge (a bound that is a sum of
+    posterior weights can exceed 1 by a rounding), so every finite figure is in
+    exactly one bin.  An upper bound is contradicted in a bin where
+    ``wilson_low > bin_high``.
     """
     p = scores.probability[method][question]
     truth = scores.truth[question]
@@ -89,7 +92,8 @@ def reliability_rows(scores: ScoreSet, method: str, question: str = "at_horizon"
         sel = (scores.horizon_index == j) & np.isfinite(p)
         pj, tj = p[sel], truth[sel]
         bins = [(0.0, 0.0, pj == 0.0)]
-        bins += [(lo, hi, (pj > lo) & (pj <= hi)) for lo, hi in zip(edges[:-1], edges[1:])]
+        bins += [(lo, hi, (pj > lo) & (pj <= hi)) for lo, hi in zip(edges[:-2], edges[1:-1])]
+        bins.append((edges[-2], edges[-1], pj > edges[-2]))
         for lo, hi, inside in bins:
             n = int(inside.sum())
             k = int(tj[inside].sum())
