@@ -40,7 +40,7 @@ from premonitor.estimation.grid import (EV_GAP, EV_IDLE, EV_MISMATCH, EV_NONFINI
                                         GridBayesFilter, InputGrid)
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker
-from premonitor.monitor.base import Status, TickResult
+from premonitor.monitor.base import FixedAfterConstruction, Status, TickResult
 from premonitor.monitor.monitor import Monitor, MonitorConfig, horizon_steps, nonphysical_reason
 from premonitor.prediction.base import P_FALLBACK, P_UNKNOWN
 from premonitor.table.predictor import TablePredictor
@@ -348,7 +348,7 @@ def _as_vector(value, n: int, default: float) -> np.ndarray:
 
 
 @dataclass
-class FleetMonitor:
+class FleetMonitor(FixedAfterConstruction):
     """Predictive runtime monitor for a fleet of vehicles on one reach table.
 
     Parameters
@@ -371,8 +371,12 @@ class FleetMonitor:
     :meth:`remove` frees slots (their filters are forgotten); free slots and
     vehicles left out by ``mask`` are ``IDLE`` (nothing happens to them, as if
     the single monitor was not called).  A vehicle with any NaN input is
-    ``SKIPPED``, as in the single monitor.
+    ``SKIPPED``, as in the single monitor.  ``table``, ``obstacles`` and
+    ``config`` are fixed once constructed (rebinding one raises
+    ``AttributeError``; build a new fleet monitor instead).
     """
+
+    _fixed_fields = ("table", "obstacles", "config")
 
     table: ReachTable
     obstacles: ObstacleSet
@@ -421,6 +425,7 @@ class FleetMonitor:
         self._index = np.zeros(0, dtype=np.int64)
         self._alerts = AlertTracker(self.config.alerts, 0, len(self.obstacles))
         self.add(ids)
+        self._constructed = True
 
     # ------------------------------------------------------------------ slots
     def _grow(self, extra: int) -> None:

@@ -25,6 +25,26 @@ from dataclasses import dataclass
 import numpy as np
 
 
+
+class FixedAfterConstruction:
+    """Mixin: the fields named in ``_fixed_fields`` cannot be rebound once ``__post_init__`` has run.
+
+    A monitor compiles its obstacles, predictor, filter and configuration into arrays at
+    construction (the fused tick's arguments, the alert tracker's shape).  Rebinding one of those
+    fields afterwards would leave that state describing the old value: new obstacles ignored (a
+    silent SAFE) or a numba shape error.  So rebinding raises :class:`AttributeError`; build a new
+    monitor instead (the filter object may be shared to keep its posterior).
+    """
+
+    _fixed_fields: tuple[str, ...] = ()
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in self._fixed_fields and "_constructed" in self.__dict__:
+            kind = type(self).__name__
+            raise AttributeError(f"{kind}.{name} is fixed at construction (its compiled state holds it); "
+                                 f"build a new {kind} with the new {name} instead")
+        object.__setattr__(self, name, value)
+
 class Status(enum.Enum):
     """Per-tick status of the monitor."""
 

@@ -32,7 +32,7 @@ from premonitor.estimation.base import FilterEvent
 from premonitor.estimation.grid import EV_UPDATED, EVENT_OF_CODE, GridBayesFilter, event_reason
 from premonitor.geometry.obstacles import ObstacleSet
 from premonitor.monitor.alerts import AlertConfig, AlertTracker
-from premonitor.monitor.base import Status, TickResult
+from premonitor.monitor.base import FixedAfterConstruction, Status, TickResult
 from premonitor.monitor.tick import NOT_SETTLED, SETTLED, reach_tick
 from premonitor.prediction.base import PredictionStatus, Predictor, predict_for_measurement
 from premonitor.prediction.base import P_OK, P_UNKNOWN
@@ -148,7 +148,7 @@ def horizon_steps(horizons: tuple[float, ...], h: float) -> tuple[int, ...]:
 
 
 @dataclass
-class Monitor:
+class Monitor(FixedAfterConstruction):
     """Predictive runtime monitor for one vehicle.
 
     Parameters
@@ -158,7 +158,15 @@ class Monitor:
         Any object with ``predict(state, grid_points, weights, obstacles, horizon_steps)``.
     obstacles : ObstacleSet
     config : MonitorConfig
+
+    Notes
+    -----
+    ``filter``, ``predictor``, ``obstacles`` and ``config`` are fixed once constructed (rebinding one
+    raises ``AttributeError``): for new obstacles build a new monitor, e.g. ``Monitor(monitor.filter,
+    monitor.predictor, obstacles, monitor.config)`` to keep the filter's posterior.
     """
+
+    _fixed_fields = ("filter", "predictor", "obstacles", "config")
 
     filter: GridBayesFilter
     predictor: Predictor
@@ -197,6 +205,7 @@ class Monitor:
         self._batch_alert = np.array([self._batch_at.index(int(n)) + 1 if n and int(n) in at_steps else 0
                                       for n in self._alert_steps], dtype=np.int64)     # used for "at" only
         self._fused = self._fused_arguments()
+        self._constructed = True
 
     def _fused_arguments(self):
         """The fixed arguments of :func:`~premonitor.monitor.tick.reach_tick`, or None where this monitor is not
