@@ -129,6 +129,8 @@ class FlightSteps:
     roll_rate: np.ndarray        # (n - 2,) rad/s
     velocity_change: np.ndarray  # (n - 1,) m/s, largest body-axis component beyond the turn
     h: float
+    #: (n, 4) x, y, vx, vy of the resampled track (m, m/s), for the lateral band; None if not kept
+    state: np.ndarray | None = None
 
 
 def flight_steps(track, h: float, min_speed: float = 3.0, name: str = "") -> FlightSteps:
@@ -153,7 +155,8 @@ def flight_steps(track, h: float, min_speed: float = 3.0, name: str = "") -> Fli
     across = -sb * rx + cb * ry
     change = np.maximum(np.abs(along), np.abs(across))
     change[np.isnan(omega)] = np.nan
-    return FlightSteps(name, omega, speed, bank, roll, change, h)
+    state = np.stack([np.asarray(track.x, dtype=float), np.asarray(track.y, dtype=float), vx, vy], axis=1)
+    return FlightSteps(name, omega, speed, bank, roll, change, h, state)
 
 
 @dataclass
@@ -167,13 +170,18 @@ class Windows:
     grid_point: np.ndarray  # (W,) Omega_0 (rad/s)
     initial_speed: np.ndarray | None = None   # (W,) v_{i0} (m/s)
     ground_speed: np.ndarray | None = None    # (W, N) v_{i0+n} (m/s)
+    #: (W, N) |lateral offset| (m) after step n from the constant-turn path of the window's initial state at
+    #: Omega_0 (normal to that path's heading at step n); None where the flights carry no positions
+    lateral: np.ndarray | None = None
 
     @staticmethod
     def concatenate(parts: list["Windows"]) -> "Windows":
         names = ["turn", "speed", "heading", "distance", "grid_point"]
         if all(w.ground_speed is not None for w in parts):
             names += ["initial_speed", "ground_speed"]
-        return Windows(*(np.concatenate([getattr(w, f) for w in parts]) for f in names))
+            if all(w.lateral is not None for w in parts):
+                names += ["lateral"]
+        return Windows(**{f: np.concatenate([getattr(w, f) for w in parts]) for f in names})
 
     def heading_sides(self, turning: float) -> tuple[np.ndarray, np.ndarray]:
         """Heading deviations ``(W, N)`` away from the turn (outer) and towards it (inner), >= 0; a grid
@@ -190,6 +198,11 @@ class Windows:
         band = np.array([params.band(n) for n in steps])
         distance = np.array([params.distance_deviation(n, h) for n in steps])
         ok = (self.turn <= band[None, :]) & (self.distance <= distance[None, :])
+        if params.lateral_band > 0:
+            if self.lateral is None:
+                raise ValueError("a lateral band needs windows with positions (FlightSteps.state)")
+            lateral = np.array([params.lateral_deviation(n, h) for n in steps])
+            ok &= self.lateral <= lateral[None, :]
         for j, n in enumerate(steps):
             lo, hi = params.heading_interval(n, h, self.grid_point)
             ok[:, j] &= (self.heading[:, j] >= lo) & (self.heading[:, j] <= hi)
@@ -206,7 +219,8 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     n_win = omega.size - horizon
     if n_win <= 0:
         empty = np.zeros((0, horizon))
-        return Windows(empty, empty, empty, empty, np.zeros(0), np.zeros(0), empty)
+        return Windows(empty, empty, empty, empty, np.zeros(0), np.zeros(0), empty,
+                       None if steps.state is None else empty)
     # window i0 = j + 1: Omega_0 from step j (ending at i0), future steps j + 1 .. j + horizon
     idx = np.arange(1, n_win + 1)
     last = omega[idx - 1]
@@ -219,8 +233,34 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     signed, dspeed = signed[ok], dspeed[ok]
     h = steps.h
     future_speed = np.stack([speed[idx + n] for n in range(1, horizon + 1)], axis=1)[ok]
+    # NaN where a window's positions are missing: such a window is outside any lateral band (never steady)
+    lateral = None if steps.state is None else lateral_offsets(steps.state, idx[ok], near[ok], horizon, h)
     return Windows(np.abs(signed), np.abs(dspeed), np.cumsum(signed, axis=1) * h,
-                   np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok], speed[idx][ok], future_speed)
+                   np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok], speed[idx][ok], future_speed, lateral)
+
+
+def lateral_offsets(state: np.ndarray, start: np.ndarray, turn_rate: np.ndarray, horizon: int, h: float) -> np.ndarray:
+    """``(W, N)`` |lateral offset| (m) of the positions after steps ``1..N`` from the constant-turn path.
+
+    For window ``w`` starting at row ``start[w]`` of ``state`` (``x, y, vx, vy``), the path of that row's position
+    and velocity at the turn rate ``turn_rate[w]``; the offset is the component of ``p_{i0+n} - path_n`` normal to
+    the path's heading at step ``n`` (the quantity the steady mode's lateral band bounds,
+    :meth:`~premonitor.models.fixedwing.FixedWingForwardModel.lateral_strip`).
+    """
+    start = np.asarray(start, dtype=np.int64)
+    x0, y0, vx, vy = (state[start, c][:, None] for c in range(4))
+    om = np.asarray(turn_rate, dtype=float)[:, None]
+    t = h * np.arange(1, horizon + 1)[None, :]
+    tiny = np.abs(om) < 1e-12
+    safe = np.where(tiny, 1.0, om)
+    sin_t = np.where(tiny, t, np.sin(om * t) / safe)                    # sin(Omega t) / Omega
+    vers_t = np.where(tiny, 0.5 * om * t * t, 2.0 * np.sin(0.5 * om * t) ** 2 / safe)   # (1 - cos) / Omega
+    px = x0 + vx * sin_t - vy * vers_t
+    py = y0 + vy * sin_t + vx * vers_t
+    heading = np.arctan2(vy, vx) + om * t
+    rows = start[:, None] + np.arange(1, horizon + 1)[None, :]
+    ex, ey = state[rows, 0] - px, state[rows, 1] - py
+    return np.abs(-np.sin(heading) * ex + np.cos(heading) * ey)
 
 
 def band_profile(dev: np.ndarray, coverage: float) -> tuple[float, float, float]:
@@ -240,6 +280,21 @@ def band_profile(dev: np.ndarray, coverage: float) -> tuple[float, float, float]
     ok = gap > 1e-9
     rate = float(np.min(gap[ok] ** (1.0 / n[ok]))) if np.any(ok) else 0.0
     return b1, min(max(rate, 0.0), 0.999999), top
+
+
+def lateral_profile(lateral: np.ndarray, coverage: float, h: float) -> tuple[float, float]:
+    """Lateral band profile ``L_n = A (n h)^p`` over the per-step ``coverage`` quantiles ``q_n`` of ``|lateral|``:
+    ``p`` the least-squares slope of ``log q_n`` on ``log(n h)`` (clipped to ``[0.5, 3]``), ``A`` the smallest
+    value with ``L_n >= q_n`` at every step (the profile's shape; the conformal scale of :func:`fit` sets its size).
+    Returns ``(A, p)``."""
+    q = np.array([conformal_quantile(lateral[:, n], coverage) for n in range(lateral.shape[1])])
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"too few windows ({lateral.shape[0]}) for coverage {coverage}")
+    t = h * np.arange(1, lateral.shape[1] + 1)
+    q = np.maximum(q, 1e-6)
+    power = float(np.polyfit(np.log(t), np.log(q), 1)[0]) if lateral.shape[1] > 1 else 1.0
+    power = min(max(power, 0.5), 3.0)
+    return float(np.max(q / t ** power)), power
 
 
 def _profile_values(profile: tuple[float, float, float], horizon: int) -> np.ndarray:
@@ -320,11 +375,13 @@ def fraction_values(profile: tuple[float, float, float], horizon: int) -> np.nda
 
 def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: float, limits: FixedWingParameters,
         noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0, mode_aware: bool = False,
-        speed_from: FixedWingParameters | None = None) -> Fit:
+        speed_from: FixedWingParameters | None = None, lateral: bool = False) -> Fit:
     """Fit the fixed-wing parameters on ``flights`` (see the module docstring); ``mode_aware``: per-class
     manoeuvre probabilities from the fitting windows' exceedance counts; ``speed_from``: take the speed band
     (an assumption of both modes) and the manoeuvre mode's distance scale from these parameters instead of
-    fitting them (a per-horizon fit on truncated windows shares the whole window's, :func:`fit_horizons`)."""
+    fitting them (a per-horizon fit on truncated windows shares the whole window's, :func:`fit_horizons`);
+    ``lateral``: the steady mode also has a lateral band (:func:`lateral_profile`), a fourth score in the one
+    conformal scale (docs/forward-model.md, "Lateral band")."""
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
@@ -374,8 +431,22 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     distance_ratio = np.max(distance_ratios / fraction_values(distance_profile, horizon)[None, :], axis=1)
     heading_q = conformal_quantile(heading_ratio, coverage)
     distance_q = conformal_quantile(distance_ratio, coverage)
-    scores = np.maximum.reduce([band_scores(dev, profile) / turn_scale, heading_ratio / max(heading_q, 1e-12),
-                                distance_ratio / max(distance_q, 1e-12)])
+    parts = [band_scores(dev, profile) / turn_scale, heading_ratio / max(heading_q, 1e-12),
+             distance_ratio / max(distance_q, 1e-12)]
+    lateral_step = None
+    if lateral:
+        if win.lateral is None:
+            raise ValueError("a lateral band needs flights with positions (FlightSteps.state)")
+        offsets = np.where(np.isfinite(win.lateral), win.lateral, np.inf)     # no positions: outside
+        lat_a, lat_p = lateral_profile(offsets, coverage, h)
+        lat_values = lat_a * (h * np.arange(1, horizon + 1)) ** lat_p
+        lat_ratio = np.max(offsets / lat_values[None, :], axis=1)
+        lat_q = conformal_quantile(lat_ratio, coverage)
+        if not math.isfinite(lat_q):
+            raise ValueError(f"too few windows ({lat_ratio.size}) for coverage {coverage}")
+        parts.append(lat_ratio / max(lat_q, 1e-12))
+        lateral_step = offsets / lat_values[None, :] / max(lat_q, 1e-12)
+    scores = np.maximum.reduce(parts)
     joint = conformal_quantile(scores, coverage)
     if not math.isfinite(joint):
         raise ValueError(f"too few windows ({scores.size}) for coverage {coverage}")
@@ -387,7 +458,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     step_scores = np.maximum.accumulate(np.maximum.reduce([
         dev / np.maximum(_profile_values(profile, horizon), 1e-9)[None, :] / turn_scale,
         heading_step / max(heading_q, 1e-12),
-        distance_ratios / fraction_values(distance_profile, horizon)[None, :] / max(distance_q, 1e-12)]), axis=1)
+        distance_ratios / fraction_values(distance_profile, horizon)[None, :] / max(distance_q, 1e-12),
+        *(() if lateral_step is None else (lateral_step,))]), axis=1)
     left_by_step = np.maximum.accumulate(np.sum(step_scores > joint, axis=0))
     left_by_step[-1] = outside                 # exact already (max and division commute); stated, not assumed
     left_by_step = np.minimum(left_by_step, outside)
@@ -430,7 +502,9 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
                                   float(manoeuvre_distance) if math.isfinite(manoeuvre_distance) else 0.0),
         manoeuvre_probability=float(min(q, 1.0)),
         manoeuvre_probability_straight=float(q_straight),
-        manoeuvre_probability_turning=float(q_turning))
+        manoeuvre_probability_turning=float(q_turning),
+        lateral_band=float(joint * lat_q * lat_a) if lateral else 0.0,
+        lateral_band_power=float(lat_p) if lateral else 0.0)
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv, counts,
                tuple(int(k) for k in left_by_step), tuple(min(float(v), params.manoeuvre_probability) for v in by_step))
@@ -438,7 +512,7 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
 
 def fit_horizons(flights: list[FlightSteps], grid: np.ndarray, horizon: int, ends: tuple[int, ...],
                  coverage: float, limits: FixedWingParameters, noise=None, noise_k: float = 3.0,
-                 declared_sigma_velocity: float = 0.0) -> tuple[Fit, list[Fit]]:
+                 declared_sigma_velocity: float = 0.0, lateral: bool = False) -> tuple[Fit, list[Fit]]:
     """Per-horizon steady bands: the whole-window fit and one fit per shorter horizon.
 
     Each shorter horizon ``H`` of ``ends`` (steps, ascending, below ``horizon``) is fitted by :func:`fit` on the
@@ -452,9 +526,9 @@ def fit_horizons(flights: list[FlightSteps], grid: np.ndarray, horizon: int, end
     (Fit, list of Fit)
         The whole-window fit and the shorter horizons' fits (ascending).
     """
-    whole = fit(flights, grid, horizon, coverage, limits, noise, noise_k, declared_sigma_velocity)
+    whole = fit(flights, grid, horizon, coverage, limits, noise, noise_k, declared_sigma_velocity, lateral=lateral)
     parts = [fit(flights, grid, int(n), coverage, limits, noise, noise_k, declared_sigma_velocity,
-                 speed_from=whole.parameters) for n in ends]
+                 speed_from=whole.parameters, lateral=lateral) for n in ends]
     return whole, parts
 
 

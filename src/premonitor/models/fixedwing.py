@@ -152,6 +152,13 @@ class FixedWingParameters:
         steady mode (``premonitor calibrate --mode-aware``: a per-class finite-sample bound).  Both 0
         (the default): every grid point gets ``manoeuvre_probability``.  Used only when
         ``manoeuvre_probability > 0`` (the table has a manoeuvre piece).
+    lateral_band, lateral_band_power : float
+        Optional *lateral band* of the steady mode (opt-in, ``premonitor calibrate --lateral-band``;
+        docs/forward-model.md, "Lateral band"): after step ``n`` the position lies within
+        ``L_n = lateral_band (n h)^lateral_band_power`` metres across the constant-turn path of the true
+        initial state at the grid point's turn rate (the component normal to that path's heading at step ``n``).
+        The table clips each steady polygon to the strip this allows for every initial state of the cell's box
+        (:meth:`FixedWingForwardModel.lateral_strip`).  0 (the default): no lateral band (tables unchanged).
     """
 
     bank_limit: float = 50.0
@@ -181,6 +188,8 @@ class FixedWingParameters:
     manoeuvre_probability_straight: float = 0.0
     manoeuvre_probability_turning: float = 0.0
     tight_sets: float = 0.0
+    lateral_band: float = 0.0
+    lateral_band_power: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -192,10 +201,12 @@ class FixedWingParameters:
                      "speed_band_first_step", "heading_band_fraction", "distance_band_fraction",
                      "heading_band_first_fraction", "distance_band_first_fraction", "heading_band_in_fraction",
                      "heading_band_in_first_fraction", "turning_threshold", "manoeuvre_speed_scale",
-                     "manoeuvre_distance_scale"):
+                     "manoeuvre_distance_scale", "lateral_band", "lateral_band_power"):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.lateral_band > 0 and not 0.0 < self.lateral_band_power <= 4.0:
+            raise ValueError(f"lateral_band_power must be in (0, 4] with a lateral band, got {self.lateral_band_power!r}")
         if self.tight_sets not in (0.0, 1.0, 2.0):
             raise ValueError(f"tight_sets must be 0, 1 or 2, got {self.tight_sets!r}")
         if not 0.0 < self.bank_limit < 89.0:
@@ -257,6 +268,12 @@ class FixedWingParameters:
         lo = np.where(turning, np.where(omega0 > 0, -outer, -inner), -both)
         hi = np.where(turning, np.where(omega0 > 0, inner, outer), both)
         return lo, hi
+
+    def lateral_deviation(self, n: int, h: float) -> float:
+        """Steady-mode lateral band ``L_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
+        if self.lateral_band <= 0:
+            return math.inf
+        return self.lateral_band * (n * h) ** self.lateral_band_power
 
     def distance_deviation(self, n: int, h: float) -> float:
         """Steady-mode distance band ``E_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
@@ -392,6 +409,51 @@ class FixedWingForwardModel:
             band = min(band, p.turn_rate_band)
         rel = self.speed_deviation(10 ** 6) / 10.0    # relative to 10 m/s (for samplers; the engine uses per-cell bounds)
         return np.array([p.velocity_disturbance, p.velocity_disturbance, rel, rel, band])
+
+    def lateral_strip(self, n: int, speed_low, speed_high, turn_rate, radius) -> tuple[np.ndarray, np.ndarray] | None:
+        """Bounds ``[lo, hi]`` on ``nu . p`` of every steady position ``p`` after step ``n`` (1-based) that the
+        lateral band allows, per cell; ``nu = (-sin(Omega_0 t), cos(Omega_0 t))``, ``t = n h`` (body frame of the
+        measurement); None without a lateral band or in the manoeuvre mode.
+
+        A true initial state of the cell's box (:meth:`initial_box`) has position ``p_0`` (``|p_0| <= sqrt(2)``
+        ``position_box``) and velocity ``u = s (cos phi, sin phi)`` with ``s`` in ``[s_lo, s_hi]`` and ``|phi| <=
+        delta``, ``delta = atan(velocity_error / u_x,min)``.  Its constant-turn path at ``Omega_0`` is at ``p_0 + s
+        R(phi) m`` after ``t``, ``m = (sin(Omega_0 t), 1 - cos(Omega_0 t)) / Omega_0``, heading ``phi + Omega_0
+        t``; the band says ``|nu_phi . (p - p_0) - s nu_0 . m| <= L_n`` (``nu_phi = R(phi) nu``: rotation commutes
+        with ``m``'s map, so the path's lateral offset ``s c``, ``c = nu . m = -(1 - cos(Omega_0 t)) / Omega_0``,
+        does not depend on ``phi``).  With ``|nu . p - nu_phi . p| <= 2 sin(delta / 2) |p|`` and ``|p| <= radius``
+        (a bound on the set's positions, e.g. its polygon's largest vertex norm),
+        ``nu . p`` lies in ``[min(s c) - w, max(s c) + w]``, ``w = L_n + sqrt(2) position_box + 2 sin(delta / 2)
+        radius``, widened by a relative 1e-9 (rounding).  A cell whose box reaches ``u_x <= 0`` (heading unknown)
+        or ``delta >= pi / 4`` gets ``(-inf, inf)``.
+        """
+        p = self.parameters
+        if not self.steady or p.lateral_band <= 0:
+            return None
+        speed_low = np.asarray(speed_low, dtype=float)
+        speed_high = np.asarray(speed_high, dtype=float)
+        omega = np.asarray(turn_rate, dtype=float)
+        radius = np.asarray(radius, dtype=float)
+        err = max(p.velocity_error, 0.0)
+        ux_lo = np.maximum(speed_low - err, 0.0)
+        ux_hi = speed_high + err
+        s_lo, s_hi = ux_lo, np.hypot(ux_hi, err)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = np.where(ux_lo > 0, np.arctan2(err, ux_lo), np.pi)
+        t = n * self.h
+        half = 0.5 * omega * t
+        tiny = np.abs(omega) < 1e-12
+        c = -np.where(tiny, 0.5 * omega * t * t, 2.0 * np.sin(half) ** 2 / np.where(tiny, 1.0, omega))
+        width = (p.lateral_deviation(n, self.h) + math.sqrt(2.0) * p.position_box
+                 + 2.0 * np.sin(0.5 * np.minimum(delta, np.pi)) * radius)
+        a, b = s_lo * c, s_hi * c
+        lo = np.minimum(a, b) - width
+        hi = np.maximum(a, b) + width
+        margin = 1e-9 * (1.0 + radius + np.abs(lo) + np.abs(hi))
+        bad = ~(delta < 0.25 * np.pi) | ~np.isfinite(lo) | ~np.isfinite(hi)
+        lo = np.where(bad, -np.inf, lo - margin)
+        hi = np.where(bad, np.inf, hi + margin)
+        return lo, hi
 
     def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
         p = self.parameters

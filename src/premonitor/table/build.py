@@ -9,6 +9,7 @@ the table is bitwise identical however it is computed.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
@@ -34,9 +35,13 @@ def compute_chunk(spec_json: str, first: int, stop: int) -> dict[str, np.ndarray
     edges = spec.speed_edges()
     k = len(grid)
     speeds = np.repeat(np.arange(first, stop), k)
-    run = lambda fm, steps=spec.steps: compute_reach_sets(  # noqa: E731
-        fm, edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1)), steps=steps, h=spec.h,
-        degree=spec.degree, split=spec.split, config=ReachConfig(max_generators=spec.max_generators))
+    low, high, points = edges[speeds], edges[speeds + 1], np.tile(grid, (stop - first, 1))
+
+    def run(fm, steps=spec.steps):
+        sets = compute_reach_sets(fm, low, high, points, steps=steps, h=spec.h, degree=spec.degree, split=spec.split,
+                                  config=ReachConfig(max_generators=spec.max_generators))
+        return clip_lateral(sets, fm, low, high, points[:, 0])
+
     if spec.steady_levels:          # graded table: every level, nested, then the manoeuvre piece
         out = join_levels([run(fm) for fm in spec.level_forward_models()], run(spec.manoeuvre_forward_model()))
         shape = (stop - first, k)
@@ -85,6 +90,83 @@ def steady_sets(spec: TableSpec, run) -> dict[str, np.ndarray]:
     return out
 
 
+def clip_lateral(sets, fm, speed_low: np.ndarray, speed_high: np.ndarray, turn_rate: np.ndarray):
+    """``sets`` with each polygon clipped to the steady mode's lateral strip (a model without one: ``sets``).
+
+    Per cell and step ``n``, the polygon ``P`` of the sets is replaced by ``P`` intersected with the strip
+    ``lo <= nu . p <= hi`` of :meth:`~premonitor.models.fixedwing.FixedWingForwardModel.lateral_strip` (``radius`` the
+    largest vertex norm of ``P``, which bounds every point of the convex ``P``), scaled outward by a relative 1e-9
+    about its vertex mean (the clip's rounding).  Every position a steady trajectory can have after step ``n`` lies
+    in ``P`` (the engine's set) and in the strip (the band), so in the clipped polygon.  Hulls (boxes) and the
+    input bounds are kept (they still contain it).  Polygons padded to the largest vertex count by repeating the
+    last vertex.
+
+    Parameters
+    ----------
+    sets : ReachSets
+        From :func:`~premonitor.reachability.compute_reach_sets` (``split = 1``).
+    fm : forward model
+    speed_low, speed_high, turn_rate : numpy.ndarray
+        ``(B,)`` the cells' speed bounds and grid points.
+
+    Returns
+    -------
+    ReachSets
+    """
+    params = getattr(fm, "parameters", None)
+    if getattr(params, "lateral_band", 0.0) <= 0 or not getattr(fm, "steady", False):
+        return sets
+    verts = sets.vertices
+    if verts.shape[2] != 1:
+        raise ValueError("a lateral band needs split = 1")
+    B, N = verts.shape[:2]
+    out = [[None] * N for _ in range(B)]
+    for n in range(N):
+        poly = verts[:, n, 0]                                       # (B, V, 2)
+        radius = np.sqrt(np.max(np.sum(poly * poly, axis=-1), axis=-1))
+        lo, hi = fm.lateral_strip(n + 1, speed_low, speed_high, turn_rate, radius)
+        a = n + 1
+        nu = np.stack([-np.sin(turn_rate * a * fm.h), np.cos(turn_rate * a * fm.h)], axis=-1)   # (B, 2)
+        for b in range(B):
+            out[b][n] = _clip_strip(poly[b], nu[b], float(lo[b]), float(hi[b]))
+    vmax = max(len(p) for row in out for p in row)
+    clipped = np.empty((B, N, 1, vmax, 2))
+    for b in range(B):
+        for n in range(N):
+            p = out[b][n]
+            clipped[b, n, 0, :len(p)] = p
+            clipped[b, n, 0, len(p):] = p[-1]
+    return dataclasses.replace(sets, vertices=clipped)
+
+
+def _clip_strip(poly: np.ndarray, nu: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Convex polygon ``(V, 2)`` (CCW, repeats allowed) clipped to ``lo <= nu . p <= hi``, scaled outward by a
+    relative 1e-9 about its vertex mean; the polygon itself where the strip holds it (or where the clip would be
+    empty, which a strip holding the steady path never is)."""
+    d = poly @ nu
+    if d.min() >= lo and d.max() <= hi:
+        return poly
+    pts = poly
+    for sign, bound in ((1.0, hi), (-1.0, -lo)):
+        if not np.isfinite(bound):
+            continue
+        val = sign * (pts @ nu) - bound                    # <= 0 inside
+        keep = []
+        m = len(pts)
+        for i in range(m):
+            p, q = pts[i], pts[(i + 1) % m]
+            vp, vq = val[i], val[(i + 1) % m]
+            if vp <= 0:
+                keep.append(p)
+            if (vp < 0 < vq) or (vq < 0 < vp):
+                keep.append(p + (vp / (vp - vq)) * (q - p))
+        if len(keep) < 1:
+            return poly
+        pts = np.array(keep)
+    centre = pts.mean(axis=0)
+    return centre + (pts - centre) * (1.0 + 1e-9)
+
+
 def join_manoeuvre(steady: dict, manoeuvre) -> dict:
     """Two pieces per set: the steady polygon, and a polygon holding both modes' sets.
 
@@ -95,9 +177,10 @@ def join_manoeuvre(steady: dict, manoeuvre) -> dict:
     """
     sv = steady["vertices"][:, :, 0]                 # (B, N, V, 2), split = 1
     joined, vmax = _enclosing(sv, manoeuvre.vertices[:, :, 0])
+    vmax = max(vmax, sv.shape[-2])        # a clipped steady polygon may have more vertices (clip_lateral)
     out_v = np.empty(sv.shape[:2] + (2, vmax, 2))
     out_v[:, :, 0] = _pad(sv, vmax)
-    out_v[:, :, 1] = joined
+    out_v[:, :, 1] = _pad(joined, vmax)
     return {"vertices": out_v,
             "hull_low": np.minimum(steady["hull_low"], manoeuvre.hull_low),
             "hull_high": np.maximum(steady["hull_high"], manoeuvre.hull_high),
