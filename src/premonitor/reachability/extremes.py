@@ -87,7 +87,7 @@ def ct_extreme_points(fm, speed_low: float, speed_high: float, omega0: float, st
 
 
 def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: float, rng: np.random.Generator, n: int,
-                            steps: int = 15, floor_speed: bool = True) -> np.ndarray:
+                            steps: int = 15, floor_speed: bool = True, return_initial: bool = False):
     """Positions ``(n, steps, 2)`` of adversarial trajectories of a fixed-wing forward model from one cell.
 
     ``fm`` is a :class:`~premonitor.models.fixedwing.FixedWingForwardModel` (either mode); its ``h`` is the step.
@@ -105,7 +105,8 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
     speed, the drawn relative speed change would otherwise reverse the moving velocity.  ``floor_speed=False``
     drops the floor (backward moves: not futures of the model; only to show that the floor matters).  Paths that
     a narrowing band leaves without an allowed step
-    are dropped, so fewer than ``n`` may come back.
+    are dropped, so fewer than ``n`` may come back.  ``return_initial``: also return the kept paths' initial states
+    ``(n', 4)`` (``x, vx, y, vy``, body frame), the same draws.
     """
     p = fm.parameters
     h = fm.h
@@ -115,6 +116,7 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
     vy = np.where(corner, np.where(rng.uniform(size=n) < 0.5, low[3], high[3]), rng.uniform(low[3], high[3], n))
     x = rng.uniform(low[0], high[0], n)
     y = rng.uniform(low[2], high[2], n)
+    initial = np.stack([x, vx, y, vy], axis=1)
     c0 = np.hypot(vx, vy)
     beta = np.arctan2(vy, vx)
     turn = rng.integers(0, 6, n)                  # random, top, bottom, top->bottom, bottom->top, aimed
@@ -172,4 +174,6 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
         psi = psi + rate * h
         flown = flown + h * e
         out[:, k, 0], out[:, k, 1] = x, y
+    if return_initial:
+        return out[valid], initial[valid]
     return out[valid]
