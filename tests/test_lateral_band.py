@@ -27,6 +27,8 @@ BANDED = FixedWingParameters(turn_rate_band=0.76, band_first_step=0.11, band_rat
                              heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
                              manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3, tight_sets=2.0)
 LATERAL = dataclasses.replace(BANDED, lateral_band=1.3, lateral_band_power=2.2)
+# relative to the initial speed: about LATERAL's band at 18 m/s
+RELATIVE = dataclasses.replace(BANDED, lateral_band=0.072, lateral_band_power=2.2, lateral_band_relative=1.0)
 
 
 def _own_offsets(traj: np.ndarray, initial: np.ndarray, omega0: float) -> np.ndarray:
@@ -40,14 +42,15 @@ def _own_offsets(traj: np.ndarray, initial: np.ndarray, omega0: float) -> np.nda
     return lateral_offsets(state, rows, np.full(n, omega0), steps, H)
 
 
+@pytest.mark.parametrize("params", [LATERAL, RELATIVE], ids=["metres", "relative"])
 @pytest.mark.parametrize("speed, omega0", [(3.0, 0.0), (8.0, -0.6), (12.0, 0.3), (18.0, 0.0), (18.0, 0.6),
                                            (24.0, -0.24), (29.8, 0.06)])
-def test_clipped_sets_hold_every_trajectory_inside_the_lateral_band(speed, omega0):
+def test_clipped_sets_hold_every_trajectory_inside_the_lateral_band(speed, omega0, params):
     """0 violations: every adversarial steady path whose offset after step n is within L_n lies in the clipped
     polygon of step n; the clip bites (smaller polygons, from 12 m/s) and the test sees it (the clipped polygons shrunk by
     3 % about their vertex mean lose kept points)."""
     rng = np.random.default_rng(int(speed * 100 + omega0 * 10))
-    fm = FixedWingForwardModel(LATERAL, h=H, steady=True)
+    fm = FixedWingForwardModel(params, h=H, steady=True)
     plain = FixedWingForwardModel(BANDED, h=H, steady=True)
     v, o = np.array([speed]), np.array([[omega0]])
     sets = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
@@ -55,11 +58,13 @@ def test_clipped_sets_hold_every_trajectory_inside_the_lateral_band(speed, omega
     clipped = clip_lateral(sets, fm, v, v + 0.1, o[:, 0])
     traj, initial = fixed_wing_trajectories(fm, speed, speed + 0.1, omega0, rng, 6000, return_initial=True)
     offsets = _own_offsets(traj, initial, omega0)
-    bands = np.array([LATERAL.lateral_deviation(n, H) for n in range(1, STEPS + 1)])
+    bands = np.array([params.lateral_deviation(n, H) for n in range(1, STEPS + 1)])[None, :]
+    if params.lateral_band_relative:
+        bands = bands * np.hypot(initial[:, 1], initial[:, 3])[:, None]       # the path's own initial speed
     kept = bad = lost = 0
     smaller = 0
     for k in range(STEPS):
-        inside_band = offsets[:, k] <= bands[k]
+        inside_band = offsets[:, k] <= bands[:, k]
         pts = traj[inside_band, k]
         poly = clipped.vertices[0, k]                                   # (1, V, 2)
         bad += int((~points_in_polygons(poly, pts)).sum())
@@ -160,6 +165,10 @@ def test_calibrated_lateral_band_holds_its_coverage_on_new_flights():
     coverage = 0.8
     params = fit(train, grid, STEPS, coverage, FixedWingParameters(velocity_disturbance=0.0), lateral=True).parameters
     assert params.lateral_band > 0 and 0.5 <= params.lateral_band_power <= 3.0
+    relative = fit(train, grid, STEPS, coverage, FixedWingParameters(velocity_disturbance=0.0),
+                   lateral="relative").parameters
+    assert relative.lateral_band_relative == 1.0 and params.lateral_band_relative == 0.0
+    assert coverage - 0.05 <= held_out_coverage(test, relative, grid, STEPS)["band_coverage"] <= 1.0
     plain = fit(train, grid, STEPS, coverage, FixedWingParameters(velocity_disturbance=0.0)).parameters
     assert plain.lateral_band == 0.0
     held = held_out_coverage(test, params, grid, STEPS)["band_coverage"]

@@ -57,10 +57,11 @@ def register(subparsers) -> None:
     parser.add_argument("--band-horizons", type=_levels, default=None, metavar="T1,T2,...",
                         help="with --per-horizon-bands: the shorter horizons in seconds, ascending, below "
                              "--horizon (default 2,4)")
-    parser.add_argument("--lateral-band", action="store_true",
-                        help="steady mode with a lateral band: the position's offset across the constant-turn path, "
-                             "a fourth band in the one conformal scale; the table clips the steady sets to it "
-                             "(docs/forward-model.md, 'Lateral band')")
+    parser.add_argument("--lateral-band", nargs="?", const="metres", default=None, choices=("metres", "relative"),
+                        help="steady mode with a lateral band: the position's offset across the constant-turn path "
+                             "(in metres, or 'relative': per m/s of the initial speed), a fourth band in the one "
+                             "conformal scale; the table clips the steady sets to it (docs/forward-model.md, "
+                             "'Lateral band')")
     parser.add_argument("--folds", type=positive_int, default=5, help="held-out folds, split by flight (default 5)")
     parser.add_argument("--noise-k", type=float, default=3.0,
                         help="sets hold for measurement errors within this many sigma (default 3)")
@@ -163,7 +164,7 @@ def run(args) -> int:
     def one_fit(idx, coverage):
         noise = estimate_noise([raw[i] for i in idx])
         return fit([flights[i] for i in idx], grid, steps, coverage, limits, noise, args.noise_k, declared(idx),
-                   mode_aware=args.mode_aware, lateral=args.lateral_band)
+                   mode_aware=args.mode_aware, lateral=args.lateral_band or False)
 
     folds = folds_of(len(flights), args.folds)
     if auto:
@@ -223,9 +224,10 @@ def run(args) -> int:
               f"{final.roll_rate_data:.1f} deg/s, speed change {final.velocity_change_data:.3f} m/s per step (/sqrt 2); "
               f"roll-in/roll-out events {final.switch_rate * 60:.2f} per minute")
         if p.lateral_band > 0:
-            print(f"lateral band {p.lateral_band:.3f} (n h)^{p.lateral_band_power:.3f} m (at 2/4/6 s: "
-                  f"{p.lateral_deviation(min(5, steps), args.h):.2f}/{p.lateral_deviation(min(10, steps), args.h):.2f}/"
-                  f"{p.lateral_deviation(steps, args.h):.2f} m)")
+            unit = "m per m/s of the initial speed" if p.lateral_band_relative else "m"
+            print(f"lateral band {p.lateral_band:.4g} (n h)^{p.lateral_band_power:.3f} {unit} (at 2/4/6 s: "
+                  f"{p.lateral_deviation(min(5, steps), args.h):.4g}/{p.lateral_deviation(min(10, steps), args.h):.4g}/"
+                  f"{p.lateral_deviation(steps, args.h):.4g})")
         print(f"fit: bank_limit {p.bank_limit:.1f} deg, roll_rate {p.roll_rate:.1f} deg/s, turn_rate_band "
               f"{p.turn_rate_band:.3f} - ({p.turn_rate_band:.3f} - {p.band_first_step:.3f}) {p.band_rate:.3f}^(n - 1) "
               f"rad/s, speed_band {p.speed_band:.3f} - ({p.speed_band:.3f} - {p.speed_band_first_step:.3f}) "
@@ -265,7 +267,7 @@ def run(args) -> int:
         def fit_all(idx):
             noise = estimate_noise([raw[i] for i in idx])
             whole, parts = fit_horizons([flights[i] for i in idx], grid, steps, ends, coverage, limits, noise,
-                                        args.noise_k, declared(idx), lateral=args.lateral_band)
+                                        args.noise_k, declared(idx), lateral=args.lateral_band or False)
             return whole, parts, [f.parameters for f in parts] + [whole.parameters]
 
         at = [min(m, steps) - 1 for m in (5, 10, 15)]
@@ -299,7 +301,7 @@ def run(args) -> int:
                   f"{b.heading_deviation(n, args.h):.3f} / {b.heading_deviation(n, args.h, inner=True):.3f} rad "
                   f"(whole {p.heading_deviation(n, args.h):.3f} / {p.heading_deviation(n, args.h, inner=True):.3f}), "
                   f"distance {b.distance_deviation(n, args.h):.2f} m (whole {p.distance_deviation(n, args.h):.2f})"
-                  + (f", lateral {b.lateral_deviation(n, args.h):.2f} m (whole {p.lateral_deviation(n, args.h):.2f})"
+                  + (f", lateral {b.lateral_deviation(n, args.h):.4g} (whole {p.lateral_deviation(n, args.h):.4g})"
                      if b.lateral_band > 0 else ""))
         held = ("/".join(f"{held_within[m] / held_windows:.3f}" for m in at) if held_windows else "-")
         q = max(p.manoeuvre_probability, float(by_step.max()))

@@ -201,8 +201,10 @@ class Windows:
         if params.lateral_band > 0:
             if self.lateral is None:
                 raise ValueError("a lateral band needs windows with positions (FlightSteps.state)")
-            lateral = np.array([params.lateral_deviation(n, h) for n in steps])
-            ok &= self.lateral <= lateral[None, :]
+            lateral = np.array([params.lateral_deviation(n, h) for n in steps])[None, :]
+            if params.lateral_band_relative:
+                lateral = lateral * self.initial_speed[:, None]
+            ok &= self.lateral <= lateral
         for j, n in enumerate(steps):
             lo, hi = params.heading_interval(n, h, self.grid_point)
             ok[:, j] &= (self.heading[:, j] >= lo) & (self.heading[:, j] <= hi)
@@ -375,13 +377,14 @@ def fraction_values(profile: tuple[float, float, float], horizon: int) -> np.nda
 
 def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: float, limits: FixedWingParameters,
         noise=None, noise_k: float = 3.0, declared_sigma_velocity: float = 0.0, mode_aware: bool = False,
-        speed_from: FixedWingParameters | None = None, lateral: bool = False) -> Fit:
+        speed_from: FixedWingParameters | None = None, lateral: bool | str = False) -> Fit:
     """Fit the fixed-wing parameters on ``flights`` (see the module docstring); ``mode_aware``: per-class
     manoeuvre probabilities from the fitting windows' exceedance counts; ``speed_from``: take the speed band
     (an assumption of both modes) and the manoeuvre mode's distance scale from these parameters instead of
     fitting them (a per-horizon fit on truncated windows shares the whole window's, :func:`fit_horizons`);
     ``lateral``: the steady mode also has a lateral band (:func:`lateral_profile`), a fourth score in the one
-    conformal scale (docs/forward-model.md, "Lateral band")."""
+    conformal scale (docs/forward-model.md, "Lateral band"); ``"relative"``: the band relative to the window's
+    initial speed (offsets divided by it), ``True`` or ``"metres"``: in metres."""
     bank = np.concatenate([np.abs(f.bank[np.isfinite(f.bank)]) for f in flights])
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
@@ -437,7 +440,11 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     if lateral:
         if win.lateral is None:
             raise ValueError("a lateral band needs flights with positions (FlightSteps.state)")
+        if lateral not in (True, "metres", "relative"):
+            raise ValueError(f"lateral must be False, True, 'metres' or 'relative', got {lateral!r}")
         offsets = np.where(np.isfinite(win.lateral), win.lateral, np.inf)     # no positions: outside
+        if lateral == "relative":
+            offsets = offsets / win.initial_speed[:, None]
         lat_a, lat_p = lateral_profile(offsets, coverage, h)
         lat_values = lat_a * (h * np.arange(1, horizon + 1)) ** lat_p
         lat_ratio = np.max(offsets / lat_values[None, :], axis=1)
@@ -504,7 +511,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         manoeuvre_probability_straight=float(q_straight),
         manoeuvre_probability_turning=float(q_turning),
         lateral_band=float(joint * lat_q * lat_a) if lateral else 0.0,
-        lateral_band_power=float(lat_p) if lateral else 0.0)
+        lateral_band_power=float(lat_p) if lateral else 0.0,
+        lateral_band_relative=1.0 if lateral == "relative" else 0.0)
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv, counts,
                tuple(int(k) for k in left_by_step), tuple(min(float(v), params.manoeuvre_probability) for v in by_step))
@@ -512,7 +520,7 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
 
 def fit_horizons(flights: list[FlightSteps], grid: np.ndarray, horizon: int, ends: tuple[int, ...],
                  coverage: float, limits: FixedWingParameters, noise=None, noise_k: float = 3.0,
-                 declared_sigma_velocity: float = 0.0, lateral: bool = False) -> tuple[Fit, list[Fit]]:
+                 declared_sigma_velocity: float = 0.0, lateral: bool | str = False) -> tuple[Fit, list[Fit]]:
     """Per-horizon steady bands: the whole-window fit and one fit per shorter horizon.
 
     Each shorter horizon ``H`` of ``ends`` (steps, ascending, below ``horizon``) is fitted by :func:`fit` on the

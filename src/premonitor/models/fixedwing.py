@@ -159,6 +159,11 @@ class FixedWingParameters:
         initial state at the grid point's turn rate (the component normal to that path's heading at step ``n``).
         The table clips each steady polygon to the strip this allows for every initial state of the cell's box
         (:meth:`FixedWingForwardModel.lateral_strip`).  0 (the default): no lateral band (tables unchanged).
+    lateral_band_relative : float
+        1: the lateral band is relative to the initial speed, ``s L_n`` metres for a true initial speed ``s``
+        (``L_n`` then in seconds, ``premonitor calibrate --lateral-band relative``: an offset across the path grows
+        with the speed, so a band in metres holds slow cells loosely and fast ones tightly); 0 (the default): in
+        metres.
     """
 
     bank_limit: float = 50.0
@@ -190,6 +195,7 @@ class FixedWingParameters:
     tight_sets: float = 0.0
     lateral_band: float = 0.0
     lateral_band_power: float = 0.0
+    lateral_band_relative: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -205,6 +211,8 @@ class FixedWingParameters:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.lateral_band_relative not in (0.0, 1.0):
+            raise ValueError(f"lateral_band_relative must be 0 or 1, got {self.lateral_band_relative!r}")
         if self.lateral_band > 0 and not 0.0 < self.lateral_band_power <= 4.0:
             raise ValueError(f"lateral_band_power must be in (0, 4] with a lateral band, got {self.lateral_band_power!r}")
         if self.tight_sets not in (0.0, 1.0, 2.0):
@@ -270,7 +278,8 @@ class FixedWingParameters:
         return lo, hi
 
     def lateral_deviation(self, n: int, h: float) -> float:
-        """Steady-mode lateral band ``L_n`` (m) after step ``n`` (1-based); ``inf`` without one."""
+        """Steady-mode lateral band ``L_n`` after step ``n`` (1-based): metres, or with ``lateral_band_relative``
+        metres per m/s of the initial speed; ``inf`` without one."""
         if self.lateral_band <= 0:
             return math.inf
         return self.lateral_band * (n * h) ** self.lateral_band_power
@@ -424,7 +433,9 @@ class FixedWingForwardModel:
         does not depend on ``phi``).  With ``|nu . p - nu_phi . p| <= 2 sin(delta / 2) |p|`` and ``|p| <= radius``
         (a bound on the set's positions, e.g. its polygon's largest vertex norm),
         ``nu . p`` lies in ``[min(s c) - w, max(s c) + w]``, ``w = L_n + sqrt(2) position_box + 2 sin(delta / 2)
-        radius``, widened by a relative 1e-9 (rounding).  A cell whose box reaches ``u_x <= 0`` (heading unknown)
+        radius``, widened by a relative 1e-9 (rounding).  With ``lateral_band_relative`` the band is ``s L_n``:
+        ``[min_s s (c - L_n) - w', max_s s (c + L_n) + w']``, ``w'`` without ``L_n`` (both ends linear in ``s``, so
+        taken at ``s_lo`` or ``s_hi``).  A cell whose box reaches ``u_x <= 0`` (heading unknown)
         or ``delta >= pi / 4`` gets ``(-inf, inf)``.
         """
         p = self.parameters
@@ -444,11 +455,13 @@ class FixedWingForwardModel:
         half = 0.5 * omega * t
         tiny = np.abs(omega) < 1e-12
         c = -np.where(tiny, 0.5 * omega * t * t, 2.0 * np.sin(half) ** 2 / np.where(tiny, 1.0, omega))
-        width = (p.lateral_deviation(n, self.h) + math.sqrt(2.0) * p.position_box
+        band = p.lateral_deviation(n, self.h)
+        relative = bool(p.lateral_band_relative)
+        width = ((0.0 if relative else band) + math.sqrt(2.0) * p.position_box
                  + 2.0 * np.sin(0.5 * np.minimum(delta, np.pi)) * radius)
-        a, b = s_lo * c, s_hi * c
-        lo = np.minimum(a, b) - width
-        hi = np.maximum(a, b) + width
+        own = band if relative else 0.0              # the band's part that scales with the speed
+        lo = np.minimum(s_lo * (c - own), s_hi * (c - own)) - width
+        hi = np.maximum(s_lo * (c + own), s_hi * (c + own)) + width
         margin = 1e-9 * (1.0 + radius + np.abs(lo) + np.abs(hi))
         bad = ~(delta < 0.25 * np.pi) | ~np.isfinite(lo) | ~np.isfinite(hi)
         lo = np.where(bad, -np.inf, lo - margin)
