@@ -73,7 +73,8 @@ def test_committed_specs_keep_their_json():
     root = Path(__file__).resolve().parents[1] / "docs" / "results"
     seen = 0
     for path in sorted(root.rglob("spec.toml")):
-        if "per-horizon" in str(path):
+        # specs calibrated with --per-horizon-bands (their header says so; e.g. fixed-wing-lofo-lateral's)
+        if "per-horizon" in str(path) or "per-horizon steady bands" in path.read_text().splitlines()[0]:
             continue
         spec = TableSpec.from_toml(path)
         assert "horizon_steps" not in spec.to_json() and spec.steady_step_groups()[0][:2] == (0, spec.steps)
