@@ -378,7 +378,8 @@ def _choose_levels(args, flights, grid, steps, limits) -> tuple[float, ...]:
         raise InputError("--level-count", f"{count} levels from a pool of {len(pool)}")
     try:
         choice = choose_levels(flights, grid, steps, limits, pool=pool, count=count, folds=args.folds,
-                               threshold=theta, miss_target=target, per_step=args.per_step_q)
+                               threshold=theta, miss_target=target, per_step=args.per_step_q,
+                               lateral=args.lateral_band or False)
     except ValueError as exc:
         raise InputError("--levels auto", str(exc)) from None
 

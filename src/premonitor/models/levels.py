@@ -164,6 +164,11 @@ def surrogate_boxes(windows, params: FixedWingParameters, h: float) -> tuple[np.
     lat_hi = h * np.cumsum(vmax * s_hi, axis=1)
     along_lo = -np.minimum(e, 1e12)[None, :] - h * np.cumsum(vmax * (1.0 - c_min), axis=1)
     along_hi = np.broadcast_to(np.minimum(e, 1e12)[None, :], lat_lo.shape)
+    if params.lateral_band > 0:     # the level's lateral band clips the box across the path, as the table does
+        band = np.array([params.lateral_deviation(m, h) for m in range(1, steps + 1)])[None, :]
+        if params.lateral_band_relative:
+            band = band * v0[:, None]
+        lat_lo, lat_hi = np.maximum(lat_lo, -band), np.minimum(lat_hi, band)
     return along_lo, along_hi, lat_lo, lat_hi
 
 
@@ -231,7 +236,8 @@ def refuted_levels(levels, left, windows: int, stated) -> tuple[float, ...]:
 def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, limits: FixedWingParameters,
                   pool: tuple[float, ...] = DEFAULT_POOL, count: int = DEFAULT_COUNT, folds: int = 5,
                   cap: float = FALSE_ALARM_CAP, threshold: float = DEFAULT_THRESHOLD,
-                  miss_target: float = DEFAULT_MISS_TARGET, singles: bool = True, per_step: bool = False) -> LevelChoice:
+                  miss_target: float = DEFAULT_MISS_TARGET, singles: bool = True, per_step: bool = False,
+                  lateral: bool | str = False) -> LevelChoice:
     """The level set (``count`` of ``pool``) with the best surrogate criterion on inner held-out flights.
 
     Only ``flights`` (the training flights) are read; they are dealt round-robin into ``folds`` inner folds
@@ -269,7 +275,7 @@ def choose_levels(flights: list[FlightSteps], grid: np.ndarray, horizon: int, li
             continue
         entry = {}
         for c in pool:
-            fitted = fit(train, grid, horizon, c, limits)
+            fitted = fit(train, grid, horizon, c, limits, lateral=lateral)
             params = fitted.parameters
             left = int(np.sum(~win.steady(params, h)[:, -1]))
             q_at = ([fitted.probability_by_step[n - 1] for n in horizon_steps] if per_step
