@@ -146,7 +146,9 @@ def _noisy_oracle(table, sigma_p, sigma_v, seed, trials=60):
 
 @pytest.mark.parametrize("sigma_p, sigma_v", [(0.3, 0.1), (5.0, 0.15), (20.0, 1.0)])
 def test_noise_aware_bound_holds_for_errors_within_k_sigma(small_fixed_wing_table, sigma_p, sigma_v):
-    # 0.3 m / 0.1 m/s: inside the table's velocity error; 5 m: obstacles grown; 1 m/s: cells joined + rotation
+    # 0.3 m / 0.1 m/s: inside the table's velocity error; 5 m: obstacles grown; 20 m / 1 m/s: the 3-sigma speed
+    # interval leaves the 12-18 m/s table in most trials (51 of 60 computed online over the interval, status
+    # online_fallback; the other 9 join speed cells), with the rotation bound in both
     assert _noisy_oracle(small_fixed_wing_table, sigma_p, sigma_v, seed=int(sigma_p * 10)) == 0
 
 
