@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 
 import numpy as np
 
@@ -55,9 +56,11 @@ def run(table, truth: Track, track: Track, sigma_p: float, sigma_v: float, noise
             continue
         tx = np.interp(future, truth.t, truth.x)
         ty = np.interp(future, truth.t, truth.y)
-        base.obstacles = ObstacleSet(tuple(box(x - 0.5, x + 0.5, y - 0.5, y + 0.5, f"h{j}")
-                                           for j, (x, y) in enumerate(zip(tx, ty))))
-        tick = base.update(t, float(grid.x[i]), float(grid.y[i]), float(grid.vx[i]), float(grid.vy[i]))
+        # this tick's obstacles, around the same filter (a Monitor's obstacles are fixed at construction: its
+        # compiled tick keeps their vertices, so they are not reassigned)
+        monitor = dataclasses.replace(base, obstacles=ObstacleSet(tuple(
+            box(x - 0.5, x + 0.5, y - 0.5, y + 0.5, f"h{j}") for j, (x, y) in enumerate(zip(tx, ty)))))
+        tick = monitor.update(t, float(grid.x[i]), float(grid.y[i]), float(grid.vx[i]), float(grid.vy[i]))
         statuses[tick.status.value] += 1
         if tick.probability is not None and i >= 20:
             held += np.diag(tick.probability) >= 0.95
