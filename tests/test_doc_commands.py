@@ -77,3 +77,10 @@ def test_each_kind_of_stale_command_is_caught(checker, text, message):
         assert problems == []
     else:
         assert len(problems) == 1 and problems[0].startswith(message), problems
+
+
+def test_precompute_help_names_every_preset(checker):
+    parser = checker.subparsers["precompute"]
+    preset_help = next(a.help for a in parser._actions if "--preset" in a.option_strings)
+    for name in checker.presets:
+        assert name in parser.description and name in preset_help, name

@@ -11,12 +11,12 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "precompute", help="build a reach table from a spec or a preset",
         description="Compute the reach sets of every speed cell x input grid point for steps 1..N and write a "
-                    "checksummed table. Presets: paper-ct, alfa-ct, dubins, small-ct, px4-fixed-wing, "
-                    "alfa-fixed-wing (an unknown name lists every preset).")
+                    "checksummed table. Presets: paper-ct, paper-ct-tight, alfa-ct, dubins, small-ct, "
+                    "px4-fixed-wing, alfa-fixed-wing (an unknown name lists every preset).")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--spec", help="table spec (TOML)")
-    source.add_argument("--preset", help="built-in spec name (paper-ct, alfa-ct, dubins, small-ct, px4-fixed-wing, "
-                                             "alfa-fixed-wing; an unknown name lists them all)")
+    source.add_argument("--preset", help="built-in spec name (paper-ct, paper-ct-tight, alfa-ct, dubins, small-ct, "
+                                             "px4-fixed-wing, alfa-fixed-wing; an unknown name lists them all)")
     parser.add_argument("--out", required=True, help="table file to write (.npz)")
     parser.add_argument("--workers", type=positive_int, default=None,
                         help="local worker processes (default: all cores)")
