@@ -20,7 +20,11 @@ first on ``PYTHONPATH``, alternating with this one.
 ``--baseline PATH``: also time another checkout's ``kernels.py`` (copied to a temporary folder and
 imported from there, so that numba's cache is written there) on the same captured tick, alternating
 with this checkout's, with the lookup grids: best times, the median of the per-pair ratios
-(baseline / this) and whether the bounds are bit for bit the same.
+(baseline / this) and whether the bounds are bit for bit the same.  This checkout's kernel runs twice:
+``eager`` (every within step exact: the bounds must equal the baseline's at every step) and ``lazy`` (the
+captured call's exact within steps and threshold, as the fleet asks: the at bounds and the within bounds
+at the exact steps must equal the baseline's, every other step's be ``>=`` it, and the time to violation
+be the same; ``identical`` says all of that).
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from premonitor.fleet import FleetConfig, FleetMonitor  # noqa: E402
 from premonitor.table import kernels  # noqa: E402
 
 N_WITHIN = 31            # position of n_within in lookup_bounds' arguments
+EXACT = 32               # exact_within (then threshold): main 5f604f4's kernel has neither
 GRIDS = slice(13, 15)    # grid_frame, grid
 
 
@@ -90,32 +95,66 @@ def load_kernels(path: str):
     return module
 
 
+def _eager(a: list) -> list:
+    """The arguments ``a`` with every within step exact (this checkout's kernel)."""
+    a = list(a)
+    a[EXACT] = np.ones(max(len(a[EXACT]), 1), dtype=bool)
+    return a
+
+
+def _ttv(within: np.ndarray, threshold: float) -> np.ndarray:
+    """``alerts.time_to_violation`` in steps (h = 1)."""
+    from premonitor.monitor.alerts import time_to_violation
+    return time_to_violation(within, 1.0, threshold)
+
+
 def compare_baseline(base: list, path: str, repeat: int) -> None:
-    """Time the baseline's ``lookup_bounds`` and this checkout's, alternating, on the captured tick (both questions)."""
+    """Time the baseline's ``lookup_bounds`` and this checkout's (eager and lazy within steps), alternating, on the
+    captured tick (both questions)."""
+    import inspect
     other = load_kernels(path)
+    old_signature = "exact_within" not in inspect.signature(other.lookup_bounds.py_func).parameters
+    exact = np.asarray(base[EXACT], dtype=bool)
+    threshold = float(base[EXACT + 1])
     print(f"baseline {path} vs this checkout, with grids, alternating, CPU time, best of {repeat} "
-          f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
-    print(f"{'questions':>9} {'baseline ms':>11} {'this ms':>8} {'x baseline':>10} {'identical':>9}")
+          f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); exact within steps "
+          f"{[int(n) + 1 for n in np.flatnonzero(exact)]} (and the at-steps), threshold {threshold}")
+    print(f"{'questions':>9} {'baseline ms':>11} {'eager ms':>8} {'lazy ms':>8} {'x eager':>8} {'x lazy':>7} "
+          f"{'identical':>9} {'exact/veh':>9} {'lazy exact/veh':>14}")
     for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
         calls = []
-        for f in (other.lookup_bounds, kernels.lookup_bounds):
-            a = list(base)
+        for f, variant in ((other.lookup_bounds, "baseline"), (kernels.lookup_bounds, "eager"),
+                           (kernels.lookup_bounds, "lazy")):
+            a = _eager(base) if variant == "eager" else list(base)
             a[N_WITHIN] = n_within
             a[-3] = np.zeros_like(base[-3])
             a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))
             a[-1] = np.zeros(7, dtype=np.int64)
+            if variant == "baseline" and old_signature:
+                del a[EXACT:EXACT + 2]
             f(*a)
             calls.append((f, a))
-        times = ([], [])
+        times = ([], [], [])
         for _ in range(repeat):
             for i, (f, a) in enumerate(calls):
+                a[-1][:] = 0
                 start = time.thread_time()
                 f(*a)
                 times[i].append(time.thread_time() - start)
-        (_, a0), (_, a1) = calls
-        same = np.array_equal(a0[-3], a1[-3]) and np.array_equal(a0[-2], a1[-2])
-        ratio = float(np.median(np.array(times[0]) / np.array(times[1])))
-        print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {min(times[1]) * 1e3:>8.1f} {ratio:>10.2f} {str(same):>9}")
+        (_, a0), (_, a1), (_, a2) = calls
+        at_same = np.array_equal(a0[-3], a1[-3]) and np.array_equal(a0[-3], a2[-3])
+        eager_same = np.array_equal(a0[-2], a1[-2])
+        rows = np.flatnonzero(exact[:n_within])
+        lazy_same = np.array_equal(a0[-2][:, rows], a2[-2][:, rows]) and bool(np.all(a2[-2] >= a0[-2]))
+        if n_within:
+            lazy_same = lazy_same and np.array_equal(_ttv(a0[-2], threshold), _ttv(a2[-2], threshold),
+                                                     equal_nan=True)
+        same = at_same and eager_same and lazy_same
+        r1 = float(np.median(np.array(times[0]) / np.array(times[1])))
+        r2 = float(np.median(np.array(times[0]) / np.array(times[2])))
+        v = base[-2].shape[0]
+        print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {min(times[1]) * 1e3:>8.1f} {min(times[2]) * 1e3:>8.1f} "
+              f"{r1:>8.2f} {r2:>7.2f} {str(same):>9} {a1[-1][2] / v:>9.1f} {a2[-1][2] / v:>14.1f}")
 
 
 def main() -> None:
@@ -132,7 +171,7 @@ def main() -> None:
     for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
         calls = {}
         for name in ("no grids", "grids"):
-            a = list(base)
+            a = _eager(base)                             # every within step exact (batch_bounds' answers)
             a[N_WITHIN] = n_within
             a[-3] = np.zeros_like(base[-3])                                           # at
             a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))        # within

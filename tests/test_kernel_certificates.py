@@ -198,7 +198,8 @@ def kernel_hits(verts, world, lanes=None):
     counters = np.zeros(5, dtype=np.int64)
     batch_bounds(*arrays, edges, *unions, quick_lanes, directions, polygon_dirs, k, 1, False, False, read_only(world),
                  np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), zero, zero,
-                 np.ones(1), zero, zero, zero, weights, np.array([1]), 0, at, np.zeros((1, 0, n_o)), counters)
+                 np.ones(1), zero, zero, zero, weights, np.array([1]), 0, np.ones(0, dtype=bool), np.nan, at,
+                 np.zeros((1, 0, n_o)), counters)
     hits = np.zeros((k, n_o), dtype=bool)
     for o in range(n_o):
         rest = Fraction(at[0, 0, o])
@@ -365,12 +366,13 @@ def test_grid_sizes_follow_the_extent_within_the_budget():
 
 
 def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested=False, c0=0, c1=0, n_within=0,
-                edit=None, with_grids=True, size=32, at_steps=None, weights=None):
+                edit=None, with_grids=True, size=32, at_steps=None, weights=None, exact=None, threshold=np.nan):
     """``(at, within)`` from :func:`lookup_bounds` (or :func:`batch_bounds`: ``with_grids=False``).
 
     ``verts (cells, steps * K * pieces, V, 2)``, rows ``(step, k, piece)``; one vehicle at 0, heading 0; grid point
     ``k`` and piece ``p`` weigh ``2^-(k * pieces + p + 1)`` (or ``weights (1, K, G)``); ``at_steps`` (default: every
-    step) the 1-based steps of the at-horizon question.
+    step) the 1-based steps of the at-horizon question; ``exact (n_within,)`` bool the within steps whose bound must
+    be exact (default: all) and ``threshold`` the time to violation's theta (:func:`lookup_bounds`).
     """
     k = verts.shape[1] // (steps * pieces)
     arrays = _set_arrays(verts)
@@ -391,7 +393,8 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
     counters = np.zeros(7, dtype=np.int64)
     rest = (k, pieces, additive, nested, read_only(world), np.zeros(1, dtype=np.int64),
             np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
-            at_steps, n_within, at, within)
+            at_steps, n_within, np.ones(n_within, dtype=bool) if exact is None else np.asarray(exact, dtype=bool),
+            float(threshold), at, within)
     if with_grids:
         lookup_bounds(*arrays, edges, *unions, *quick, frame, grid, *rest, counters)
     else:

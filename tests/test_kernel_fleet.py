@@ -50,7 +50,7 @@ def bounds(sets, world, vehicles, weights, rows, with_grids=True):
     v = vehicles
     rest = (K, 1, False, False, np.ascontiguousarray(world), np.asarray(rows, dtype=np.int64), v["c0"], v["c1"],
             v["x0"], v["y0"], v["cs"], v["sn"], v["grow"], v["sine"], np.ascontiguousarray(weights), AT_STEPS, STEPS,
-            at, within)
+            np.ones(STEPS, dtype=bool), np.nan, at, within)
     counters = np.zeros(7, dtype=np.int64)
     if with_grids:
         lookup_bounds(*arrays, edges, *unions, *quick, *_lookup_grids(arrays, edges, (STEPS, K, 1)), *rest, counters)

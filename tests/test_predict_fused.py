@@ -286,10 +286,10 @@ def test_nested_bisection_equals_every_piece_tested(tables, name, pieces):
                 counters = np.zeros(7, dtype=np.int64)
                 if grid:
                     lookup_bounds(*common, *grids, k, g, True, nested, world, *state, weights, at_steps, n_within,
-                                  at, within, counters)
+                                  np.ones(n_within, dtype=bool), np.nan, at, within, counters)
                 else:
-                    batch_bounds(*common, k, g, True, nested, world, *state, weights, at_steps, n_within, at,
-                                 within, counters)
+                    batch_bounds(*common, k, g, True, nested, world, *state, weights, at_steps, n_within,
+                                 np.ones(n_within, dtype=bool), np.nan, at, within, counters)
                 answers.append((at, within))
         for at, within in answers[1:]:
             np.testing.assert_array_equal(at, answers[0][0])

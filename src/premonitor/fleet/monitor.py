@@ -402,6 +402,9 @@ class FleetMonitor:
         self._at_rows = np.array([self.at_steps.index(n) for n in self.h_steps], dtype=np.int64)
         self._within_rows = np.array(self.h_steps, dtype=np.int64) - 1
         self._use_within = use_within
+        # the within steps read: the horizons' and, with the within question, the alert levels'
+        self._exact_within = tuple(sorted(set(self.h_steps) | (set(int(n) for n in alert_steps if n) if use_within
+                                                               else set())))
         self._alert_rows = alert_steps.copy() if use_within else np.array(
             [self.at_steps.index(int(n)) + 1 if n else 0 for n in alert_steps], np.int64)
         self.set_arrays = self.predictor.set_arrays
@@ -538,7 +541,10 @@ class FleetMonitor:
             mode[rows] = self.points[np.argmax(w, axis=1), 0]
             mean[rows] = w @ self.points[:, 0]
             speed[rows] = np.hypot(state[rows, 1], state[rows, 3])
-        out = self.predictor.predict_batch(state, weights, self.obstacles, self.at_steps, self.n_within, (sp, sv), rows)
+        # within bounds exact where read (horizons, alert steps) and for the time to violation; an upper bound at
+        # the other steps (FleetTick keeps no per-step within bounds)
+        out = self.predictor.predict_batch(state, weights, self.obstacles, self.at_steps, self.n_within, (sp, sv), rows,
+                                           exact_within=self._exact_within, threshold=self.config.threshold)
         unknown = rows[out.status[rows] == P_UNKNOWN]
         fallback = out.status == P_FALLBACK
         status[unknown], reason[unknown] = UNKNOWN, R_PREDICTOR

@@ -101,7 +101,8 @@ def _make_reach_tick(sources: int):
         lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
                       directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
                       cells[0], cells[1], scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                      piece_weights, at_steps, n_within, at, within, counters)
+                      piece_weights, at_steps, n_within, np.ones(n_within, dtype=np.bool_), np.nan, at, within,
+                      counters)      # every within step's bound exact: the record keeps them (within_steps)
         for x in at.ravel():
             if not np.isfinite(x):
                 return NONFINITE

@@ -1081,16 +1081,72 @@ def _weight(piece_weights, v, row, k, g):
     return piece_weights[v, row + k, g]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _met_sum(first_mask, upto, groups, piece_weights, v, met_by):
+    """The within bound of step ``upto``: the weights of the grid points first met at steps ``0..upto``
+    (``first_mask``), over the bits ascending, groups ascending, from 0.0 (one weight row for every step)."""
+    rest = np.uint64(0)
+    for g in range(groups):
+        met_by[g] = np.uint64(0)
+        for n in range(upto + 1):
+            met_by[g] |= first_mask[n, g]
+        rest |= met_by[g]
+    acc = 0.0
+    while rest != np.uint64(0):
+        k = _lowest_bit(rest)
+        bit = rest & (~rest + np.uint64(1))
+        for g in range(groups):
+            if met_by[g] & bit:
+                acc += _weight(piece_weights, v, 0, k, g)
+        rest &= rest - np.uint64(1)
+    return acc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within):
+    """``within[v, n, o]`` for steps ``n < n_within``: the sum over grid points ascending (groups ascending) of
+    the weights met by step ``n`` (``first_mask``: per step, the grid points first met there), from 0.0.
+
+    It changes only at a step where some grid point first meets (else the same terms in the same order), or at
+    every step with per-step weights (row ``n``'s) once some grid point has met; only the met grid points'
+    weights are added (a term 0.0 leaves a sum ``>= +0.0`` as it is)."""
+    for g in range(groups):
+        before[g] = np.uint64(0)                  # met by step n
+    for n in range(n_within):
+        changed = False
+        rest = np.uint64(0)
+        for g in range(groups):
+            changed = changed or first_mask[n, g] != np.uint64(0)
+            before[g] |= first_mask[n, g]
+            rest |= before[g]
+        changed = changed or (per_step and rest != np.uint64(0))
+        if not changed:
+            if n > 0:
+                within[v, n, o] = within[v, n - 1, o]
+            continue
+        acc = 0.0
+        row = n * k_count if per_step else 0
+        while rest != np.uint64(0):
+            k = _lowest_bit(rest)
+            bit = rest & (~rest + np.uint64(1))
+            for g in range(groups):
+                if before[g] & bit:
+                    acc += _weight(piece_weights, v, row, k, g)
+            rest &= rest - np.uint64(1)
+        within[v, n, o] = acc
+
+
 @njit(cache=True, nogil=True)
 def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                  directions, polygon_dirs, k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine,
-                 piece_weights, at_steps, n_within, at, within, counters):
-    """:func:`lookup_bounds` without lookup grids (the same bounds; every grid point searched one by one)."""
+                 piece_weights, at_steps, n_within, exact_within, threshold, at, within, counters):
+    """:func:`lookup_bounds` without lookup grids (the same bounds; every grid point searched one by one, every
+    within step exact: ``exact_within`` and ``threshold`` are not read)."""
     n_s, n_steps, n_p = ubox.shape[0], ubox.shape[1], ubox.shape[2]
     lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes, directions,
                   polygon_dirs, np.zeros((n_s, n_steps, n_p, 9)), np.zeros((n_s, 1, 2), dtype=np.uint64),
                   k_count, p_count, additive, nested, world, rows, c0, c1, x0, y0, cs, sn, grow, sine, piece_weights,
-                  at_steps, n_within, at, within, counters)
+                  at_steps, n_within, exact_within, threshold, at, within, counters)
 
 
 # error_model="numpy": no zero-divisor branch at each division.  The divisors here are never zero (an
@@ -1100,7 +1156,8 @@ def batch_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usca
 @njit(cache=True, nogil=True, error_model="numpy")
 def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, uscale, unscale, lanes,
                   directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, rows, c0, c1,
-                  x0, y0, cs, sn, grow, sine, piece_weights, at_steps, n_within, at, within, counters):
+                  x0, y0, cs, sn, grow, sine, piece_weights, at_steps, n_within, exact_within, threshold, at, within,
+                  counters):
     """Collision bounds of the vehicles ``rows``: the one lookup and intersection kernel.
 
     Parameters
@@ -1156,6 +1213,20 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
         ``(Ha,)`` 1-based steps whose set is asked about (the at-horizon question).
     n_within : int
         Steps ``1..n_within`` of the within-horizon question (0: not asked).
+    exact_within : numpy.ndarray
+        ``(n_within,)`` bool: the within steps whose bound must be exact (the
+        steps a caller reads: horizons, alert steps).  All True: every step's
+        bound exact (eager).  Otherwise (lazy; only with grids and one weight
+        row for every step) the at-steps and the last within step are exact
+        too, and every other step's output is the next exact step's bound (an
+        upper bound: the bound never decreases with the step, the weights being
+        ``>= 0``), except in the time-to-violation interval (``threshold``).
+    threshold : float
+        theta of the time to violation (NaN: not asked).  With lazy within
+        steps, the steps between the last exact step whose bound is below theta
+        and the next (whose bound is not) are computed exactly up to the first
+        whose bound is ``>= theta``, so that the first step of the output whose
+        bound is ``>= theta`` is the eager one's (``alerts.time_to_violation``).
     at, within : numpy.ndarray
         ``(V, Ha, O)`` and ``(V, n_within, O)`` outputs.
     counters : numpy.ndarray
@@ -1198,7 +1269,14 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
 
     Per grid point and obstacle the steps are scanned in order; after the first
     meeting step only the at-steps are still tested (the within answer is known
-    from then on).  Pruning skips only pairs the box certificate rejects anyway
+    from then on).  With lazy within steps (``exact_within``) each exact step
+    is tested before the steps between it and the exact step before, and a grid
+    point (group) that first meets at the exact step is not tested at those
+    steps between: the within bound at an exact step depends only on which grid
+    points have met by then, and it counts that one either way.  The steps
+    between are then scanned in order for the others, as above.  For the time
+    to violation the steps of its interval are scanned again for the grid
+    points skipped there, in order, until the bound reaches theta.  Pruning skips only pairs the box certificate rejects anyway
     (an obstacle apart from a union box, with the largest tolerance of its sets,
     is apart from each set's box with its own tolerance: ``fl(a + t)`` and
     ``fl(c a b)`` are monotone); nothing is pruned by weight.  Sums run over grid
@@ -1266,6 +1344,36 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     first_mask = np.zeros((max(n_within, 1), groups), dtype=np.uint64)
     before = np.zeros(groups, dtype=np.uint64)
     grid_counts = counters.shape[0] >= 7
+    # lazy within steps (exact_within): the exact steps, each before the steps between it and the one before
+    # (seq: the order of the step loop; end_of[step]: the exact step that ends step's interval)
+    lazy_within = masked and not per_step and n_within > 0
+    exact_step = np.ones(max(n_within, 1), dtype=np.bool_)
+    if lazy_within:
+        lazy_within = False
+        for n in range(n_within - 1):
+            exact_step[n] = exact_within[n] or is_at[n]
+            lazy_within = lazy_within or not exact_step[n]
+    seq = np.empty(last + n_within, dtype=np.int64)
+    end_of = np.empty(last, dtype=np.int64)
+    n_main = 0
+    start = 0
+    for n in range(n_within):
+        if exact_step[n]:
+            seq[n_main] = n
+            n_main += 1
+            for s2 in range(start, n):
+                seq[n_main] = s2
+                end_of[s2] = n
+                n_main += 1
+            end_of[n] = n
+            start = n + 1
+    for s2 in range(n_within, last):
+        seq[n_main] = s2
+        end_of[s2] = s2
+        n_main += 1
+    ask = np.zeros(groups, dtype=np.uint64)
+    met_by = np.zeros(groups, dtype=np.uint64)
+    ttv_asked = threshold == threshold
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
     on0 = np.empty((n_o, n_w0, 2))
@@ -1332,17 +1440,74 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                 unmet[g] = every_point
             if masked:
                 first_mask[:, :] = np.uint64(0)
-            for step in range(last):
+            n_seq = n_main
+            si = 0
+            refining = False          # the time-to-violation interval's steps, for the grid points skipped there
+            just_refined = -1         # the step of that scan just done
+            cross_end = -1            # the exact step ending that interval
+            cross_lo = -1             # the exact step before it (-1: none)
+            refined_upto = -1         # the last step of the interval with an exact bound
+            while True:
+                if just_refined >= 0:
+                    # its new meetings move from the interval's exact step to this one; this step's bound, exact
+                    for g in range(groups):
+                        found = first_mask[cross_end, g] & ~unmet[g]
+                        first_mask[cross_end, g] &= ~found
+                    refined_upto = just_refined
+                    within[v, just_refined, o] = _met_sum(first_mask, just_refined, groups, piece_weights, v, met_by)
+                    just_refined = -1
+                    if within[v, refined_upto, o] >= threshold:
+                        break
+                if si == n_seq:
+                    if refining or not masked:
+                        break
+                    _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within)
+                    if not (lazy_within and ttv_asked):
+                        break
+                    # the first exact step whose bound is not below theta ends the interval of the eager time to
+                    # violation (the bound never decreases; a NaN: every later one NaN)
+                    prev = -1
+                    cross_end = -1
+                    for n in range(n_within):
+                        if exact_step[n]:
+                            if not (within[v, n, o] < threshold):
+                                cross_end = n
+                                break
+                            prev = n
+                    if cross_end < 0:
+                        break
+                    cross_lo = prev
+                    refined_upto = cross_end - 1           # the steps between: exact unless some were skipped
+                    pending = np.uint64(0)
+                    for g in range(groups):
+                        unmet[g] = first_mask[cross_end, g]     # the grid points skipped in the interval
+                        pending |= unmet[g]
+                    if pending == np.uint64(0) or cross_end - cross_lo <= 1:
+                        break
+                    refined_upto = cross_lo
+                    for s2 in range(cross_lo + 1, cross_end):
+                        seq[n_seq] = s2
+                        n_seq += 1
+                    refining = True
+                    continue
+                step = seq[si]
+                si += 1
+                if refining:
+                    just_refined = step
                 step_near = False
                 for g in range(groups):
                     step_near = step_near or near[step, o, g]
                 if not step_near:
                     continue
                 if masked:
+                    # within steps: the grid points not yet met, less those that first meet at the exact step
+                    # ending this step's interval (tested before it; in the refinement none: unmet is the rest)
+                    skip_end = end_of[step] if step < n_within and step != end_of[step] and not refining else -1
                     for g in range(groups):
                         hit_mask[g] = np.uint64(0)
                         before[g] = unmet[g]
                         decided[g] = np.uint64(0)
+                        ask[g] = unmet[g] & ~first_mask[skip_end, g] if skip_end >= 0 else unmet[g]
                 else:
                     decided_k[:, :] = False
                     hit[:, :] = False
@@ -1361,10 +1526,10 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     if masked:
                         # as masks of grid points (bit k); the same rules as the loop below
                         if nested:
-                            wanted = _nested_wanted(g, groups, is_at[step], step < n_within, unmet, every_point,
+                            wanted = _nested_wanted(g, groups, is_at[step], step < n_within, ask, every_point,
                                                     decided)
                         else:
-                            wanted = every_point if is_at[step] else (unmet[g] if step < n_within else np.uint64(0))
+                            wanted = every_point if is_at[step] else (ask[g] if step < n_within else np.uint64(0))
                         if not near[step, o, g]:
                             if nested:                 # apart from the union box: apart
                                 _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step)
@@ -1548,7 +1713,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                                 _nested_record_one(k, g, groups, hit, first, decided_k, step)
                 if masked and step < n_within:
                     for g in range(groups):
-                        first_mask[step, g] = before[g] & ~unmet[g]      # first met at this step
+                        first_mask[step, g] |= before[g] & ~unmet[g]     # first met at this step
                 if is_at[step]:
                     hi = at_index[step]
                     acc = at[v, hi, o]
@@ -1573,35 +1738,13 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                                 if hit[k, g]:
                                     acc += _weight(piece_weights, v, row, k, g)
                     at[v, hi, o] = acc
-            # within[n] = sum over grid points ascending (groups ascending) of the weights met by step n, from 0.0;
-            # it changes only at a step where some grid point first meets (else the same terms in the same order),
-            # or at every step with per-step weights (row n's) once some grid point has met
             if masked:
-                # the same sums over the met grid points only (a term 0.0 leaves a sum >= +0.0 as it is)
-                for g in range(groups):
-                    before[g] = np.uint64(0)                  # met by step n
-                for n in range(n_within):
-                    changed = False
-                    rest = np.uint64(0)
-                    for g in range(groups):
-                        changed = changed or first_mask[n, g] != np.uint64(0)
-                        before[g] |= first_mask[n, g]
-                        rest |= before[g]
-                    changed = changed or (per_step and rest != np.uint64(0))
-                    if not changed:
-                        if n > 0:
-                            within[v, n, o] = within[v, n - 1, o]
-                        continue
-                    acc = 0.0
-                    row = n * k_count if per_step else 0
-                    while rest != np.uint64(0):
-                        k = _lowest_bit(rest)
-                        bit = rest & (~rest + np.uint64(1))
-                        for g in range(groups):
-                            if before[g] & bit:
-                                acc += _weight(piece_weights, v, row, k, g)
-                        rest &= rest - np.uint64(1)
-                    within[v, n, o] = acc
+                # lazy: every other step's bound, the next exact step's (an upper bound), but the time to
+                # violation's interval up to refined_upto
+                if lazy_within:
+                    for n in range(n_within - 2, -1, -1):
+                        if not exact_step[n] and not (cross_end >= 0 and cross_lo < n <= refined_upto):
+                            within[v, n, o] = within[v, n + 1, o]
                 continue
             lowest = last
             for k in range(k_count):

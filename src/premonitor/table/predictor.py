@@ -287,6 +287,7 @@ class TablePredictor:
         #: the lookup grids (:func:`~premonitor.table.kernels.set_grids`): whole runs of grid points decided at once
         self._grid_args = _lookup_grids(self.set_arrays, self._edges_of, (n, k, p))
         self._steps_arrays: dict[tuple, tuple[np.ndarray, int]] = {}
+        self._exact_arrays: dict[tuple, np.ndarray] = {}
         self._aranges: dict[int, np.ndarray] = {}
         self._plans: dict[tuple, tuple] = {}
         #: the fixed arguments of :func:`_predict_one` (the single-vehicle compiled path of :meth:`predict`), or
@@ -387,7 +388,7 @@ class TablePredictor:
             sigma = (np.array([self.sigma_position if sp is None else float(sp)]),
                      np.array([self.sigma_velocity if sv is None else float(sv)]))
         out = self.predict_batch(np.asarray(state, dtype=float)[None], np.asarray(weights, dtype=float)[None],
-                                 obstacles, at_steps, max(horizon_steps), sigma)
+                                 obstacles, at_steps, max(horizon_steps), sigma, exact_within=horizon_steps)
         code = int(out.status[0])
         if code == P_UNKNOWN:
             return Prediction.unknown(horizon_steps, len(obstacles), out.detail[0])
@@ -400,7 +401,8 @@ class TablePredictor:
     def predict_batch(self, states: np.ndarray, weights: np.ndarray, obstacles: ObstacleSet,
                       at_steps: tuple[int, ...], n_within: int,
                       measurement_sigma: tuple[np.ndarray, np.ndarray] | None = None,
-                      rows: np.ndarray | None = None) -> "BatchPrediction":
+                      rows: np.ndarray | None = None, exact_within: tuple[int, ...] | None = None,
+                      threshold: float | None = None) -> "BatchPrediction":
         """Collision-probability upper bounds for ``V`` vehicles in one kernel call.
 
         Parameters
@@ -418,6 +420,18 @@ class TablePredictor:
             ``(sigma_position, sigma_velocity)``, each ``(V,)`` (default: the predictor's).
         rows : numpy.ndarray, optional
             Vehicles to answer (default: all); the others are ``P_IDLE``.
+        exact_within : tuple of int, optional
+            1-based within steps whose bound the caller reads (horizons, alert
+            steps).  Default None: every step's bound exact.  Given, the bounds
+            at these steps, the at-steps and step ``n_within`` are exact, and
+            every other step's is an upper bound, the next exact step's
+            (computed lazily, :func:`~premonitor.table.kernels.lookup_bounds`),
+            except where ``threshold`` needs them.
+        threshold : float, optional
+            theta of the time to violation: with ``exact_within``, the first
+            step whose within bound is ``>= theta`` is the one of the exact
+            bounds of every step (:func:`premonitor.monitor.alerts.time_to_violation`
+            of ``within`` gives the same times).  None: not asked.
 
         Returns
         -------
@@ -441,6 +455,8 @@ class TablePredictor:
             array = np.array(key, dtype=np.int64)
             cached = self._steps_arrays.setdefault(key, (array, int(array.max()) if array.size else 0))
         steps, longest_at = cached
+        exact = self._exact_array(exact_within, n_within)
+        ttv = np.nan if threshold is None else float(threshold)
         longest = max(longest_at, n_within)
         if longest > self.steps:
             why = f"horizon of {longest} steps beyond the table's {self.steps}"
@@ -512,7 +528,7 @@ class TablePredictor:
             go = go[np.argsort(c0[go], kind="stable")]
         if go.size and n_o:
             lookup_bounds(*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested, world, go, c0, c1,
-                          x0, y0, cs, sn, grow, sine, piece_weights, steps, int(n_within), at, within, self.counters)
+                          x0, y0, cs, sn, grow, sine, piece_weights, steps, int(n_within), exact, ttv, at, within, self.counters)
         if wide and n_o:
             zero = np.zeros(v, dtype=np.int64)
             for window, window_rows in wide.items():
@@ -520,11 +536,11 @@ class TablePredictor:
                 if args is None:
                     lookup_bounds(*self._table_args, *self._grid_args, k, p, q > 0, q > 0 and self._nested, world,
                                   np.array(window_rows, dtype=np.int64), c0, c1, x0, y0, cs, sn, grow, sine,
-                                  piece_weights, steps, int(n_within), at, within, self.counters)
+                                  piece_weights, steps, int(n_within), exact, ttv, at, within, self.counters)
                     continue
                 lookup_bounds(*args, k, p, q > 0, q > 0 and self._nested, world,
                               np.array(window_rows, dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine,
-                              piece_weights, steps, int(n_within), at, within, self.counters)
+                              piece_weights, steps, int(n_within), exact, ttv, at, within, self.counters)
         for r, lo_online, hi_online in online:
             arrays, unions = self._online_arrays(lo_online, hi_online)
             zero = np.zeros(v, dtype=np.int64)
@@ -533,7 +549,7 @@ class TablePredictor:
                 lookup_bounds(*arrays, edges_online, *unions, *_quick_answers(arrays, edges_online, self._shape),
                               *_lookup_grids(arrays, edges_online, self._shape), k, p, q > 0, q > 0 and self._nested,
                               world, np.array([r], dtype=np.int64), zero, zero, x0, y0, cs, sn, grow, sine,
-                              piece_weights, steps, int(n_within), at, within, self.counters)
+                              piece_weights, steps, int(n_within), exact, ttv, at, within, self.counters)
         if not n_o:
             done = [r for r in rows.tolist() if status[r] in (P_OK, P_FALLBACK)]
             at[done] = 0.0
@@ -562,6 +578,21 @@ class TablePredictor:
         self._windows[(start, stop)] = args
         self._windows_built += 1
         return args
+
+    def _exact_array(self, exact_within, n_within: int) -> np.ndarray:
+        """``(n_within,)`` bool: the within steps whose bound must be exact (None: all; kept per question)."""
+        key = (None if exact_within is None else tuple(int(n) for n in exact_within), n_within)
+        out = self._exact_arrays.get(key)
+        if out is None:
+            out = np.ones(n_within, dtype=np.bool_)
+            if exact_within is not None:
+                out[:] = False
+                for n in key[0]:
+                    if 1 <= n <= n_within:
+                        out[n - 1] = True
+            if len(self._exact_arrays) < 8:
+                self._exact_arrays[key] = out
+        return out
 
     def _plan(self, horizon_steps) -> tuple:
         """``(horizons, at_steps, at_steps array, longest, at rows, within rows)`` of a question (cached)."""
@@ -825,10 +856,13 @@ def _make_lookup_rows(sources: int):
         at.fill(np.nan)
         within = np.empty((1, n_within, n_o))
         within.fill(np.nan)
+        exact = np.zeros(n_within, dtype=np.bool_)       # only the rows read below: lazy within steps
+        for i in range(within_rows.shape[0]):
+            exact[within_rows[i]] = True
         lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges_of, ubox, uscale, unscale, lanes,
                       directions, polygon_dirs, grid_frame, grid, k_count, p_count, additive, nested, world, row,
                       c0, c1, scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                      piece_weights, at_steps, n_within, at, within, counters)
+                      piece_weights, at_steps, n_within, exact, np.nan, at, within, counters)
         for i in range(at_rows.shape[0]):
             for o in range(n_o):
                 at_out[i, o] = at[0, at_rows[i], o]
