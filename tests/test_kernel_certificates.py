@@ -441,34 +441,41 @@ def test_kernel_with_grids_is_bitwise_the_kernel_without(additive, nested):
         assert c[5] + c[6] > 0
 
 
+def nest_pieces(sets, steps, k):
+    """Sets ``(1, steps * k * 2, V, 2)`` with piece 1 holding piece 0 (piece 1 the hull of both)."""
+    both = sets[0].reshape(steps, k, 2, -1, 2)
+    for n in range(steps):
+        for j in range(k):
+            pts = np.concatenate([distinct(both[n, j, 0]), distinct(both[n, j, 1])])
+            hull = pts[convex_hull_ccw(pts)]
+            if len(hull) > both.shape[-2]:
+                hull = hull[:: -(-len(hull) // both.shape[-2])]
+                hull = pts[convex_hull_ccw(np.concatenate([hull, distinct(both[n, j, 0])]))]
+            if len(hull) > both.shape[-2]:
+                both[n, j, 1] = both[n, j, 0]
+                continue
+            both[n, j, 1, :len(hull)] = hull
+            both[n, j, 1, len(hull):] = hull[-1]
+    return both.reshape(1, steps * k * 2, -1, 2)
+
+
 @pytest.mark.parametrize("additive,nested", [(False, False), (True, False), (True, True)])
 def test_within_bounds_are_the_exact_first_meetings_summed_in_order(additive, nested):
     """Within-horizon bounds, steps between the at-steps included, with non-dyadic weights (tiny ones too).
 
-    ``within[n]`` must be, bit for bit, the float sum over grid points ascending (groups ascending) from 0.0 of
-    the weights whose set first meets the obstacle by step ``n`` (exact rational test per set), with and without
-    the lookup grids; the at-steps' bounds likewise (groups in test order: the outer piece first when nested).
+    Every within step exact (eager): ``within[n]`` must be, bit for bit, the float sum over grid points ascending
+    (groups ascending) from 0.0 of the weights whose set first meets the obstacle by step ``n`` (exact rational
+    test per set), with and without the lookup grids; the at-steps' bounds likewise (groups in test order: the
+    outer piece first when nested).  Lazy (``exact_within`` step 4 only, so exact at 2, 4, 5 and 6, with the
+    at-steps and the last): that sum at those steps, and at the others the next exact step's (an upper bound).
     """
     rng = np.random.default_rng(21 + additive + 2 * nested)
     steps, k, pieces = 6, 9, 2 if additive else 1
     groups = pieces if additive else 1
     for trial in range(3):
         sets = random_sets(rng, steps * k * pieces, 0.0, size=20.0).reshape(1, steps * k * pieces, -1, 2)
-        if nested:                      # piece 1 holds piece 0: piece 1 the hull of both
-            both = sets[0].reshape(steps, k, pieces, -1, 2)
-            for n in range(steps):
-                for j in range(k):
-                    pts = np.concatenate([distinct(both[n, j, 0]), distinct(both[n, j, 1])])
-                    hull = pts[convex_hull_ccw(pts)]
-                    if len(hull) > both.shape[-2]:
-                        hull = hull[:: -(-len(hull) // both.shape[-2])]
-                        hull = pts[convex_hull_ccw(np.concatenate([hull, distinct(both[n, j, 0])]))]
-                    if len(hull) > both.shape[-2]:
-                        both[n, j, 1] = both[n, j, 0]
-                        continue
-                    both[n, j, 1, :len(hull)] = hull
-                    both[n, j, 1, len(hull):] = hull[-1]
-            sets = both.reshape(1, steps * k * pieces, -1, 2)
+        if nested:
+            sets = nest_pieces(sets, steps, k)
         sets[0, :, :, 0] += np.repeat(np.arange(steps) * 8.0, k * pieces)[:, None]       # steps move on
         world = obstacles_around(rng, sets[0], 10, 0.0)
         weights = rng.dirichlet(np.ones(k * groups)).reshape(1, k, groups)
@@ -479,6 +486,10 @@ def test_within_bounds_are_the_exact_first_meetings_summed_in_order(additive, ne
         at, within, c = grid_kernel(sets, world, **args)
         at_old, within_old, _ = grid_kernel(sets, world, with_grids=False, **args)
         assert np.array_equal(at, at_old) and np.array_equal(within, within_old), trial
+        exact = np.arange(1, steps + 1) == 4
+        at_lazy, within_lazy, _ = grid_kernel(sets, world, exact=exact, **args)
+        assert np.array_equal(at_lazy, at), trial
+        ends = [2, 2, 4, 4, 5, 6]                           # 1-based: the exact step ending each step's interval
         rows = sets[0].reshape(steps, k, pieces, -1, 2)
         for o in range(len(world)):
             ob = fractions(world[o])
@@ -493,6 +504,13 @@ def test_within_bounds_are_the_exact_first_meetings_summed_in_order(additive, ne
                         if meets[:n + 1, j, g].any():
                             total += weights[0, j, g]
                 assert within[0, n, o] == total, (trial, o, n)
+            for n in range(steps):
+                total = 0.0
+                for j in range(k):
+                    for g in range(groups):
+                        if meets[:ends[n], j, g].any():
+                            total += weights[0, j, g]
+                assert within_lazy[0, n, o] == total, (trial, o, n)
             for h, n in enumerate(at_steps):
                 total = 0.0
                 for j in range(k):
@@ -501,6 +519,54 @@ def test_within_bounds_are_the_exact_first_meetings_summed_in_order(additive, ne
                             total += weights[0, j, g]
                 assert at[0, h, o] == total, (trial, o, n)
         assert c[5] + c[6] > 0
+
+
+@pytest.mark.parametrize("additive,nested,per_step", [(False, False, False), (True, False, False), (True, True, False),
+                                                     (True, True, True)])
+def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, per_step):
+    """Lazy within steps (``exact_within``, ``threshold``) against every step exact, on random obstacles.
+
+    The at bounds and the within bounds at the exact steps (an alert step, the at-steps, the last) must be the
+    eager ones bit for bit, every other step's the next exact step's eager bound without a threshold and at least
+    the eager one with it, and the time to violation of the output (:func:`alerts.time_to_violation`) the eager
+    one for thresholds at the eager bounds (ties), between them and above them; with per-step weights (the bound
+    not monotone in the step) every step exact.  Times to violation between two exact steps must occur.
+    """
+    from premonitor.monitor.alerts import time_to_violation
+    rng = np.random.default_rng(31 + additive + 2 * nested + 4 * per_step)
+    steps, k, pieces = 9, 9, 2 if additive else 1
+    groups = pieces if additive else 1
+    at_steps = (3, 7)
+    exact = np.arange(1, steps + 1) == 5                 # an alert step that is no at-step
+    ends = np.array([3, 3, 3, 5, 5, 7, 7, 9, 9]) - 1     # the exact step ending each step's interval
+    between = 0
+    for trial in range(3):
+        sets = random_sets(rng, steps * k * pieces, 0.0, size=20.0).reshape(1, steps * k * pieces, -1, 2)
+        if nested:
+            sets = nest_pieces(sets, steps, k)
+        sets[0, :, :, 0] += np.repeat(np.arange(steps) * 3.0, k * pieces)[:, None]       # steps move on, slowly
+        world = obstacles_around(rng, sets[0], 12, 0.0)
+        rows = steps if per_step else 1
+        weights = rng.dirichlet(np.ones(rows * k * groups)).reshape(1, rows * k, groups) * rows
+        weights[0, rng.integers(k), 0] = 3e-60
+        args = dict(steps=steps, pieces=pieces, additive=additive, nested=nested, n_within=steps, at_steps=at_steps,
+                    weights=weights)
+        at, within, _ = grid_kernel(sets, world, **args)
+        at_lazy, within_lazy, _ = grid_kernel(sets, world, exact=exact, **args)
+        assert np.array_equal(at_lazy, at), trial
+        assert np.array_equal(within_lazy, within if per_step else within[:, ends]), trial
+        values = np.unique(within)
+        thetas = np.concatenate([values[values > 0], (values[1:] + values[:-1]) / 2, [values[-1] * 2 + 1]])
+        for theta in rng.permutation(thetas)[:30]:
+            at_t, within_t, _ = grid_kernel(sets, world, exact=exact, threshold=theta, **args)
+            assert np.array_equal(at_t, at), (trial, theta)
+            assert np.array_equal(within_t[:, np.unique(ends)], within[:, np.unique(ends)]), (trial, theta)
+            assert np.all(within_t >= within) or per_step, (trial, theta)
+            ttv = time_to_violation(within, 1.0, theta)
+            assert np.array_equal(time_to_violation(within_t, 1.0, theta), ttv, equal_nan=True), (trial, theta)
+            found = ttv[np.isfinite(ttv)].astype(int) - 1
+            between += int(np.count_nonzero(ends[found] != found))
+    assert between > 20
 
 
 def test_tampered_grids_are_caught():
