@@ -16,6 +16,9 @@ squares within 150 m, seeded), both questions, uniform weights, in one run:
 * ``fixed-wing, sigma_v 1 m/s, cell by cell``: the same with ``max_union_cells=0`` (every cell of the interval
   looked up, the union of their sets: the tighter bound);
 * ``paper-ct`` (the cached paper table, the pre-noise lookup), for the ratio.
+
+After the timings, one more pass (not timed) prints a digest per run: the sha256 of every prediction's status,
+at- and within-horizon bounds, for a comparison of two checkouts' outputs (the same digest: the same bounds).
 """
 
 from __future__ import annotations
@@ -47,6 +50,18 @@ def _time(predictor, states, sigmas, grid, weights, obstacle_sets, repeat):
             predictor.predict(state, grid, weights, obs, (5, 10, 15), measurement_sigma=sigma)
             per.append(time.perf_counter() - t0)
     return per
+
+
+def _digest(predictor, states, sigmas, grid, weights, obstacle_sets) -> str:
+    """sha256 (first 16 hex digits) of every prediction's status and bounds, in order."""
+    import hashlib
+    h = hashlib.sha256()
+    for state, sigma, obs in zip(states, sigmas, obstacle_sets):
+        p = predictor.predict(state, grid, weights, obs, (5, 10, 15), measurement_sigma=sigma)
+        h.update(str(p.status).encode())
+        h.update(np.ascontiguousarray(p.at_horizon, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(p.within_horizon, dtype=float).tobytes())
+    return h.hexdigest()[:16]
 
 
 def main() -> None:
@@ -104,6 +119,8 @@ def main() -> None:
               f"(target <= 0.1 ms)")
     if hasattr(fw, "_windows_built"):
         print(f"  windows of joined cells built (sigma_v 1 m/s, inside the timing): {fw._windows_built}")
+    for name, (pred, sig) in runs.items():
+        print(f"  digest {name}: {_digest(pred, states, sig, grid, weights, obstacle_sets)}")
     base = medians["paper-ct (no noise handling)"]
     for name in runs:
         if name != "paper-ct (no noise handling)":

@@ -1,7 +1,8 @@
 """The lookup kernel on a fleet: every vehicle's bounds are its own exact first meetings, whatever the order.
 
 Random fleets over several speed cells (vehicles with one cell and with cell ranges, obstacles grown for some),
-both questions (at-horizon steps and every step of the within-horizon question), the vehicles given to
+both questions (at-horizon steps and every step of the within-horizon question, every step exact, and lazily: exact
+at the at-steps, the same times to violation), the vehicles given to
 :func:`~premonitor.table.kernels.lookup_bounds` in a shuffled order.  Each vehicle's bounds must be, bit for bit,
 those of the same vehicle asked alone and of the kernel without lookup grids, and the float sums, in the documented
 order, of the weights whose sets meet the obstacle (exact rational test per set, the obstacle in the vehicle's body
@@ -14,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from premonitor.geometry.predicates import convex_polygons_meet_exact
+from premonitor.monitor.alerts import time_to_violation
 from premonitor.table.kernels import batch_bounds, body_obstacles, edge_counts, grow_obstacles, lookup_bounds, step_unions
 from premonitor.table.predictor import _lookup_grids, _quick_answers, _set_arrays
 from test_kernel_certificates import distinct, fractions, obstacles_around, random_sets
@@ -38,8 +40,9 @@ def fleet(rng, n_v=14, n_o=6):
     return sets, world, vehicles, weights
 
 
-def bounds(sets, world, vehicles, weights, rows, with_grids=True):
-    """``(at, within, counters)`` of the kernel for the vehicles ``rows`` (every step asked: within)."""
+def bounds(sets, world, vehicles, weights, rows, with_grids=True, lazy=False, threshold=np.nan):
+    """``(at, within, counters)`` of the kernel for the vehicles ``rows`` (every step asked: within; ``lazy``: only
+    the at-steps' within bounds exact, and the time to violation of ``threshold``)."""
     arrays = _set_arrays(sets)
     edges = edge_counts(arrays[1].reshape(-1, *arrays[1].shape[-2:])).reshape(sets.shape[:2])
     unions = step_unions(arrays[3], arrays[4], arrays[5], STEPS, K, 1)
@@ -50,7 +53,7 @@ def bounds(sets, world, vehicles, weights, rows, with_grids=True):
     v = vehicles
     rest = (K, 1, False, False, np.ascontiguousarray(world), np.asarray(rows, dtype=np.int64), v["c0"], v["c1"],
             v["x0"], v["y0"], v["cs"], v["sn"], v["grow"], v["sine"], np.ascontiguousarray(weights), AT_STEPS, STEPS,
-            np.ones(STEPS, dtype=bool), np.nan, at, within)
+            np.zeros(STEPS, dtype=bool) if lazy else np.ones(STEPS, dtype=bool), threshold, at, within)
     counters = np.zeros(7, dtype=np.int64)
     if with_grids:
         lookup_bounds(*arrays, edges, *unions, *quick, *_lookup_grids(arrays, edges, (STEPS, K, 1)), *rest, counters)
@@ -74,6 +77,13 @@ def test_fleet_bounds_are_each_vehicles_exact_first_meetings_in_any_order():
         at_plain, within_plain, _ = bounds(sets, world, vehicles, weights, order, with_grids=False)
         assert np.array_equal(at, at_sorted) and np.array_equal(within, within_sorted), trial
         assert np.array_equal(at, at_plain) and np.array_equal(within, within_plain), trial
+        # lazy within steps, the fleet's way: exact at the at-steps, the same times to violation, in any order
+        for theta in rng.permutation(np.unique(within[within > 0]))[:6]:
+            at_lazy, within_lazy, _ = bounds(sets, world, vehicles, weights, order, lazy=True, threshold=theta)
+            assert np.array_equal(at_lazy, at) and np.array_equal(within_lazy[:, AT_STEPS - 1], within[:, AT_STEPS - 1])
+            assert np.all(within_lazy >= within), (trial, theta)
+            assert np.array_equal(time_to_violation(within_lazy, 1.0, theta), time_to_violation(within, 1.0, theta),
+                                  equal_nan=True), (trial, theta)
         rows = sets.reshape(CELLS, STEPS, K, *sets.shape[-2:])
         for v in order:
             alone_at, alone_within, _ = bounds(sets, world, vehicles, weights, [v])
