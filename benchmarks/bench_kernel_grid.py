@@ -24,7 +24,9 @@ with this checkout's, with the lookup grids: best times, the median of the per-p
 ``eager`` (every within step exact: the bounds must equal the baseline's at every step) and ``lazy`` (the
 captured call's exact within steps and threshold, as the fleet asks: the at bounds and the within bounds
 at the exact steps must equal the baseline's, every other step's be ``>=`` it, and the time to violation
-be the same; ``identical`` says all of that).
+be the same; ``identical`` says all of that).  ``exact/veh``: exact tests per vehicle (eager, lazy);
+``rescanned/veh``: (vehicle, obstacle) pairs per vehicle whose time-to-violation interval the lazy kernel scanned
+again.
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def compare_baseline(base: list, path: str, repeat: int) -> None:
           f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); exact within steps "
           f"{[int(n) + 1 for n in np.flatnonzero(exact)]} (and the at-steps), threshold {threshold}")
     print(f"{'questions':>9} {'baseline ms':>11} {'eager ms':>8} {'lazy ms':>8} {'x eager':>8} {'x lazy':>7} "
-          f"{'identical':>9} {'exact/veh':>9} {'lazy exact/veh':>14}")
+          f"{'identical':>9} {'exact/veh':>9} {'lazy exact/veh':>14} {'rescanned/veh':>13}")
     for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
         calls = []
         for f, variant in ((other.lookup_bounds, "baseline"), (kernels.lookup_bounds, "eager"),
@@ -129,7 +131,7 @@ def compare_baseline(base: list, path: str, repeat: int) -> None:
             a[N_WITHIN] = n_within
             a[-3] = np.zeros_like(base[-3])
             a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))
-            a[-1] = np.zeros(7, dtype=np.int64)
+            a[-1] = np.zeros(8, dtype=np.int64)
             if variant == "baseline" and old_signature:
                 del a[EXACT:EXACT + 2]
             f(*a)
@@ -154,7 +156,8 @@ def compare_baseline(base: list, path: str, repeat: int) -> None:
         r2 = float(np.median(np.array(times[0]) / np.array(times[2])))
         v = base[-2].shape[0]
         print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {min(times[1]) * 1e3:>8.1f} {min(times[2]) * 1e3:>8.1f} "
-              f"{r1:>8.2f} {r2:>7.2f} {str(same):>9} {a1[-1][2] / v:>9.1f} {a2[-1][2] / v:>14.1f}")
+              f"{r1:>8.2f} {r2:>7.2f} {str(same):>9} {a1[-1][2] / v:>9.1f} {a2[-1][2] / v:>14.1f} "
+              f"{a2[-1][7] / v:>13.2f}")
 
 
 def main() -> None:

@@ -1234,7 +1234,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
         box, step-obstacle pairs near it, set-obstacle pairs given the exact test
         (:func:`meets_rows`), pairs answered "meets" by a witness, pairs
         answered "apart" by a support value; and, if there, (grid point, step,
-        obstacle) answers "meets" and "apart" given by the grid (step 0 below).
+        obstacle) answers "meets" and "apart" given by the grid (step 0 below); and, if there (8), the
+        (vehicle, obstacle) pairs whose time-to-violation interval was scanned again (lazy within steps).
 
     Notes
     -----
@@ -1489,6 +1490,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                         seq[n_seq] = s2
                         n_seq += 1
                     refining = True
+                    if counters.shape[0] >= 8:
+                        counters[7] += 1
                     continue
                 step = seq[si]
                 si += 1
