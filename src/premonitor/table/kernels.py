@@ -1346,7 +1346,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     before = np.zeros(groups, dtype=np.uint64)
     grid_counts = counters.shape[0] >= 7
     # lazy within steps (exact_within): the exact steps, each before the steps between it and the one before
-    # (seq: the order of the step loop; end_of[step]: the exact step that ends step's interval)
+    # (seq: the steps asked about, in the order of the step loop; end_of[step]: the exact step that ends step's
+    # interval)
     lazy_within = masked and not per_step and n_within > 0
     exact_step = np.ones(max(n_within, 1), dtype=np.bool_)
     if lazy_within:
@@ -1368,10 +1369,11 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                 n_main += 1
             end_of[n] = n
             start = n + 1
-    for s2 in range(n_within, last):
-        seq[n_main] = s2
+    for s2 in range(n_within, last):           # beyond the within steps, the at-steps only
         end_of[s2] = s2
-        n_main += 1
+        if is_at[s2]:
+            seq[n_main] = s2
+            n_main += 1
     ask = np.zeros(groups, dtype=np.uint64)
     met_by = np.zeros(groups, dtype=np.uint64)
     ttv_asked = threshold == threshold
