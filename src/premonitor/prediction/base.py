@@ -14,7 +14,10 @@ predictor returns Monte-Carlo estimates, which can miss collisions.
 A *batch* predictor (the reach table) also answers ``V`` vehicles in one call,
 ``predict_batch(states, weights, obstacles, at_steps, n_within, measurement_sigma,
 rows) -> BatchPrediction``; the single and the fleet monitor both use it, a
-single vehicle being a batch of one.
+single vehicle being a batch of one.  The fleet also passes ``exact_within``
+(the within steps it reads) and ``threshold`` (the time to violation's): the
+within bounds of the other steps are then upper bounds, computed lazily
+(``TablePredictor.predict_batch``).
 """
 
 from __future__ import annotations
