@@ -12,6 +12,9 @@ cache is written there), alternating, CPU time on one core, both questions asked
 * ``no grid between``: at those steps nothing is looked up or tested (all apart);
 * ``no within sums``: the within-horizon sums are not formed.
 
+Every within step exact (the kernel's eager mode, as before the lazy within steps; docs/fleet.md,
+"Lazy within steps", for the fleet's lazy ones: ``bench_kernel_grid.py --baseline``).
+
 Differences of these times split the kernel's time into the at-horizon steps, the grid lookups and
 the tests per set between them, and the sums.  Also per vehicle: grid lookups, grid points asked
 and grid points left to the tests per set, at the at-horizon steps and between them; and how many
@@ -39,8 +42,9 @@ from premonitor.table import kernels  # noqa: E402
 
 SOURCE = Path(kernels.__file__).read_text()
 STILL = "                            if still != np.uint64(0):\n"
-WANTED = "wanted = every_point if is_at[step] else (unmet[g] if step < n_within else np.uint64(0))"
-SUMS = "            if masked:\n                # the same sums over the met grid points only"
+WANTED = "wanted = every_point if is_at[step] else (ask[g] if step < n_within else np.uint64(0))"
+SUMS = ("                    _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, "
+        "within)\n")
 FIRST = "            first[:, :] = -1\n"
 COUNT = "                            if grid_counts:\n"
 
@@ -49,9 +53,9 @@ VARIANTS = {
     "no tests between": [(STILL, "                            if not is_at[step]:\n"
                                  "                                still = np.uint64(0)\n" + STILL)],
     "no grid between": [(WANTED, "wanted = every_point if is_at[step] else np.uint64(0)")],
-    "no within sums": [(SUMS, "            continue\n" + SUMS)],
+    "no within sums": [(SUMS, "                    pass\n")],
 }
-# counts: counters[7 + 5 b + i], b = 0 at the at-horizon steps, 1 between; i: lookups, asked, left to the tests,
+# counts: counters[8 + 5 b + i] (counters[7]: the kernel's time-to-violation rescans), b = 0 at the at-horizon steps, 1 between; i: lookups, asked, left to the tests,
 # lookups leaving some, lookups a swept pre-check could skip at best
 COUNTS = [(FIRST, FIRST + """            swept = np.zeros(last, dtype=np.uint64)
             for s2 in range(last):
@@ -67,7 +71,7 @@ COUNTS = [(FIRST, FIRST + """            swept = np.zeros(last, dtype=np.uint64)
                     b += 1
                 for s3 in range(a, b + 1):
                     swept[s3] |= mm | tt
-"""), (COUNT, """                            b5 = 7 if is_at[step] else 12
+"""), (COUNT, """                            b5 = 8 if is_at[step] else 13
                             counters[b5] += 1
                             counters[b5 + 1] += _bit_count(wanted)
                             counters[b5 + 2] += _bit_count(still)
@@ -91,8 +95,9 @@ def variant(name: str, edits: list, folder: Path):
     return module
 
 
-def call_args(base: list, counters: int = 7) -> list:
-    a = list(base)
+def call_args(base: list, counters: int = 7, lazy: bool = False) -> list:
+    """The captured call's arguments with fresh outputs; every within step exact unless ``lazy`` (the fleet's)."""
+    a = list(base) if lazy else bench_kernel_grid._eager(base)
     a[-3] = np.zeros_like(base[-3])
     a[-2] = np.zeros_like(base[-2])
     a[-1] = np.zeros(counters, dtype=np.int64)
@@ -106,15 +111,15 @@ def main() -> None:
     print(f"{args.layout} layout, V = {v}, one captured tick, both questions (every step), one core, CPU time, "
           f"best of {args.repeat} (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     counted = variant("counts", COUNTS, folder)
-    a = call_args(base, 17)
+    a = call_args(base, 18)
     counted.lookup_bounds(*a)
     c = a[-1] / v
     for b, where in ((0, "at the at-horizon steps"), (1, "between them")):
-        i = 7 + 5 * b
+        i = 8 + 5 * b
         print(f"per vehicle {where}: {c[i]:.1f} grid lookups, {c[i + 1]:.1f} grid points asked, {c[i + 2]:.1f} left "
               f"to the tests per set (by {c[i + 3]:.1f} lookups)")
-    print(f"a swept pre-check (union of the steps between two at-horizon steps) could skip at best {c[16]:.1f} of "
-          f"the {c[12]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all")
+    print(f"a swept pre-check (union of the steps between two at-horizon steps) could skip at best {c[17]:.1f} of "
+          f"the {c[13]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all")
     calls = [(name, variant(name, edits, folder).lookup_bounds, call_args(base)) for name, edits in VARIANTS.items()]
     for _, f, a in calls:
         f(*a)
