@@ -1,6 +1,6 @@
 """Where the within-horizon steps' kernel time goes, on one captured dense tick (prints figures; not a test).
 
-Usage: ``python benchmarks/probe_within_cost.py [--vehicles 10000] [--layout dense] [--repeat 3]``
+Usage: ``python benchmarks/probe_within_cost.py [--vehicles 10000] [--layout dense] [--repeat 3] [--lazy]``
 
 The tick of :mod:`bench_kernel_grid` (its capture) is given to copies of this checkout's
 :mod:`premonitor.table.kernels`, each edited as text and imported from a temporary folder (numba's
@@ -12,8 +12,8 @@ cache is written there), alternating, CPU time on one core, both questions asked
 * ``no grid between``: at those steps nothing is looked up or tested (all apart);
 * ``no within sums``: the within-horizon sums are not formed.
 
-Every within step exact (the kernel's eager mode, as before the lazy within steps; docs/fleet.md,
-"Lazy within steps", for the fleet's lazy ones: ``bench_kernel_grid.py --baseline``).
+Every within step exact (the kernel's eager mode, as before the lazy within steps), or with ``--lazy``
+the captured call's own exact within steps and threshold (the fleet's; docs/fleet.md, "Lazy within steps").
 
 Differences of these times split the kernel's time into the at-horizon steps, the grid lookups and
 the tests per set between them, and the sums.  Also per vehicle: grid lookups, grid points asked
@@ -26,6 +26,7 @@ swept grid would over-cover).
 from __future__ import annotations
 
 import os
+import sys
 
 for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
@@ -106,12 +107,14 @@ def call_args(base: list, counters: int = 7, lazy: bool = False) -> list:
 
 def main() -> None:
     args, base = bench_kernel_grid.captured_tick()
+    lazy = "--lazy" in sys.argv
     v = args.vehicles
     folder = Path(tempfile.mkdtemp(prefix="premonitor-probe-within-"))
-    print(f"{args.layout} layout, V = {v}, one captured tick, both questions (every step), one core, CPU time, "
+    print(f"{args.layout} layout, V = {v}, one captured tick, both questions "
+          f"({'lazy within steps' if lazy else 'every step exact'}), one core, CPU time, "
           f"best of {args.repeat} (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     counted = variant("counts", COUNTS, folder)
-    a = call_args(base, 18)
+    a = call_args(base, 18, lazy)
     counted.lookup_bounds(*a)
     c = a[-1] / v
     for b, where in ((0, "at the at-horizon steps"), (1, "between them")):
@@ -119,8 +122,10 @@ def main() -> None:
         print(f"per vehicle {where}: {c[i]:.1f} grid lookups, {c[i + 1]:.1f} grid points asked, {c[i + 2]:.1f} left "
               f"to the tests per set (by {c[i + 3]:.1f} lookups)")
     print(f"a swept pre-check (union of the steps between two at-horizon steps) could skip at best {c[17]:.1f} of "
-          f"the {c[13]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all")
-    calls = [(name, variant(name, edits, folder).lookup_bounds, call_args(base)) for name, edits in VARIANTS.items()]
+          f"the {c[13]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all; time-to-violation "
+          f"intervals scanned again {c[7]:.2f} per vehicle")
+    calls = [(name, variant(name, edits, folder).lookup_bounds, call_args(base, 8, lazy))
+             for name, edits in VARIANTS.items()]
     for _, f, a in calls:
         f(*a)
     times = {name: [] for name, _, _ in calls}
