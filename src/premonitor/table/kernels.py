@@ -1353,7 +1353,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     if lazy_within:
         lazy_within = False
         for n in range(n_within - 1):
-            exact_step[n] = exact_within[n] or is_at[n]
+            exact_step[n] = n >= exact_within.shape[0] or exact_within[n] or is_at[n]     # (short: exact)
             lazy_within = lazy_within or not exact_step[n]
     seq = np.empty(last + n_within, dtype=np.int64)
     end_of = np.empty(last, dtype=np.int64)
