@@ -390,7 +390,7 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
     zero = np.zeros(1)
     at = np.zeros((1, len(at_steps), n_o))
     within = np.zeros((1, n_within, n_o))
-    counters = np.zeros(9, dtype=np.int64)
+    counters = np.zeros(7, dtype=np.int64)
     rest = (k, pieces, additive, nested, read_only(world), np.zeros(1, dtype=np.int64),
             np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
             at_steps, n_within, np.ones(n_within, dtype=bool) if exact is None else np.asarray(exact, dtype=bool),
@@ -404,7 +404,7 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
 
 def test_kernel_with_grids_equals_the_exact_test_and_the_kernel_without():
     rng = np.random.default_rng(7)
-    counters = np.zeros(9, dtype=np.int64)
+    counters = np.zeros(7, dtype=np.int64)
     for trial in range(6):
         verts = random_sets(rng, 12, 0.0)
         world = obstacles_around(rng, verts, 10, 0.0)
@@ -530,9 +530,7 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
     eager ones bit for bit, every other step's the next exact step's eager bound without a threshold and at least
     the eager one with it, and the time to violation of the output (:func:`alerts.time_to_violation`) the eager
     one for thresholds at the eager bounds (ties), one ulp either side of them, between them and above them; with
-    per-step weights (the bound not monotone in the step) every step exact.  Times to violation between two exact
-    steps must occur, and (not nested) the rescan's first pass, on the lookup grids' answers only, must decide some
-    intervals and leave others undecided (a second pass with every test).
+    per-step weights (the bound not monotone in the step) every step exact.  Times to violation between two exact steps must occur.
     """
     from premonitor.monitor.alerts import time_to_violation
     rng = np.random.default_rng(31 + additive + 2 * nested + 4 * per_step)
@@ -542,7 +540,6 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
     exact = np.arange(1, steps + 1) == 5                 # an alert step that is no at-step
     ends = np.array([3, 3, 3, 5, 5, 7, 7, 9, 9]) - 1     # the exact step ending each step's interval
     between = 0
-    rescans = np.zeros(2, dtype=np.int64)
     for trial in range(3):
         sets = random_sets(rng, steps * k * pieces, 0.0, size=20.0).reshape(1, steps * k * pieces, -1, 2)
         if nested:
@@ -559,12 +556,10 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
         assert np.array_equal(at_lazy, at), trial
         assert np.array_equal(within_lazy, within if per_step else within[:, ends]), trial
         values = np.unique(within)
-        values = values[values > 0]
-        ulps = np.concatenate([np.nextafter(values, 0.0), np.nextafter(values, np.inf)])
-        thetas = np.concatenate([values, (values[1:] + values[:-1]) / 2, [values[-1] * 2 + 1]])
+        thetas = np.concatenate([values[values > 0], (values[1:] + values[:-1]) / 2, [values[-1] * 2 + 1]])
+        ulps = np.concatenate([np.nextafter(values[values > 0], 0.0), np.nextafter(values[values > 0], np.inf)])
         for theta in np.concatenate([rng.permutation(thetas)[:30], rng.permutation(ulps)[:10]]):
-            at_t, within_t, c = grid_kernel(sets, world, exact=exact, threshold=theta, **args)
-            rescans += c[7:9]
+            at_t, within_t, _ = grid_kernel(sets, world, exact=exact, threshold=theta, **args)
             assert np.array_equal(at_t, at), (trial, theta)
             assert np.array_equal(within_t[:, np.unique(ends)], within[:, np.unique(ends)]), (trial, theta)
             assert np.all(within_t >= within) or per_step, (trial, theta)
@@ -573,8 +568,6 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
             found = ttv[np.isfinite(ttv)].astype(int) - 1
             between += int(np.count_nonzero(ends[found] != found))
     assert between > 20
-    if not nested and not per_step:
-        assert rescans[0] > rescans[1] > 0, rescans        # (rescanned intervals, second passes)
 
 
 def test_tampered_grids_are_caught():

@@ -1082,11 +1082,14 @@ def _weight(piece_weights, v, row, k, g):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _set_sum(met_by, groups, piece_weights, v):
-    """The weights of the grid points in ``met_by`` (per group, bit k: grid point k), over the bits ascending,
-    groups ascending, from 0.0 (one weight row for every step): the order of ``_within_sums``."""
+def _met_sum(first_mask, upto, groups, piece_weights, v, met_by):
+    """The within bound of step ``upto``: the weights of the grid points first met at steps ``0..upto``
+    (``first_mask``), over the bits ascending, groups ascending, from 0.0 (one weight row for every step)."""
     rest = np.uint64(0)
     for g in range(groups):
+        met_by[g] = np.uint64(0)
+        for n in range(upto + 1):
+            met_by[g] |= first_mask[n, g]
         rest |= met_by[g]
     acc = 0.0
     while rest != np.uint64(0):
@@ -1373,16 +1376,6 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             n_main += 1
     ask = np.zeros(groups, dtype=np.uint64)
     met_by = np.zeros(groups, dtype=np.uint64)
-    # the time-to-violation rescan's first pass reads only the lookup grids (maybe: the grid points they leave,
-    # which might meet); the state at its start, kept for a second pass with every test if a step is undecided
-    maybe = np.zeros(groups, dtype=np.uint64)
-    # the lookup grid's masks per step and group for the obstacle at hand (they do not depend on the grid points
-    # asked about: the rescan reads the ones of the first pass)
-    grid_meets = np.zeros((last, groups), dtype=np.uint64)
-    grid_touch = np.zeros((last, groups), dtype=np.uint64)
-    grid_have = np.zeros((last, groups), dtype=np.bool_)
-    first_keep = np.empty((k_count, groups), dtype=np.int64)
-    first_mask_keep = np.empty((max(n_within, 1), groups), dtype=np.uint64)
     ttv_asked = threshold == threshold
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
@@ -1449,8 +1442,6 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             for g in range(groups):
                 unmet[g] = every_point
             if masked:
-                grid_have[:, :] = False
-            if masked:
                 first_mask[:, :] = np.uint64(0)
             n_seq = n_main
             si = 0
@@ -1459,65 +1450,17 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             cross_end = -1            # the exact step ending that interval
             cross_lo = -1             # the exact step before it (-1: none)
             refined_upto = -1         # the last step of the interval with an exact bound
-            deferring = False         # the rescan's first pass, the lookup grids only (not nested)
-            met_sum = 0.0             # the sum over met_by, in the eager order
             while True:
                 if just_refined >= 0:
                     # its new meetings move from the interval's exact step to this one; this step's bound, exact
                     for g in range(groups):
                         found = first_mask[cross_end, g] & ~unmet[g]
                         first_mask[cross_end, g] &= ~found
-                    # the grid points met by this step: those met by the step before (met_by, kept over the
-                    # interval) and those first met here; the same set, the same sum (the same terms in the same
-                    # order), else the sum over the set, in _within_sums' order
-                    grew = False
-                    any_maybe = False
-                    for g in range(groups):
-                        grew = grew or (met_by[g] | first_mask[just_refined, g]) != met_by[g]
-                        met_by[g] |= first_mask[just_refined, g]
-                        any_maybe = any_maybe or maybe[g] != np.uint64(0)
-                    if grew:
-                        met_sum = _set_sum(met_by, groups, piece_weights, v)
-                    within[v, just_refined, o] = met_sum
                     refined_upto = just_refined
+                    within[v, just_refined, o] = _met_sum(first_mask, just_refined, groups, piece_weights, v, met_by)
                     just_refined = -1
-                    if not any_maybe:
-                        if within[v, refined_upto, o] >= threshold:
-                            break
-                    else:
-                        # the grids' answers only: met_by holds only grid points met by this step (its sum, in the
-                        # eager order, a lower bound of the eager sum: fl-sums of nonnegative terms in one order
-                        # grow with the set, each rounding being monotone), met_by | maybe every one (an upper
-                        # bound). A lower bound >= theta or an upper bound < theta decides the step as the eager
-                        # sum would; the upper bound is the step's bound (>= the eager one)
-                        lower = met_sum
-                        for g in range(groups):
-                            before[g] = met_by[g] | maybe[g]
-                        upper = _set_sum(before, groups, piece_weights, v)
-                        within[v, refined_upto, o] = upper
-                        if lower >= threshold:
-                            break
-                        if not (upper < threshold):
-                            # undecided: the rescan again from its start, with every test
-                            deferring = False
-                            first[:, :] = first_keep
-                            first_mask[:, :] = first_mask_keep
-                            for g in range(groups):
-                                unmet[g] = first_mask[cross_end, g]
-                                maybe[g] = np.uint64(0)
-                                met_by[g] = np.uint64(0)
-                                for n in range(cross_lo + 1):
-                                    met_by[g] |= first_mask[n, g]
-                            met_sum = within[v, cross_lo, o] if cross_lo >= 0 else 0.0
-                            refined_upto = cross_lo
-                            n_seq = n_main
-                            for s2 in range(cross_lo + 1, cross_end):
-                                seq[n_seq] = s2
-                                n_seq += 1
-                            si = n_main
-                            if counters.shape[0] >= 9:
-                                counters[8] += 1
-                            continue
+                    if within[v, refined_upto, o] >= threshold:
+                        break
                 if si == n_seq:
                     if refining or not masked:
                         break
@@ -1545,21 +1488,10 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     if pending == np.uint64(0) or cross_end - cross_lo <= 1:
                         break
                     refined_upto = cross_lo
-                    for g in range(groups):                # the grid points met by step cross_lo
-                        met_by[g] = np.uint64(0)
-                        for n in range(cross_lo + 1):
-                            met_by[g] |= first_mask[n, g]
-                    met_sum = within[v, cross_lo, o] if cross_lo >= 0 else 0.0    # (exact: an exact step's)
                     for s2 in range(cross_lo + 1, cross_end):
                         seq[n_seq] = s2
                         n_seq += 1
                     refining = True
-                    deferring = not nested
-                    if deferring:
-                        first_keep[:, :] = first
-                        first_mask_keep[:, :] = first_mask
-                        for g in range(groups):
-                            maybe[g] = np.uint64(0)
                     if counters.shape[0] >= 8:
                         counters[7] += 1
                     continue
@@ -1609,21 +1541,11 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             wanted = np.uint64(0)
                         if wanted != np.uint64(0):
                             # 0. the lookup grid: grid points that meet, grid points that may touch
-                            if grid_have[step, g]:
-                                meets_mask = grid_meets[step, g]
-                                touch_mask = grid_touch[step, g]
-                            else:
-                                meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi,
-                                                                     ob, o, n_w, centre_x[o], centre_y[o], ob_bbox, so)
-                                grid_meets[step, g] = meets_mask
-                                grid_touch[step, g] = touch_mask
-                                grid_have[step, g] = True
+                            meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob,
+                                                                 o, n_w, centre_x[o], centre_y[o], ob_bbox, so)
                             met = wanted & meets_mask
                             apart = wanted & ~meets_mask & ~touch_mask
                             still = wanted & ~meets_mask & touch_mask
-                            if deferring:             # the rescan's first pass: the grid's answers only
-                                maybe[g] |= still
-                                still = np.uint64(0)
                             hit_mask[g] |= met
                             newly = met & unmet[g]
                             unmet[g] &= ~met
