@@ -105,3 +105,13 @@ GRADED_LEVELS = [_GRADED_COMMON + (("turn_rate_band", 0.04), ("manoeuvre_probabi
                  _GRADED_COMMON + (("turn_rate_band", 0.25), ("manoeuvre_probability", 0.05))]
 GRADED_BASE = dict(speed_min=12.0, speed_max=14.0, speed_cell=0.5, inputs=(("turn_rate", -0.4, 0.4, 5),), steps=8,
                    forward_kind="fixed-wing")
+
+
+# a calibrated-looking fixed-wing steady mode (bands on turn rate, speed, heading both sides, distance), shared by the
+# tight-set and lateral-band containment tests
+BANDED_STEADY = dict(turn_rate_band=0.76, band_first_step=0.11, band_rate=0.77, speed_band=7.9,
+                     speed_band_first_step=1.3, speed_band_rate=0.72, velocity_disturbance=0.0,
+                     velocity_error=0.6, heading_band_fraction=0.75, heading_band_first_fraction=0.95,
+                     heading_band_rate=0.86, heading_band_in_fraction=0.42, heading_band_in_first_fraction=0.92,
+                     heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
+                     manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import BANDED_STEADY
 from premonitor.models.fixedwing import (SPEED_FLOOR, TIGHT_CANDIDATES, TIGHT_FINE_STEPS, FixedWingForwardModel,
                                          FixedWingParameters)
 from premonitor.reachability import compute_reach_sets
@@ -20,12 +21,7 @@ H = 0.4
 STEPS = 15
 
 # a calibrated-looking steady mode (bands on turn rate, speed, heading both sides, distance) and the ALFA preset
-BANDED = FixedWingParameters(turn_rate_band=0.76, band_first_step=0.11, band_rate=0.77, speed_band=7.9,
-                             speed_band_first_step=1.3, speed_band_rate=0.72, velocity_disturbance=0.0,
-                             velocity_error=0.6, heading_band_fraction=0.75, heading_band_first_fraction=0.95,
-                             heading_band_rate=0.86, heading_band_in_fraction=0.42, heading_band_in_first_fraction=0.92,
-                             heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
-                             manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3)
+BANDED = FixedWingParameters(**BANDED_STEADY)
 ALFA = preset("alfa-fixed-wing").forward_parameters()
 PX4 = preset("px4-fixed-wing").forward_parameters()     # no bands, a velocity disturbance: every limit manoeuvre
 

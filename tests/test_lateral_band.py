@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import BANDED_STEADY
 from premonitor.io.track import Track
 from premonitor.models.calibration import (fit, flight_steps, held_out_coverage, lateral_offsets,
                                            window_deviations)
@@ -20,12 +21,7 @@ from premonitor.table.spec import TableSpec
 
 H = 0.4
 STEPS = 15
-BANDED = FixedWingParameters(turn_rate_band=0.76, band_first_step=0.11, band_rate=0.77, speed_band=7.9,
-                             speed_band_first_step=1.3, speed_band_rate=0.72, velocity_disturbance=0.0,
-                             velocity_error=0.6, heading_band_fraction=0.75, heading_band_first_fraction=0.95,
-                             heading_band_rate=0.86, heading_band_in_fraction=0.42, heading_band_in_first_fraction=0.92,
-                             heading_band_in_rate=0.76, distance_band_fraction=0.42, distance_band_first_fraction=0.42,
-                             manoeuvre_distance_scale=2.17, manoeuvre_probability=0.3, tight_sets=2.0)
+BANDED = FixedWingParameters(**BANDED_STEADY, tight_sets=2.0)
 LATERAL = dataclasses.replace(BANDED, lateral_band=1.3, lateral_band_power=2.2)
 # relative to the initial speed: about LATERAL's band at 18 m/s
 RELATIVE = dataclasses.replace(BANDED, lateral_band=0.072, lateral_band_power=2.2, lateral_band_relative=1.0)
