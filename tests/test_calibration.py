@@ -327,3 +327,28 @@ def test_fit_and_check_agree_on_a_constant_speed_flight():
     assert result.parameters.speed_band >= MIN_SPEED_BAND
     again = held_out_coverage(flights, result.parameters, grid, 15)
     assert again["band_coverage"] == pytest.approx(1.0 - result.band_exceedance, abs=2e-3)
+
+
+def test_calibrate_cli_turn_rate_grid_is_fitted_and_written_only_when_given(tmp_path, capsys):
+    """``--turn-rates COUNT``: the spec's grid has COUNT points and the bands are fitted from the nearest point of
+    that grid (a finer grid leaves a smaller first-step deviation); without it the spec is the default one."""
+    from premonitor.cli.main import main
+    from premonitor.io.track import write_track
+    from premonitor.table.spec import TableSpec
+    paths = []
+    for seed in range(3):
+        track, _ = synthetic_flight(60 + seed, seconds=300, sigma_p=0.05, sigma_v=0.02, dt=0.2)
+        write_track(track, tmp_path / f"flight{seed}.csv")
+        paths.append(str(tmp_path / f"flight{seed}.csv"))
+    common = ["calibrate", "--data", *paths, "--coverage", "0.5", "--folds", "3"]
+    assert main([*common, "--out", str(tmp_path / "plain.toml")]) == 0
+    assert main([*common, "--out", str(tmp_path / "g21.toml"), "--turn-rates", "21"]) == 0
+    assert main([*common, "--out", str(tmp_path / "g81.toml"), "--turn-rates", "81"]) == 0
+    capsys.readouterr()
+    plain, g21, g81 = (TableSpec.from_toml(tmp_path / f) for f in ("plain.toml", "g21.toml", "g81.toml"))
+    assert plain.inputs == TableSpec.inputs and g21 == plain            # the default grid: the same spec
+    assert g81.inputs == (("turn_rate", -0.6, 0.6, 81),) and len(g81.input_grid().points) == 81
+    # the first step's deviation from the nearest grid point is at most half the spacing plus the turn change:
+    # on a grid 4 times finer the fitted first-step band is smaller
+    assert g81.forward_parameters().band_first_step < plain.forward_parameters().band_first_step
+    assert main([*common, "--out", str(tmp_path / "even.toml"), "--turn-rates", "40"]) == 2

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses as _dataclasses
 import math
 import sys
 
@@ -73,6 +75,15 @@ def register(subparsers) -> None:
                         help="per-class manoeuvre probabilities (straight / turning grid points), each a "
                              "Clopper-Pearson upper bound of its class's exceedance on the fitting and the "
                              "held-out windows (default: one probability for every grid point)")
+    parser.add_argument("--turn-decay", type=_decay, default=None, metavar="auto|D",
+                        help="steady bands about a decaying nominal turn, turn rate Omega_0 (1 - D)^(n - 1) in step n "
+                             "(docs/forward-model.md, \"Decaying nominal turn\"): auto fits D by least squares on "
+                             "the --data flights' turning windows; not with --levels auto (default: the constant turn)")
+    parser.add_argument("--turn-rates", type=positive_int, default=None, metavar="COUNT",
+                        help="turn-rate grid points over [-0.6, 0.6] rad/s, odd (default: the spec default, 21): the "
+                             "filter's grid and the table's; the bands are fitted from the grid point nearest each "
+                             "window's turn rate, so they are fitted for this grid (docs/forward-model.md, \"Turn-rate "
+                             "grid\"); written to the spec only when given")
     parser.add_argument("--h", type=float, default=0.4, help="table step, s (default 0.4)")
     parser.add_argument("--horizon", type=float, default=6.0, help="longest horizon, s (default 6)")
     parser.set_defaults(func=run)
@@ -87,6 +98,15 @@ def _levels(text: str) -> tuple[float, ...] | str:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of coverages") from None
     return levels
+
+
+def _decay(text: str):
+    if text == "auto":
+        return "auto"
+    value = float(text)
+    if not (math.isfinite(value) and 0.0 <= value < 1.0):
+        raise argparse.ArgumentTypeError(f"{text}: need auto or a decay in [0, 1)")
+    return value
 
 
 def run(args) -> int:
@@ -127,6 +147,9 @@ def run(args) -> int:
         raise InputError("--levels", f"{','.join(map(str, args.levels))}: need ascending coverages in (0, 1)")
     if args.levels is not None and args.mode_aware:
         raise InputError("--levels", "graded levels and --mode-aware do not combine")
+    if args.turn_decay is not None and auto:
+        raise InputError("--turn-decay", "does not combine with --levels auto (the level choice's surrogate boxes are "
+                                         "in the constant turn's frame): give the levels")
     if not (args.noise_k >= 0 and math.isfinite(args.noise_k)):
         raise InputError("--noise-k", "must be finite and >= 0")
     steps = round(args.horizon / args.h)
@@ -154,8 +177,19 @@ def run(args) -> int:
                                      velocity_disturbance=args.velocity_disturbance)
     except ValueError as exc:
         raise InputError("--bank-limit/--roll-rate", str(exc)) from None
-    base = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k)
+    if args.turn_rates is not None and args.turn_rates % 2 == 0:
+        raise InputError("--turn-rates", f"{args.turn_rates}: need an odd count (a grid point at 0 rad/s)")
+    grid_inputs = {} if args.turn_rates is None else {
+        "inputs": ((TableSpec.inputs[0][0], TableSpec.inputs[0][1], TableSpec.inputs[0][2], args.turn_rates),)}
+    base = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k, **grid_inputs)
     grid = base.input_grid().points[:, 0]
+    if args.turn_decay is not None:
+        from premonitor.models.calibration import fit_turn_decay
+        decay = (fit_turn_decay(flights, grid, steps, limits.turning_threshold) if args.turn_decay == "auto"
+                 else args.turn_decay)
+        limits = _dataclasses.replace(limits, turn_decay=decay)
+        print(f"nominal turn: decay {decay:g} per step (turn rate Omega_0 x {1 - decay:g}^(n-1); "
+              f"{'least squares on the turning windows of the --data flights' if args.turn_decay == 'auto' else 'given'})")
 
     def declared(idx):
         vals = [float(np.nanmedian(tracks[i].sigma_velocity)) for i in idx if tracks[i].sigma_velocity is not None]
@@ -349,7 +383,7 @@ def run(args) -> int:
             at = [min(m, steps) - 1 for m in (5, 10, 15)]
             print("per-step manoeuvre probabilities at 2/4/6 s (non-increasing across levels): "
                   + "; ".join(f"{c:g} {'/'.join(f'{row[m]:.4f}' for m in at)}" for c, row in zip(levels, by_step)))
-    spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k,
+    spec = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k, **grid_inputs,
                      forward=tuple(sorted((k, float(v)) for k, v in vars(p).items())),
                      steady_levels=levels, level_forward=inner, manoeuvre_probability_by_step=by_step,
                      horizon_steps=ends if horizon_forward else (), horizon_forward=horizon_forward)

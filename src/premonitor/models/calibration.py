@@ -215,8 +215,12 @@ class Windows:
         return int(self.turn.shape[0])
 
 
-def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Windows:
-    """Every window's deviations: turn rate from the grid point, speed, heading and distance (:class:`Windows`)."""
+def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int, decay: float = 0.0) -> Windows:
+    """Every window's deviations: turn rate from the grid point, speed, heading and distance (:class:`Windows`).
+
+    ``decay`` (the steady mode's ``turn_decay``, docs/forward-model.md "Decaying nominal turn"): the turn rate,
+    heading and lateral deviations are taken from the nominal path whose turn rate in step ``n`` is ``Omega_0 (1 -
+    decay)^(n - 1)`` (0: the constant turn, as before)."""
     omega = steps.turn_rate
     n_win = omega.size - horizon
     if n_win <= 0:
@@ -228,7 +232,10 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     last = omega[idx - 1]
     near = grid[np.argmin(np.abs(grid[None, :] - np.nan_to_num(last)[:, None]), axis=1)]
     future = np.stack([omega[idx + n - 1] for n in range(1, horizon + 1)], axis=1)
-    signed = future - near[:, None]
+    if decay > 0:
+        signed = future - near[:, None] * (1.0 - decay) ** np.arange(horizon)[None, :]
+    else:
+        signed = future - near[:, None]
     speed = steps.speed
     dspeed = np.stack([speed[idx + n] - speed[idx] for n in range(1, horizon + 1)], axis=1)
     ok = np.isfinite(last) & np.all(np.isfinite(signed), axis=1) & np.all(np.isfinite(dspeed), axis=1)
@@ -236,21 +243,38 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int) -> Win
     h = steps.h
     future_speed = np.stack([speed[idx + n] for n in range(1, horizon + 1)], axis=1)[ok]
     # NaN where a window's positions are missing: such a window is outside any lateral band (never steady)
-    lateral = None if steps.state is None else lateral_offsets(steps.state, idx[ok], near[ok], horizon, h)
+    lateral = None if steps.state is None else lateral_offsets(steps.state, idx[ok], near[ok], horizon, h, decay)
     return Windows(np.abs(signed), np.abs(dspeed), np.cumsum(signed, axis=1) * h,
                    np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok], speed[idx][ok], future_speed, lateral)
 
 
-def lateral_offsets(state: np.ndarray, start: np.ndarray, turn_rate: np.ndarray, horizon: int, h: float) -> np.ndarray:
+def lateral_offsets(state: np.ndarray, start: np.ndarray, turn_rate: np.ndarray, horizon: int, h: float,
+                    decay: float = 0.0) -> np.ndarray:
     """``(W, N)`` |lateral offset| (m) of the positions after steps ``1..N`` from the constant-turn path.
 
     For window ``w`` starting at row ``start[w]`` of ``state`` (``x, y, vx, vy``), the path of that row's position
     and velocity at the turn rate ``turn_rate[w]``; the offset is the component of ``p_{i0+n} - path_n`` normal to
     the path's heading at step ``n`` (the quantity the steady mode's lateral band bounds,
-    :meth:`~premonitor.models.fixedwing.FixedWingForwardModel.lateral_strip`).
+    :meth:`~premonitor.models.fixedwing.FixedWingForwardModel.lateral_strip`).  With ``decay`` > 0 the path is
+    the nominal one of :meth:`~premonitor.models.fixedwing.FixedWingParameters.nominal_path` (turn rate ``Omega_0
+    (1 - decay)^(n - 1)`` in step ``n``), scaled by the initial speed and turned to the initial velocity.
     """
     start = np.asarray(start, dtype=np.int64)
     x0, y0, vx, vy = (state[start, c][:, None] for c in range(4))
+    if decay > 0:
+        params = FixedWingParameters(turn_decay=float(decay))
+        rows = start[:, None] + np.arange(1, horizon + 1)[None, :]
+        speed, beta = np.hypot(vx, vy), np.arctan2(vy, vx)
+        out = np.empty(rows.shape)
+        for n in range(1, horizon + 1):
+            pos, psi = params.nominal_path(n, h, np.asarray(turn_rate, dtype=float))
+            cb, sb = np.cos(beta[:, 0]), np.sin(beta[:, 0])
+            px = x0[:, 0] + speed[:, 0] * (cb * pos[:, 0] - sb * pos[:, 1])
+            py = y0[:, 0] + speed[:, 0] * (sb * pos[:, 0] + cb * pos[:, 1])
+            heading = beta[:, 0] + psi
+            ex, ey = state[rows[:, n - 1], 0] - px, state[rows[:, n - 1], 1] - py
+            out[:, n - 1] = np.abs(-np.sin(heading) * ex + np.cos(heading) * ey)
+        return out
     om = np.asarray(turn_rate, dtype=float)[:, None]
     t = h * np.arange(1, horizon + 1)[None, :]
     tiny = np.abs(om) < 1e-12
@@ -343,8 +367,28 @@ def _switches(steps: FlightSteps, threshold_deg: float = 10.0) -> tuple[int, flo
     return events, float(np.sum(ok) * steps.h)
 
 
-def _windows(flights, grid, horizon) -> Windows:
-    return Windows.concatenate([window_deviations(f, grid, horizon) for f in flights])
+def _windows(flights, grid, horizon, decay: float = 0.0) -> Windows:
+    return Windows.concatenate([window_deviations(f, grid, horizon, decay) for f in flights])
+
+
+def fit_turn_decay(flights: list[FlightSteps], grid: np.ndarray, horizon: int, turning: float = 0.1,
+                   candidates: np.ndarray | None = None) -> float:
+    """Least-squares per-step decay ``d`` of the turn rate towards 0: the ``d`` of ``candidates`` (default 0,
+    0.005, ..., 0.5) that minimises ``sum (Omega_{i0+n-1} - Omega_0 (1 - d)^(n - 1))^2`` over every window of
+    ``flights`` whose grid point ``Omega_0`` (the nearest to the last step's turn rate, as the steady mode's) is
+    turning (``|Omega_0| >= turning``) and steps ``n = 1..horizon``; 0 if no window turns."""
+    win = _windows(flights, grid, horizon)
+    ok = np.abs(win.grid_point) >= turning
+    if not np.any(ok):
+        return 0.0
+    omega0 = win.grid_point[ok]
+    # signed future turn rates from the undecayed deviations: |dev| lost the sign, so take it from heading steps
+    future = np.diff(np.concatenate([np.zeros((ok.sum(), 1)), win.heading[ok]], axis=1), axis=1) / flights[0].h \
+        + omega0[:, None]
+    cand = np.arange(0.0, 0.5001, 0.005) if candidates is None else np.asarray(candidates, dtype=float)
+    n = np.arange(horizon)
+    cost = [float(np.sum((future - omega0[:, None] * (1.0 - d) ** n[None, :]) ** 2)) for d in cand]
+    return float(cand[int(np.argmin(cost))])
 
 
 def cumulative_ratios(dev: np.ndarray, per_step: np.ndarray, h: float) -> np.ndarray:
@@ -389,7 +433,7 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
     roll = np.concatenate([f.roll_rate[np.isfinite(f.roll_rate)] for f in flights])
     bank_q = math.degrees(conformal_quantile(bank, coverage))
     roll_q = math.degrees(conformal_quantile(roll, coverage))
-    win = _windows(flights, grid, horizon)
+    win = _windows(flights, grid, horizon, limits.turn_decay)
     dev, dspeed = win.turn, win.speed
     h = flights[0].h
     profile = band_profile(dev, coverage)
@@ -512,7 +556,8 @@ def fit(flights: list[FlightSteps], grid: np.ndarray, horizon: int, coverage: fl
         manoeuvre_probability_turning=float(q_turning),
         lateral_band=float(joint * lat_q * lat_a) if lateral else 0.0,
         lateral_band_power=float(lat_p) if lateral else 0.0,
-        lateral_band_relative=1.0 if lateral == "relative" else 0.0)
+        lateral_band_relative=1.0 if lateral == "relative" else 0.0,
+        turn_decay=float(limits.turn_decay))
     return Fit(params, bank_q, roll_q, float(dv_q), int(scores.size), outside / max(scores.size, 1),
                events / seconds if seconds else math.nan, sp, sv, counts,
                tuple(int(k) for k in left_by_step), tuple(min(float(v), params.manoeuvre_probability) for v in by_step))
@@ -559,7 +604,7 @@ def left_own_band(flights: list[FlightSteps], params: list[FixedWingParameters],
     (numpy.ndarray, numpy.ndarray, int)
         ``at`` and ``within`` ``(horizon,)`` counts, and the number of windows.
     """
-    win = _windows(flights, grid, horizon)
+    win = _windows(flights, grid, horizon, params[-1].turn_decay)
     h = flights[0].h if flights else 0.4
     bounds = [0, *(int(n) for n in ends), horizon]
     at = np.zeros(horizon, dtype=np.int64)
@@ -595,7 +640,7 @@ def held_out_coverage(flights: list[FlightSteps], params: FixedWingParameters, g
                       ) -> dict:
     """Coverage of ``params`` on ``flights``: windows inside the steady mode (turn-rate band, heading band and
     distance band; per horizon) and per-step limits.  ``turn_band_coverage`` counts the turn-rate band alone."""
-    win = _windows(flights, grid, horizon)
+    win = _windows(flights, grid, horizon, params.turn_decay)
     dev, dspeed = win.turn, win.speed
     h = flights[0].h if flights else 0.4
     m_ = range(1, horizon + 1)

@@ -159,6 +159,13 @@ class FixedWingParameters:
         initial state at the grid point's turn rate (the component normal to that path's heading at step ``n``).
         The table clips each steady polygon to the strip this allows for every initial state of the cell's box
         (:meth:`FixedWingForwardModel.lateral_strip`).  0 (the default): no lateral band (tables unchanged).
+    turn_decay : float
+        Optional *decaying nominal turn* of the steady mode (opt-in, ``premonitor calibrate --turn-decay``;
+        docs/forward-model.md, "Decaying nominal turn"): the steady bands are centred on the turn rate
+        ``Omega_0 (1 - turn_decay)^(n - 1)`` in step ``n`` instead of the constant ``Omega_0`` (turn rate band
+        ``|Omega_n - Omega_0 (1 - d)^(n - 1)| <= b_n``, heading band about the heading of that path
+        (:meth:`nominal_heading`), lateral band across that path); the roll-rate and bank limits stay relative to
+        ``Omega_0``.  In ``[0, 1)``; 0 (the default): the constant turn (tables unchanged).
     lateral_band_relative : float
         1: the lateral band is relative to the initial speed, ``s L_n`` metres for a true initial speed ``s``
         (``L_n`` then in seconds, ``premonitor calibrate --lateral-band relative``: an offset across the path grows
@@ -196,6 +203,7 @@ class FixedWingParameters:
     lateral_band: float = 0.0
     lateral_band_power: float = 0.0
     lateral_band_relative: float = 0.0
+    turn_decay: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("band_rate", "speed_band_rate", "heading_band_rate", "distance_band_rate",
@@ -211,6 +219,8 @@ class FixedWingParameters:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not (math.isfinite(self.turn_decay) and 0.0 <= self.turn_decay < 1.0):
+            raise ValueError(f"turn_decay must be in [0, 1), got {self.turn_decay!r}")
         if self.lateral_band_relative not in (0.0, 1.0):
             raise ValueError(f"lateral_band_relative must be 0 or 1, got {self.lateral_band_relative!r}")
         if self.lateral_band > 0 and not 0.0 < self.lateral_band_power <= 4.0:
@@ -251,6 +261,36 @@ class FixedWingParameters:
         top = self.turn_rate_band
         return top - (top - min(self.band_first_step, top)) * self.band_rate ** (n - 1)
 
+    def nominal_turn_rate(self, n: int, turn_rate):
+        """The steady mode's nominal turn rate of step ``n`` (1-based): ``Omega_0 (1 - turn_decay)^(n - 1)``
+        (``Omega_0`` itself without a decay)."""
+        if self.turn_decay == 0.0:
+            return turn_rate
+        return np.asarray(turn_rate, dtype=float) * (1.0 - self.turn_decay) ** (n - 1)
+
+    def nominal_heading(self, n: int, h: float, turn_rate):
+        """Heading (rad) turned by the nominal path after step ``n`` (1-based): ``n h Omega_0`` without a decay,
+        else ``h Omega_0 sum_{m <= n} (1 - turn_decay)^(m - 1)``."""
+        if self.turn_decay == 0.0:
+            return n * h * turn_rate
+        keep = 1.0 - self.turn_decay
+        return h * np.asarray(turn_rate, dtype=float) * ((1.0 - keep ** n) / self.turn_decay)
+
+    def nominal_path(self, n: int, h: float, turn_rate) -> tuple[np.ndarray, np.ndarray]:
+        """``(position (..., 2), heading (...))`` after step ``n`` (1-based) of the nominal path at unit initial
+        speed from the origin along +x: exact CT steps at the nominal turn rates (a constant turn: the arc)."""
+        om = np.asarray(turn_rate, dtype=float)
+        pos = np.zeros(om.shape + (2,))
+        psi = np.zeros(om.shape)
+        for m in range(1, n + 1):
+            w = self.nominal_turn_rate(m, om) * np.ones_like(om)
+            half = 0.5 * w * h
+            length = h * np.sinc(half / np.pi)
+            pos[..., 0] += length * np.cos(psi + half)
+            pos[..., 1] += length * np.sin(psi + half)
+            psi = psi + w * h
+        return pos, psi
+
     def heading_deviation(self, n: int, h: float, inner: bool = False) -> float:
         """Steady-mode heading band ``c_n`` (rad) after step ``n`` (1-based), the outer side or (``inner``)
         the inner side of a turn; ``inf`` without one."""
@@ -263,7 +303,8 @@ class FixedWingParameters:
         return f * h * sum(self.band(m) for m in range(1, n + 1))
 
     def heading_interval(self, n: int, h: float, turn_rate) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds ``[lo, hi]`` (rad) on ``psi_n - n h Omega_0`` per grid point ``turn_rate`` (steady mode).
+        """Bounds ``[lo, hi]`` (rad) on ``psi_n - n h Omega_0`` per grid point ``turn_rate`` (steady mode); with a
+        ``turn_decay``, on ``psi_n`` minus the nominal path's heading (:meth:`nominal_heading`).
 
         Outer side away from the turn, inner side towards it; grid points with
         ``|Omega_0| < turning_threshold`` get the larger side both ways.
@@ -452,9 +493,14 @@ class FixedWingForwardModel:
         with np.errstate(divide="ignore", invalid="ignore"):
             delta = np.where(ux_lo > 0, np.arctan2(err, ux_lo), np.pi)
         t = n * self.h
-        half = 0.5 * omega * t
-        tiny = np.abs(omega) < 1e-12
-        c = -np.where(tiny, 0.5 * omega * t * t, 2.0 * np.sin(half) ** 2 / np.where(tiny, 1.0, omega))
+        if p.turn_decay > 0:
+            # the nominal path's offset along its own normal at step n (rotation commutes with the path's map)
+            pos, psi = p.nominal_path(n, self.h, omega)
+            c = -np.sin(psi) * pos[..., 0] + np.cos(psi) * pos[..., 1]
+        else:
+            half = 0.5 * omega * t
+            tiny = np.abs(omega) < 1e-12
+            c = -np.where(tiny, 0.5 * omega * t * t, 2.0 * np.sin(half) ** 2 / np.where(tiny, 1.0, omega))
         band = p.lateral_deviation(n, self.h)
         relative = bool(p.lateral_band_relative)
         width = ((0.0 if relative else band) + math.sqrt(2.0) * p.position_box
@@ -467,6 +513,16 @@ class FixedWingForwardModel:
         lo = np.where(bad, -np.inf, lo - margin)
         hi = np.where(bad, np.inf, hi + margin)
         return lo, hi
+
+    def lateral_normal(self, n: int, turn_rate) -> np.ndarray:
+        """``(..., 2)`` the direction ``nu`` of :meth:`lateral_strip` after step ``n`` (1-based): the normal of the
+        nominal path's heading (``(-sin(Omega_0 t), cos(Omega_0 t))`` for the constant turn)."""
+        omega = np.asarray(turn_rate, dtype=float)
+        if self.parameters.turn_decay > 0:
+            psi = self.parameters.nominal_heading(n, self.h, omega)
+        else:
+            psi = omega * n * self.h
+        return np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
 
     def initial_box(self, speed_low: float, speed_high: float) -> tuple[np.ndarray, np.ndarray]:
         p = self.parameters
@@ -487,10 +543,21 @@ class FixedWingForwardModel:
         v = (np.asarray(speed_low, dtype=float) - (n - 1) * math.sqrt(2.0) * p.velocity_disturbance
              - math.sqrt(2.0) * self.speed_deviation(n))
         ramp = n * p.max_turn_rate_change(v, self.h)
-        if self.steady:
-            ramp = np.minimum(ramp, p.band(n))
         omega0 = np.asarray(turn_rate, dtype=float)
         limit = p.max_turn_rate(v)
+        if self.steady and p.turn_decay > 0:
+            # the band about the nominal (decaying) turn rate, the roll-rate ramp and bank limit about Omega_0
+            centre = p.nominal_turn_rate(n, omega0)
+            band = p.band(n)
+            lo = np.maximum(np.maximum(omega0 - ramp, centre - band), np.minimum(-limit, omega0))
+            hi = np.minimum(np.minimum(omega0 + ramp, centre + band), np.maximum(limit, omega0))
+            # no steady trajectory where the two disagree: the physical interval there (a superset, sound)
+            empty = lo > hi
+            lo = np.where(empty, np.maximum(omega0 - ramp, np.minimum(-limit, omega0)), lo)
+            hi = np.where(empty, np.minimum(omega0 + ramp, np.maximum(limit, omega0)), hi)
+            return lo, hi
+        if self.steady:
+            ramp = np.minimum(ramp, p.band(n))
         lo = np.maximum(omega0 - ramp, np.minimum(-limit, omega0))
         hi = np.minimum(omega0 + ramp, np.maximum(limit, omega0))
         return lo, hi
@@ -649,8 +716,9 @@ class FixedWingForwardModel:
             new_lo, new_hi = psi_lo + a_lo, psi_hi + a_hi
             if self.steady and math.isfinite(p.heading_deviation(n, h)):
                 dev_lo, dev_hi = p.heading_interval(n, h, omega0)
-                new_lo = np.maximum(new_lo, n * h * omega0 + dev_lo)
-                new_hi = np.minimum(new_hi, n * h * omega0 + dev_hi)
+                centre = p.nominal_heading(n, h, omega0)
+                new_lo = np.maximum(new_lo, centre + dev_lo)
+                new_hi = np.minimum(new_hi, centre + dev_hi)
             dir_lo = np.maximum.reduce([psi_lo + 0.5 * a_lo, 0.5 * (psi_lo + new_lo), new_lo - 0.5 * a_hi])
             dir_hi = np.minimum.reduce([psi_hi + 0.5 * a_hi, 0.5 * (psi_hi + new_hi), new_hi - 0.5 * a_lo])
             dir_hi = np.maximum(dir_hi, dir_lo)

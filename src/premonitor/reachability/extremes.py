@@ -144,10 +144,11 @@ def fixed_wing_trajectories(fm, speed_low: float, speed_high: float, omega0: flo
         rate = np.where(turn == 5, np.clip(wanted, lo, hi), rate)
         if fm.steady and math.isfinite(p.heading_deviation(m, h)):
             dev_lo, dev_hi = p.heading_interval(m, h, om)
-            rate = np.clip(rate, np.maximum(lo, (m * h * omega0 + dev_lo - psi) / h),
-                           np.minimum(hi, (m * h * omega0 + dev_hi - psi) / h))
+            centre = p.nominal_heading(m, h, omega0)
+            rate = np.clip(rate, np.maximum(lo, (centre + dev_lo - psi) / h),
+                           np.minimum(hi, (centre + dev_hi - psi) / h))
             rate = np.clip(rate, lo, hi)
-            turned_by = psi + rate * h - m * h * omega0
+            turned_by = psi + rate * h - centre
             valid &= (turned_by >= dev_lo - 1e-12) & (turned_by <= dev_hi + 1e-12)
         # the speed change of the moving velocity: |e| <= a_n |c_0| / v_lo (the model's relative band)
         e_max = fm.speed_deviation(m) * c0 / max(low[1], SPEED_FLOOR) * (1 - 1e-9)

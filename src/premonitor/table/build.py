@@ -126,7 +126,10 @@ def clip_lateral(sets, fm, speed_low: np.ndarray, speed_high: np.ndarray, turn_r
         radius = np.sqrt(np.max(np.sum(poly * poly, axis=-1), axis=-1))
         lo, hi = fm.lateral_strip(n + 1, speed_low, speed_high, turn_rate, radius)
         a = n + 1
-        nu = np.stack([-np.sin(turn_rate * a * fm.h), np.cos(turn_rate * a * fm.h)], axis=-1)   # (B, 2)
+        if getattr(params, "turn_decay", 0.0) > 0:
+            nu = fm.lateral_normal(a, turn_rate)                                  # (B, 2): the nominal path's
+        else:
+            nu = np.stack([-np.sin(turn_rate * a * fm.h), np.cos(turn_rate * a * fm.h)], axis=-1)   # (B, 2)
         for b in range(B):
             out[b][n] = _clip_strip(poly[b], nu[b], float(lo[b]), float(hi[b]))
     vmax = max(len(p) for row in out for p in row)

@@ -50,9 +50,9 @@ _FORWARD_PARAMETERS = {"ct": CTForwardParameters, "dubins": DubinsForwardParamet
 FORWARD_KINDS = ("default", "fixed-wing", "ct-heading")
 #: forward parameters written to the spec's JSON only when not 0 (so tables written before them still load)
 _WRITTEN_WHEN_SET = ("manoeuvre_probability_straight", "manoeuvre_probability_turning", "tight_sets", "lateral_band",
-                     "lateral_band_power", "lateral_band_relative")
+                     "lateral_band_power", "lateral_band_relative", "turn_decay")
 #: the same for a graded table's ``level_forward`` entries: parameters added after graded tables existed
-_LEVEL_WRITTEN_WHEN_SET = ("tight_sets", "lateral_band", "lateral_band_power", "lateral_band_relative")
+_LEVEL_WRITTEN_WHEN_SET = ("tight_sets", "lateral_band", "lateral_band_power", "lateral_band_relative", "turn_decay")
 #: forward parameters that a per-horizon steady model must share with ``forward`` (the assumptions of both modes
 #: and the engine's options; only the steady mode's bands and probabilities are fitted per horizon)
 HORIZON_SHARED = ("bank_limit", "roll_rate", "velocity_disturbance", "speed_band", "speed_band_first_step",
