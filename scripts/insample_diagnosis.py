@@ -5,6 +5,7 @@ Usage (repository root):
   python scripts/insample_diagnosis.py cells ROWS.npz
   python scripts/insample_diagnosis.py top ROWS.npz --table TABLE.npz --data FLIGHTS... [--fa 0.1]
   python scripts/insample_diagnosis.py decay ROWS.npz --data FLIGHTS... [--rho 1,0.9,0.8]
+  python scripts/insample_diagnosis.py centre --data FLIGHTS... [--decay 0,0.075,0.2]
 
 ``run`` runs the unselected placement of ``premonitor evaluate`` (the same filter, ticks, obstacles and truth:
 ``evaluation.stream.run_stream``) with reach, cv, ct and disc (no sampling, no ct-conformal: those need folds or
@@ -25,6 +26,10 @@ weight and the position sigma.
 factor ``rho`` per step (``rho`` 1 is ct, checked against the saved ct clearances): the clearance from its point
 after each horizon, as the margin baselines are scored. A diagnosis of the path the sets are centred on (the
 constant turn), not a method of the package.
+
+``centre`` prints, for the calibration windows of the flights (grid point nearest the window's own last turn rate,
+as ``premonitor calibrate`` takes it), the least-squares decay of ``--turn-decay auto`` and the root mean square of
+the lateral offset from the nominal path at 2 / 4 / 6 s for each ``--decay``.
 """
 from __future__ import annotations
 
@@ -201,6 +206,23 @@ def decay(args) -> None:
         print(f"{hs:g} s | " + " | ".join(cells))
 
 
+def centre(args) -> None:
+    from premonitor.evaluation.pipeline import expand_paths
+    from premonitor.evaluation.protocol import load_tracks
+    from premonitor.models.calibration import fit_turn_decay, flight_steps, window_deviations
+    from premonitor.table.spec import TableSpec
+    h, steps = 0.4, 15
+    flights = [flight_steps(t, h) for t in load_tracks(expand_paths(args.data), h, "auto")]
+    grid = TableSpec(forward_kind="fixed-wing").input_grid().points[:, 0]
+    print(f"least-squares decay (calibrate --turn-decay auto): {fit_turn_decay(flights, grid, steps):g}")
+    for d in args.decay:
+        lat = np.concatenate([window_deviations(f, grid, steps, d).lateral for f in flights])
+        lat = lat[np.isfinite(lat).all(axis=1)]
+        rms = [float(np.sqrt(np.mean(lat[:, n - 1] ** 2))) for n in (5, 10, 15)]
+        print(f"decay {d:g}: lateral offset rms at 2/4/6 s {rms[0]:.2f} / {rms[1]:.2f} / {rms[2]:.2f} m "
+              f"({len(lat)} windows)")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -219,8 +241,11 @@ def main(argv=None) -> int:
     p.add_argument("rows")
     p.add_argument("--data", nargs="+", required=True)
     p.add_argument("--rho", type=lambda v: tuple(float(x) for x in v.split(",")), default=(1.0, 0.95, 0.9, 0.85, 0.8))
+    p = sub.add_parser("centre")
+    p.add_argument("--data", nargs="+", required=True)
+    p.add_argument("--decay", type=lambda v: tuple(float(x) for x in v.split(",")), default=(0.0, 0.075, 0.2))
     args = parser.parse_args(argv)
-    {"run": run, "cells": cells, "top": top, "decay": decay}[args.what](args)
+    {"run": run, "cells": cells, "top": top, "decay": decay, "centre": centre}[args.what](args)
     return 0
 
 
