@@ -6,6 +6,7 @@ Usage (repository root):
   python scripts/insample_diagnosis.py top ROWS.npz --table TABLE.npz --data FLIGHTS... [--fa 0.1]
   python scripts/insample_diagnosis.py decay ROWS.npz --data FLIGHTS... [--rho 1,0.9,0.8]
   python scripts/insample_diagnosis.py centre --data FLIGHTS... [--decay 0,0.075,0.2]
+  python scripts/insample_diagnosis.py thresholds ROWS.npz [--at 1,0.999,0.962,0.95,0.017,1e-9]
 
 ``run`` runs the unselected placement of ``premonitor evaluate`` (the same filter, ticks, obstacles and truth:
 ``evaluation.stream.run_stream``) with reach, cv, ct and disc (no sampling, no ct-conformal: those need folds or
@@ -26,6 +27,10 @@ weight and the position sigma.
 factor ``rho`` per step (``rho`` 1 is ct, checked against the saved ct clearances): the clearance from its point
 after each horizon, as the margin baselines are scored. A diagnosis of the path the sets are centred on (the
 constant turn), not a method of the package.
+
+``thresholds`` prints, per horizon, the recall, the false-alarm rate and the missed collisions of "alarm where the
+reach bound >= t" at each ``--at`` threshold (0.95: the operating point's misses; bounds of exactly 0 are never
+alarmed), and the collision rows whose bound is exactly 0.
 
 ``centre`` prints, for the calibration windows of the flights (grid point nearest the window's own last turn rate,
 as ``premonitor calibrate`` takes it), the least-squares decay of ``--turn-decay auto`` and the root mean square of
@@ -223,6 +228,20 @@ def centre(args) -> None:
               f"({len(lat)} windows)")
 
 
+def thresholds(args) -> None:
+    d = np.load(args.rows, allow_pickle=True)
+    for j, hs in enumerate(HORIZONS):
+        sel = d["h"] == j
+        t, r = d["truth"][sel], d["reach"][sel]
+        parts = []
+        for x in args.at:
+            alarm = ~(r < x)
+            parts.append(f">= {x:g}: recall {100 * (alarm & t).sum() / t.sum():.1f} % FA "
+                         f"{100 * (alarm & ~t).sum() / (~t).sum():.1f} % missed {(~alarm & t).sum()}")
+        print(f"{hs:g} s ({t.sum()} collisions, {(~t).sum()} safe; collisions with bound 0: {((r == 0) & t).sum()}) | "
+              + " | ".join(parts))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -244,8 +263,13 @@ def main(argv=None) -> int:
     p = sub.add_parser("centre")
     p.add_argument("--data", nargs="+", required=True)
     p.add_argument("--decay", type=lambda v: tuple(float(x) for x in v.split(",")), default=(0.0, 0.075, 0.2))
+    p = sub.add_parser("thresholds")
+    p.add_argument("rows")
+    p.add_argument("--at", type=lambda v: tuple(float(x) for x in v.split(",")),
+                   default=(1.0, 0.999, 0.962, 0.95, 0.017, 1e-9))
     args = parser.parse_args(argv)
-    {"run": run, "cells": cells, "top": top, "decay": decay, "centre": centre}[args.what](args)
+    {"run": run, "cells": cells, "top": top, "decay": decay, "centre": centre,
+     "thresholds": thresholds}[args.what](args)
     return 0
 
 
