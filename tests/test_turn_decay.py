@@ -107,3 +107,26 @@ def test_calibration_follows_the_nominal_path():
     follow = window_deviations(steps[0], grid, STEPS, 0.12)
     assert np.median(follow.turn[:, -1]) < 0.5 * np.median(plain.turn[:, -1])
     assert np.median(follow.lateral[:, -1]) < 0.5 * np.median(plain.lateral[:, -1])
+
+
+def test_calibrate_cli_turn_decay(tmp_path, capsys):
+    """``--turn-decay auto`` fits and writes the decay (every level gets it); a given value is written as is; with
+    ``--levels auto`` or out of [0, 1) it is a one-line error, exit status 2."""
+    from premonitor.cli.main import main
+    from premonitor.io.track import write_track
+    paths = []
+    for seed in range(2):
+        write_track(_decaying_track(0.12, 10 + seed), tmp_path / f"f{seed}.csv")
+        paths.append(str(tmp_path / f"f{seed}.csv"))
+    common = ["calibrate", "--data", *paths, "--folds", "2", "--coverage", "0.5"]
+    assert main([*common, "--turn-decay", "auto", "--levels", "0.3,0.9", "--out", str(tmp_path / "a.toml")]) == 0
+    assert "nominal turn: decay" in capsys.readouterr().out
+    spec = TableSpec.from_toml(tmp_path / "a.toml")
+    assert abs(spec.forward_parameters().turn_decay - 0.12) <= 0.03
+    assert all(dict(f)["turn_decay"] == spec.forward_parameters().turn_decay for f in spec.level_forward)
+    assert main([*common, "--turn-decay", "0.2", "--out", str(tmp_path / "b.toml")]) == 0
+    assert TableSpec.from_toml(tmp_path / "b.toml").forward_parameters().turn_decay == 0.2
+    assert main([*common, "--turn-decay", "auto", "--levels", "auto", "--out", str(tmp_path / "c.toml")]) == 2
+    with pytest.raises(SystemExit) as exc:
+        main([*common, "--turn-decay", "1.5", "--out", str(tmp_path / "d.toml")])
+    assert exc.value.code == 2

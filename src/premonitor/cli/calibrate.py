@@ -188,8 +188,8 @@ def run(args) -> int:
         decay = (fit_turn_decay(flights, grid, steps, limits.turning_threshold) if args.turn_decay == "auto"
                  else args.turn_decay)
         limits = _dataclasses.replace(limits, turn_decay=decay)
-        print(f"nominal turn: decay {decay:g} per step (turn rate Omega_0 x {1 - decay:g}^(n-1); "
-              f"{'least squares on the turning windows of the --data flights' if args.turn_decay == 'auto' else 'given'})")
+        how = "least squares on the turning windows of the --data flights" if args.turn_decay == "auto" else "given"
+        print(f"nominal turn: decay {decay:g} per step (turn rate Omega_0 x {1 - decay:g}^(n-1); {how})")
 
     def declared(idx):
         vals = [float(np.nanmedian(tracks[i].sigma_velocity)) for i in idx if tracks[i].sigma_velocity is not None]
