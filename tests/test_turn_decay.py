@@ -14,7 +14,7 @@ from premonitor.models.calibration import fit_turn_decay, flight_steps, lateral_
 from premonitor.models.fixedwing import FixedWingForwardModel, FixedWingParameters
 from premonitor.reachability import compute_reach_sets
 from premonitor.reachability.extremes import fixed_wing_trajectories
-from premonitor.reachability.zonotope import points_in_polygons
+from premonitor.reachability.zonotope import points_in_polygons, polygon_area
 from premonitor.table.build import clip_lateral
 from premonitor.table.spec import TableSpec
 
@@ -42,14 +42,16 @@ def test_decayed_sets_hold_every_steady_trajectory(speed, omega0):
     rng = np.random.default_rng(int(speed * 10 + omega0 * 100) + 7)
     fm = FixedWingForwardModel(DECAYED, h=H, steady=True)
     v, o = np.array([speed]), np.array([[omega0]])
-    clipped = clip_lateral(compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H), fm, v, v + 0.1, o[:, 0])
+    raw = compute_reach_sets(fm, v, v + 0.1, o, steps=STEPS, h=H)
+    clipped = clip_lateral(raw, fm, v, v + 0.1, o[:, 0])
     plain_fm = FixedWingForwardModel(LATERAL, h=H, steady=True)
     plain = clip_lateral(compute_reach_sets(plain_fm, v, v + 0.1, o, steps=STEPS, h=H), plain_fm, v, v + 0.1, o[:, 0])
     traj, initial = fixed_wing_trajectories(fm, speed, speed + 0.1, omega0, rng, 5000, return_initial=True)
     offsets = _own_offsets(traj, initial, omega0, DECAYED.turn_decay)
     bands = np.array([DECAYED.lateral_deviation(n, H) for n in range(1, STEPS + 1)])
-    kept = bad = lost = escaped = 0
+    kept = bad = lost = escaped = smaller = 0
     for k in range(STEPS):
+        smaller += polygon_area(clipped.vertices[0, k, 0]) < 0.99 * polygon_area(raw.vertices[0, k, 0])
         pts = traj[offsets[:, k] <= bands[k], k]
         poly = clipped.vertices[0, k]
         bad += int((~points_in_polygons(poly, pts)).sum())
@@ -62,6 +64,8 @@ def test_decayed_sets_hold_every_steady_trajectory(speed, omega0):
     assert lost > 0
     if abs(omega0) >= 0.24:
         assert escaped > 0
+    if speed >= 12.0:               # the clip bites (along the nominal path's normal: a wrong one would lose points)
+        assert smaller >= 5
 
 
 def test_no_decay_keeps_the_spec_and_the_sets():
@@ -127,6 +131,7 @@ def test_calibrate_cli_turn_decay(tmp_path, capsys):
     assert main([*common, "--turn-decay", "0.2", "--out", str(tmp_path / "b.toml")]) == 0
     assert TableSpec.from_toml(tmp_path / "b.toml").forward_parameters().turn_decay == 0.2
     assert main([*common, "--turn-decay", "auto", "--levels", "auto", "--out", str(tmp_path / "c.toml")]) == 2
+    assert main([*common, "--turn-decay", "auto", "--per-horizon-bands", "--out", str(tmp_path / "e.toml")]) == 2
     with pytest.raises(SystemExit) as exc:
         main([*common, "--turn-decay", "1.5", "--out", str(tmp_path / "d.toml")])
     assert exc.value.code == 2

@@ -147,6 +147,8 @@ def run(args) -> int:
         raise InputError("--levels", f"{','.join(map(str, args.levels))}: need ascending coverages in (0, 1)")
     if args.levels is not None and args.mode_aware:
         raise InputError("--levels", "graded levels and --mode-aware do not combine")
+    if args.turn_decay is not None and args.per_horizon_bands:
+        raise InputError("--turn-decay", "does not combine with --per-horizon-bands (not tested with the spliced sets)")
     if args.turn_decay is not None and auto:
         raise InputError("--turn-decay", "does not combine with --levels auto (the level choice's surrogate boxes are "
                                          "in the constant turn's frame): give the levels")
