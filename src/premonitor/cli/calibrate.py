@@ -84,6 +84,11 @@ def register(subparsers) -> None:
                              "filter's grid and the table's; the bands are fitted from the grid point nearest each "
                              "window's turn rate, so they are fitted for this grid (docs/forward-model.md, \"Turn-rate "
                              "grid\"); written to the spec only when given")
+    parser.add_argument("--centre", choices=("nearest", "filter"), default="nearest",
+                        help="each window's grid point Omega_0 that the steady bands are fitted about: nearest, the "
+                             "grid point nearest the last step's turn rate (default), or filter, the most likely grid "
+                             "point of the monitor's filter (default settings, as evaluate runs it) at the window's "
+                             "first row (docs/forward-model.md, \"Bands about the filter's grid point\")")
     parser.add_argument("--h", type=float, default=0.4, help="table step, s (default 0.4)")
     parser.add_argument("--horizon", type=float, default=6.0, help="longest horizon, s (default 6)")
     parser.set_defaults(func=run)
@@ -185,6 +190,18 @@ def run(args) -> int:
         "inputs": ((TableSpec.inputs[0][0], TableSpec.inputs[0][1], TableSpec.inputs[0][2], args.turn_rates),)}
     base = TableSpec(forward_kind="fixed-wing", h=args.h, steps=steps, noise_k=args.noise_k, **grid_inputs)
     grid = base.input_grid().points[:, 0]
+    if args.centre == "filter":
+        from premonitor.estimation.grid import InputGrid
+        from premonitor.evaluation.protocol import ProtocolConfig
+        from premonitor.evaluation.stream import run_filter
+        from premonitor.models.calibration import filter_centres
+        from premonitor.monitor.factory import MonitorSettings
+        config = ProtocolConfig(h=args.h)
+        settings = MonitorSettings(h=args.h)
+        filter_grid = InputGrid(grid)
+        flights = [_dataclasses.replace(f, centre=filter_centres(run_filter(t, settings, filter_grid, config).posterior,
+                                                                 grid)) for f, t in zip(flights, tracks)]
+        print("window centres: the filter's most likely grid point at each window's first row")
     if args.turn_decay is not None:
         from premonitor.models.calibration import fit_turn_decay
         decay = (fit_turn_decay(flights, grid, steps, limits.turning_threshold) if args.turn_decay == "auto"

@@ -131,6 +131,10 @@ class FlightSteps:
     h: float
     #: (n, 4) x, y, vx, vy of the resampled track (m, m/s), for the lateral band; None if not kept
     state: np.ndarray | None = None
+    #: (n,) the grid point (rad/s) each window starting at that row is centred on, e.g. the filter's most likely
+    #: one (:func:`filter_centres`, ``calibrate --centre filter``); NaN drops the window; None: the grid point
+    #: nearest the last step's turn rate (the default)
+    centre: np.ndarray | None = None
 
 
 def flight_steps(track, h: float, min_speed: float = 3.0, name: str = "") -> FlightSteps:
@@ -220,7 +224,10 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int, decay:
 
     ``decay`` (the steady mode's ``turn_decay``, docs/forward-model.md "Decaying nominal turn"): the turn rate,
     heading and lateral deviations are taken from the nominal path whose turn rate in step ``n`` is ``Omega_0 (1 -
-    decay)^(n - 1)`` (0: the constant turn, as before)."""
+    decay)^(n - 1)`` (0: the constant turn, as before).
+
+    ``steps.centre`` (if given): each window's ``Omega_0`` is the centre at its first row ``i0`` instead of the grid
+    point nearest ``Omega_{i0-1}``, and windows whose centre is NaN are dropped."""
     omega = steps.turn_rate
     n_win = omega.size - horizon
     if n_win <= 0:
@@ -230,7 +237,12 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int, decay:
     # window i0 = j + 1: Omega_0 from step j (ending at i0), future steps j + 1 .. j + horizon
     idx = np.arange(1, n_win + 1)
     last = omega[idx - 1]
-    near = grid[np.argmin(np.abs(grid[None, :] - np.nan_to_num(last)[:, None]), axis=1)]
+    if steps.centre is None:
+        near = grid[np.argmin(np.abs(grid[None, :] - np.nan_to_num(last)[:, None]), axis=1)]
+    else:
+        held = np.asarray(steps.centre, dtype=float)[idx]
+        last = np.where(np.isfinite(held), last, np.nan)     # no centre: the window is dropped below
+        near = np.nan_to_num(held)
     future = np.stack([omega[idx + n - 1] for n in range(1, horizon + 1)], axis=1)
     if decay > 0:
         signed = future - near[:, None] * (1.0 - decay) ** np.arange(horizon)[None, :]
@@ -246,6 +258,32 @@ def window_deviations(steps: FlightSteps, grid: np.ndarray, horizon: int, decay:
     lateral = None if steps.state is None else lateral_offsets(steps.state, idx[ok], near[ok], horizon, h, decay)
     return Windows(np.abs(signed), np.abs(dspeed), np.cumsum(signed, axis=1) * h,
                    np.abs(np.cumsum(dspeed, axis=1)) * h, near[ok], speed[idx][ok], future_speed, lateral)
+
+
+def filter_centres(posterior: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The most likely grid point of each row's posterior, ``(n,)`` rad/s; NaN where the row is not finite.
+
+    Parameters
+    ----------
+    posterior : ndarray, shape (n, K)
+        The filter's posterior over the ``K`` grid points at each row of a flight (NaN rows: no update).
+    grid : ndarray, shape (K,)
+        The turn rates of the grid points (rad/s).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``grid[argmax posterior[i]]`` (the first on ties), NaN where ``posterior[i]`` has a non-finite entry; the
+        centres of :attr:`FlightSteps.centre` for ``calibrate --centre filter``.
+    """
+    post = np.asarray(posterior, dtype=float)
+    grid = np.asarray(grid, dtype=float)
+    if post.ndim != 2 or post.shape[1] != grid.size:
+        raise ValueError(f"posterior of shape {post.shape} does not match a grid of {grid.size} points")
+    good = np.all(np.isfinite(post), axis=1)
+    out = np.full(post.shape[0], np.nan)
+    out[good] = grid[np.argmax(post[good], axis=1)]
+    return out
 
 
 def lateral_offsets(state: np.ndarray, start: np.ndarray, turn_rate: np.ndarray, horizon: int, h: float,
