@@ -972,6 +972,206 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
                     touch |= cells[off + j * size + i, 1]
     return meets, touch
 
+
+@njit(cache=True, nogil=True, inline="always")
+def _swept_box(lanes, uscale, unscale, cell, s_lo, s_hi, p_lo, p_hi, k_count, box, scales):
+    """The swept box of the lazy within steps: per grid point ``k``, ``box[:, k]`` the union (``x_lo, y_lo, x_hi,
+    y_hi``) of the boxes of its sets at steps ``s_lo..s_hi`` of speed cell ``cell``, pieces ``p_lo..p_hi - 1``;
+    ``scales`` the largest tolerance scales of those steps' sets (:func:`step_unions`).  A NaN box field is not
+    taken (the box certificate calls such a set apart)."""
+    for k in range(k_count):
+        box[0, k] = np.inf
+        box[1, k] = np.inf
+        box[2, k] = -np.inf
+        box[3, k] = -np.inf
+    us = 0.0
+    un = 0.0
+    for step in range(s_lo, s_hi + 1):
+        for piece in range(p_lo, p_hi):
+            lane = lanes[cell, step, piece]
+            for k in range(k_count):
+                if lane[0, k] < box[0, k]:
+                    box[0, k] = lane[0, k]
+                if lane[1, k] < box[1, k]:
+                    box[1, k] = lane[1, k]
+                if lane[2, k] > box[2, k]:
+                    box[2, k] = lane[2, k]
+                if lane[3, k] > box[3, k]:
+                    box[3, k] = lane[3, k]
+            us = max(us, uscale[cell, step, piece])
+            un = max(un, unscale[cell, step, piece])
+    scales[0] = us
+    scales[1] = un
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _swept_mask(box, scales, k_count, o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno):
+    """Mask of the grid points whose swept box (:func:`_swept_box`) is not apart from the obstacle's box by the
+    tie tolerance of the largest scales: a grid point outside it has every set of those steps apart from the
+    obstacle by the box certificate (each set's box lies inside the swept box and its tolerance is at most this
+    one; ``fl(a + t)`` and ``fl(c a b)`` are monotone), so no test at those steps can find it meeting."""
+    tol = TIE4 * max(scales[0], so) * max(scales[1], sno)
+    x_hi = o_x_hi + tol
+    y_hi = o_y_hi + tol
+    mask = np.uint64(0)
+    for k in range(k_count):
+        inside = ((box[0, k] <= x_hi) & (o_x_lo <= box[2, k] + tol) & (box[1, k] <= y_hi) &
+                  (o_y_lo <= box[3, k] + tol))
+        mask |= np.uint64(inside) << np.uint64(k)
+    return mask
+
+
+@njit(cache=True, nogil=True)
+def _swept_masks(swept_box, swept_scales, vehicle_box, vehicle_scales, lo, hi_cell, c_min, iv, groups, k_count,
+                 o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno, swept_mask):
+    """``swept_mask[iv, g]``: :func:`_swept_mask` of run ``iv`` for each group (one speed cell: its swept boxes, else
+    the vehicle's union over its cells)."""
+    for g in range(groups):
+        if hi_cell == lo:
+            swept_mask[iv, g] = _swept_mask(swept_box[lo - c_min, iv, g], swept_scales[lo - c_min, iv, g], k_count,
+                                            o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno)
+        else:
+            swept_mask[iv, g] = _swept_mask(vehicle_box[iv, g], vehicle_scales[iv, g], k_count, o_x_lo, o_y_lo,
+                                            o_x_hi, o_y_hi, so, sno)
+
+
+@njit(cache=True, nogil=True)
+def _vehicle_swept(lanes, uscale, unscale, lo, hi_cell, c_min, n_iv, iv_lo, iv_hi, groups, additive, p_count, k_count,
+                   swept_ready, swept_box, swept_scales, vehicle_box, vehicle_scales):
+    """:func:`lookup_bounds`' swept boxes for a vehicle's speed cells ``lo..hi_cell``: each cell's per run ``iv``
+    and group formed on first use (``swept_ready``, rows from ``c_min``), and with more than one cell their union
+    in ``vehicle_box``, ``vehicle_scales``."""
+    for iv in range(n_iv):
+        for cell in range(lo, hi_cell + 1):
+            if not swept_ready[cell - c_min, iv]:
+                swept_ready[cell - c_min, iv] = True
+                for g in range(groups):
+                    _swept_box(lanes, uscale, unscale, cell, iv_lo[iv], iv_hi[iv], g if additive else 0,
+                               g + 1 if additive else p_count, k_count, swept_box[cell - c_min, iv, g],
+                               swept_scales[cell - c_min, iv, g])
+        if hi_cell > lo:
+            for g in range(groups):
+                for f in range(4):
+                    for k in range(k_count):
+                        vehicle_box[iv, g, f, k] = np.inf if f < 2 else -np.inf
+                vehicle_scales[iv, g, 0] = 0.0
+                vehicle_scales[iv, g, 1] = 0.0
+                for cell in range(lo, hi_cell + 1):
+                    for k in range(k_count):
+                        b = swept_box[cell - c_min, iv, g]
+                        if b[0, k] < vehicle_box[iv, g, 0, k]:
+                            vehicle_box[iv, g, 0, k] = b[0, k]
+                        if b[1, k] < vehicle_box[iv, g, 1, k]:
+                            vehicle_box[iv, g, 1, k] = b[1, k]
+                        if b[2, k] > vehicle_box[iv, g, 2, k]:
+                            vehicle_box[iv, g, 2, k] = b[2, k]
+                        if b[3, k] > vehicle_box[iv, g, 3, k]:
+                            vehicle_box[iv, g, 3, k] = b[3, k]
+                    vehicle_scales[iv, g, 0] = max(vehicle_scales[iv, g, 0], swept_scales[cell - c_min, iv, g, 0])
+                    vehicle_scales[iv, g, 1] = max(vehicle_scales[iv, g, 1], swept_scales[cell - c_min, iv, g, 1])
+
+
+@njit(cache=True, nogil=True)
+def _crossing_by_grid(grid_frame, grid, lo, hi_cell, ob, o, n_w, cx, cy, ob_bbox, so, near, first_mask, cross_lo,
+                      cross_end, groups, additive, p_count, piece_weights, v, threshold, pending, proven, maybe,
+                      met_by, within):
+    """The time-to-violation interval of :func:`lookup_bounds` (lazy within steps) decided by the lookup grids alone.
+
+    ``pending[g]``: the grid points first met at the exact step ``cross_end`` and not asked about at the steps
+    ``cross_lo + 1 .. cross_end - 1`` between (those apart there by the swept boxes left out).  At each step
+    between, in order, the grids' ``in`` masks give pending grid points that meet (``proven``), their ``touch``
+    masks the others that may (``maybe``, kept for the later steps); the eager bound of the step lies between the
+    sum over the grid points met by it with ``proven`` (``lower``) and with ``maybe`` too (``upper``): the same
+    terms in the same order, some left out, and a float sum of terms ``>= 0`` in a fixed order never decreases
+    when a term is added.  So ``upper < theta``: the step is below theta (its bound ``upper``, an upper bound);
+    ``lower >= theta``: the step is the eager first step ``>= theta`` (bound ``upper``); returned.  Neither at a
+    step: -1 (undecided: the caller scans the interval with every test).  Every step below: ``cross_end``."""
+    for g in range(groups):
+        proven[g] = np.uint64(0)
+        maybe[g] = np.uint64(0)
+    for step in range(cross_lo + 1, cross_end):
+        for g in range(groups):
+            open_ = pending[g] & ~proven[g]
+            if open_ == np.uint64(0) or not near[step, o, g]:
+                continue
+            meets_mask, touch_mask = _grid_masks(grid_frame, grid, lo, hi_cell, step, g if additive else 0,
+                                                 g + 1 if additive else p_count, ob, o, n_w, cx, cy, ob_bbox, so)
+            proven[g] |= open_ & meets_mask
+            maybe[g] |= open_ & ~meets_mask & touch_mask
+        for g in range(groups):
+            met_by[g] = proven[g] | maybe[g]
+        upper = _met_sum_with(first_mask, step, groups, piece_weights, v, met_by)
+        within[v, step, o] = upper
+        if upper < threshold:
+            continue
+        for g in range(groups):
+            met_by[g] = proven[g]
+        lower = _met_sum_with(first_mask, step, groups, piece_weights, v, met_by)
+        if lower >= threshold:
+            return step
+        return -1
+    return cross_end
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _met_sum_with(first_mask, upto, groups, piece_weights, v, met_by):
+    """:func:`_met_sum` with the grid points ``met_by[g]`` (given, and overwritten) met too."""
+    rest = np.uint64(0)
+    for g in range(groups):
+        for n in range(upto + 1):
+            met_by[g] |= first_mask[n, g]
+        rest |= met_by[g]
+    acc = 0.0
+    while rest != np.uint64(0):
+        k = _lowest_bit(rest)
+        bit = rest & (~rest + np.uint64(1))
+        for g in range(groups):
+            if met_by[g] & bit:
+                acc += _weight(piece_weights, v, 0, k, g)
+        rest &= rest - np.uint64(1)
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def _run_near(step_union, iv_lo, iv_hi, n_iv, groups, n_o, ob_bbox, ob_scale, ob_nscale, near, any_near, counters):
+    """:func:`lookup_bounds`' ``near[step, o, g]`` at the steps of the runs between exact steps (lazy within steps):
+    an obstacle apart from the union of a run's steps' union boxes (``step_union[step, g]``: box and the largest
+    tolerance scales), with the largest tolerance, is apart from each of them (``fl(a + t)``, ``fl(c a b)``
+    monotone; a NaN field: each step tested); else each step is tested as at the other steps."""
+    for iv in range(n_iv):
+        for g in range(groups):
+            r_x_lo = r_y_lo = np.inf
+            r_x_hi = r_y_hi = -np.inf
+            rs = 0.0
+            rn = 0.0
+            bad = False
+            for step in range(iv_lo[iv], iv_hi[iv] + 1):
+                u = step_union[step, g]
+                bad = bad or u[0] != u[0] or u[1] != u[1] or u[2] != u[2] or u[3] != u[3]
+                r_x_lo = min(r_x_lo, u[0])
+                r_y_lo = min(r_y_lo, u[1])
+                r_x_hi = max(r_x_hi, u[2])
+                r_y_hi = max(r_y_hi, u[3])
+                rs = max(rs, u[4])
+                rn = max(rn, u[5])
+            for o in range(n_o):
+                tol = TIE4 * max(rs, ob_scale[o]) * max(rn, ob_nscale[o])
+                if not bad and (r_x_lo > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > r_x_hi + tol or
+                                r_y_lo > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > r_y_hi + tol):
+                    for step in range(iv_lo[iv], iv_hi[iv] + 1):
+                        near[step, o, g] = False
+                    continue
+                for step in range(iv_lo[iv], iv_hi[iv] + 1):
+                    u = step_union[step, g]
+                    tol = TIE4 * max(u[4], ob_scale[o]) * max(u[5], ob_nscale[o])
+                    apart = (u[0] > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > u[2] + tol or
+                             u[1] > ob_bbox[o, 3] + tol or ob_bbox[o, 1] > u[3] + tol)
+                    near[step, o, g] = not apart
+                    if not apart:
+                        any_near[o] = True
+                        counters[1] += 1
+
+
 @njit(cache=True, nogil=True)
 def nested_order(groups):
     """The order in which :func:`lookup_bounds` tests nested piece groups: the outermost (``groups - 1``) first, then
@@ -1103,36 +1303,40 @@ def _met_sum(first_mask, upto, groups, piece_weights, v, met_by):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within):
+def _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within, exact_step,
+                 lazy):
     """``within[v, n, o]`` for steps ``n < n_within``: the sum over grid points ascending (groups ascending) of
     the weights met by step ``n`` (``first_mask``: per step, the grid points first met there), from 0.0.
 
     It changes only at a step where some grid point first meets (else the same terms in the same order), or at
     every step with per-step weights (row ``n``'s) once some grid point has met; only the met grid points'
-    weights are added (a term 0.0 leaves a sum ``>= +0.0`` as it is)."""
+    weights are added (a term 0.0 leaves a sum ``>= +0.0`` as it is).  ``lazy``: only the steps ``exact_step``
+    are written (the others are set from the next exact step's, or summed where read: :func:`_met_sum`, the same
+    sum)."""
     for g in range(groups):
         before[g] = np.uint64(0)                  # met by step n
+    dirty = False                                 # some grid point first met since the last sum formed
+    acc = 0.0
     for n in range(n_within):
-        changed = False
         rest = np.uint64(0)
         for g in range(groups):
-            changed = changed or first_mask[n, g] != np.uint64(0)
+            dirty = dirty or first_mask[n, g] != np.uint64(0)
             before[g] |= first_mask[n, g]
             rest |= before[g]
-        changed = changed or (per_step and rest != np.uint64(0))
-        if not changed:
-            if n > 0:
-                within[v, n, o] = within[v, n - 1, o]
+        dirty = dirty or (per_step and rest != np.uint64(0))
+        if lazy and not exact_step[n]:
             continue
-        acc = 0.0
-        row = n * k_count if per_step else 0
-        while rest != np.uint64(0):
-            k = _lowest_bit(rest)
-            bit = rest & (~rest + np.uint64(1))
-            for g in range(groups):
-                if before[g] & bit:
-                    acc += _weight(piece_weights, v, row, k, g)
-            rest &= rest - np.uint64(1)
+        if dirty:
+            dirty = False
+            acc = 0.0
+            row = n * k_count if per_step else 0
+            while rest != np.uint64(0):
+                k = _lowest_bit(rest)
+                bit = rest & (~rest + np.uint64(1))
+                for g in range(groups):
+                    if before[g] & bit:
+                        acc += _weight(piece_weights, v, row, k, g)
+                rest &= rest - np.uint64(1)
         within[v, n, o] = acc
 
 
@@ -1376,6 +1580,44 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             n_main += 1
     ask = np.zeros(groups, dtype=np.uint64)
     met_by = np.zeros(groups, dtype=np.uint64)
+    # lazy within steps, the swept pre-check: per run of steps between two exact steps (interval iv_of[step]) and
+    # grid point, the union of its sets' boxes over the run's steps; a grid point whose union box is apart from an
+    # obstacle is apart at every step of the run (box certificate) and is not asked about there.  The union boxes
+    # per speed cell and group are formed on first use (swept_ready), per vehicle over its cells (one cell: read
+    # in place), the masks per obstacle on first use (swept_done)
+    swept = lazy_within and not nested
+    iv_of = np.full(last, -1, dtype=np.int64)
+    iv_lo = np.zeros(max(n_within, 1), dtype=np.int64)
+    iv_hi = np.zeros(max(n_within, 1), dtype=np.int64)
+    n_iv = 0
+    c_min = 0
+    c_max = -1
+    if swept:
+        n = 0
+        while n < n_within:
+            if not exact_step[n]:
+                iv_lo[n_iv] = n
+                while n + 1 < n_within and not exact_step[n + 1]:
+                    n += 1
+                iv_hi[n_iv] = n
+                for s2 in range(iv_lo[n_iv], n + 1):
+                    iv_of[s2] = n_iv
+                n_iv += 1
+            n += 1
+        if rows.shape[0] > 0:
+            c_min = c0[rows[0]]
+            c_max = c1[rows[0]]
+        for j in range(rows.shape[0]):
+            c_min = min(c_min, c0[rows[j]])
+            c_max = max(c_max, c1[rows[j]])
+    swept_box = np.empty((max(c_max - c_min + 1, 0), max(n_iv, 1), groups, 4, k_count))
+    swept_scales = np.empty((max(c_max - c_min + 1, 0), max(n_iv, 1), groups, 2))
+    swept_ready = np.zeros((max(c_max - c_min + 1, 0), max(n_iv, 1)), dtype=np.bool_)
+    vehicle_box = np.empty((max(n_iv, 1), groups, 4, k_count))
+    vehicle_scales = np.empty((max(n_iv, 1), groups, 2))
+    swept_mask = np.zeros((max(n_iv, 1), groups), dtype=np.uint64)
+    step_union = np.zeros((last, groups, 6))
+    swept_done = np.zeros(max(n_iv, 1), dtype=np.bool_)
     ttv_asked = threshold == threshold
     n_w0 = world.shape[1]
     ob0 = np.empty((n_o, n_w0, 2))
@@ -1394,6 +1636,9 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             body_obstacles_into(world, x0[v], y0[v], cs[v], sn[v], ob, on, oo, ob_bbox, ob_scale, ob_nscale)
         n_w = ob.shape[1]
         lo, hi_cell = c0[v], c1[v]
+        if n_iv > 0:
+            _vehicle_swept(lanes, uscale, unscale, lo, hi_cell, c_min, n_iv, iv_lo, iv_hi, groups, additive, p_count,
+                           k_count, swept_ready, swept_box, swept_scales, vehicle_box, vehicle_scales)
         for o in range(n_o):
             any_near[o] = False
             for hh in range(n_h):
@@ -1419,6 +1664,14 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                         u_y_hi = max(u_y_hi, ubox[cell, step, piece, 3])
                         us = max(us, uscale[cell, step, piece])
                         un = max(un, unscale[cell, step, piece])
+                if iv_of[step] >= 0:                   # a step of a run between exact steps: _run_near, below
+                    step_union[step, g, 0] = u_x_lo
+                    step_union[step, g, 1] = u_y_lo
+                    step_union[step, g, 2] = u_x_hi
+                    step_union[step, g, 3] = u_y_hi
+                    step_union[step, g, 4] = us
+                    step_union[step, g, 5] = un
+                    continue
                 for o in range(n_o):
                     tol = TIE4 * max(us, ob_scale[o]) * max(un, ob_nscale[o])
                     apart = (u_x_lo > ob_bbox[o, 2] + tol or ob_bbox[o, 0] > u_x_hi + tol or
@@ -1427,6 +1680,9 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     if not apart:
                         any_near[o] = True
                         counters[1] += 1
+        if n_iv > 0:
+            _run_near(step_union, iv_lo, iv_hi, n_iv, groups, n_o, ob_bbox, ob_scale, ob_nscale, near, any_near,
+                      counters)
         for o in range(n_o):
             projected[o] = False
             if any_near[o]:
@@ -1439,6 +1695,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             so = ob_scale[o]
             sno = ob_nscale[o]
             first[:, :] = -1
+            for iv in range(n_iv):
+                swept_done[iv] = False
             for g in range(groups):
                 unmet[g] = every_point
             if masked:
@@ -1464,7 +1722,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                 if si == n_seq:
                     if refining or not masked:
                         break
-                    _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within)
+                    _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, within,
+                                 exact_step, lazy_within)
                     if not (lazy_within and ttv_asked):
                         break
                     # the first exact step whose bound is not below theta ends the interval of the eager time to
@@ -1482,11 +1741,49 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                     cross_lo = prev
                     refined_upto = cross_end - 1           # the steps between: exact unless some were skipped
                     pending = np.uint64(0)
+                    pending_swept = np.uint64(0)
+                    iv = iv_of[cross_lo + 1] if cross_end - cross_lo > 1 else -1
+                    if iv >= 0 and not swept_done[iv]:
+                        _swept_masks(swept_box, swept_scales, vehicle_box, vehicle_scales, lo, hi_cell, c_min, iv,
+                                     groups, k_count, o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno, swept_mask)
+                        swept_done[iv] = True
                     for g in range(groups):
                         unmet[g] = first_mask[cross_end, g]     # the grid points skipped in the interval
                         pending |= unmet[g]
-                    if pending == np.uint64(0) or cross_end - cross_lo <= 1:
+                        if iv >= 0:
+                            pending_swept |= unmet[g] & swept_mask[iv, g]
+                    if cross_end - cross_lo <= 1:
                         break
+                    if pending == np.uint64(0):
+                        # the steps between exact: their sums
+                        for s2 in range(cross_lo + 1, cross_end):
+                            within[v, s2, o] = _met_sum(first_mask, s2, groups, piece_weights, v, met_by)
+                        break
+                    if iv >= 0 and pending_swept == np.uint64(0):
+                        # each of them apart from the obstacle at every step between (swept boxes): the scan would
+                        # find no meeting; the bounds it would give, up to the first >= theta
+                        for s2 in range(cross_lo + 1, cross_end):
+                            refined_upto = s2
+                            within[v, s2, o] = _met_sum(first_mask, s2, groups, piece_weights, v, met_by)
+                            if within[v, s2, o] >= threshold:
+                                break
+                        break
+                    if iv >= 0:
+                        # first the lookup grids alone (no tests per set); undecided: the scan below
+                        for g in range(groups):
+                            ask[g] = unmet[g] & swept_mask[iv, g]
+                        crossing = _crossing_by_grid(grid_frame, grid, lo, hi_cell, ob, o, n_w, centre_x[o],
+                                                     centre_y[o], ob_bbox, so, near, first_mask, cross_lo, cross_end,
+                                                     groups, additive, p_count, piece_weights, v, threshold, ask,
+                                                     hit_mask, decided, met_by, within)
+                        if crossing >= 0:
+                            if counters.shape[0] >= 9:
+                                counters[7] += 1
+                                counters[8] += 1
+                            elif counters.shape[0] >= 8:
+                                counters[7] += 1
+                            refined_upto = min(crossing, cross_end - 1)
+                            break
                     refined_upto = cross_lo
                     for s2 in range(cross_lo + 1, cross_end):
                         seq[n_seq] = s2
@@ -1499,6 +1796,25 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                 si += 1
                 if refining:
                     just_refined = step
+                elif step < n_within and iv_of[step] >= 0 and step == iv_lo[iv_of[step]]:
+                    # the first step of a run between two exact steps: no grid point asked at any of them (the swept
+                    # boxes; the grid points asked only lose members along the run), the run is skipped
+                    iv = iv_of[step]
+                    run_near = False
+                    for s2 in range(iv_lo[iv], iv_hi[iv] + 1):
+                        for g in range(groups):
+                            run_near = run_near or near[s2, o, g]
+                    anything = np.uint64(0)
+                    if run_near:
+                        if not swept_done[iv]:
+                            _swept_masks(swept_box, swept_scales, vehicle_box, vehicle_scales, lo, hi_cell, c_min,
+                                         iv, groups, k_count, o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno, swept_mask)
+                            swept_done[iv] = True
+                        for g in range(groups):
+                            anything |= unmet[g] & ~first_mask[end_of[step], g] & swept_mask[iv, g]
+                    if anything == np.uint64(0):
+                        si += iv_hi[iv] - iv_lo[iv]
+                        continue
                 step_near = False
                 for g in range(groups):
                     step_near = step_near or near[step, o, g]
@@ -1513,6 +1829,19 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                         before[g] = unmet[g]
                         decided[g] = np.uint64(0)
                         ask[g] = unmet[g] & ~first_mask[skip_end, g] if skip_end >= 0 else unmet[g]
+                    iv = iv_of[step]
+                    if iv >= 0:
+                        # a step between two exact steps: the swept pre-check; nothing asked, nothing to do
+                        if not swept_done[iv]:
+                            _swept_masks(swept_box, swept_scales, vehicle_box, vehicle_scales, lo, hi_cell, c_min,
+                                         iv, groups, k_count, o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno, swept_mask)
+                            swept_done[iv] = True
+                        anything = np.uint64(0)
+                        for g in range(groups):
+                            ask[g] &= swept_mask[iv, g]
+                            anything |= ask[g]
+                        if anything == np.uint64(0):
+                            continue
                 else:
                     decided_k[:, :] = False
                     hit[:, :] = False
