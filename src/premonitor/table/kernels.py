@@ -1224,11 +1224,12 @@ def _nested_wanted(g, groups, at_step, within_step, unmet, every_point, decided)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step):
+def _nested_record(g, groups, wanted, hit_mask, unmet, decided):
     """Nested pieces, masks: group ``g`` tested on ``wanted`` (its meets in ``hit_mask[g]``); what that implies.
 
-    Where it meets, every outer group meets (set in ``hit_mask``, ``unmet`` and ``first`` as a test's meeting
-    would be); where it is apart, every inner group is apart; all of them decided (``decided``)."""
+    Where it meets, every outer group meets (set in ``hit_mask`` and ``unmet`` as a test's meeting would be; the
+    first meetings are read from ``unmet``, :func:`lookup_bounds`' ``first_mask``); where it is apart, every inner
+    group is apart; all of them decided (``decided``)."""
     met = wanted & hit_mask[g]
     apart = wanted & ~met
     decided[g] |= wanted
@@ -1236,11 +1237,7 @@ def _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step):
         new = met & ~decided[g2]
         decided[g2] |= met
         hit_mask[g2] |= new
-        newly = new & unmet[g2]
         unmet[g2] &= ~new
-        while newly != np.uint64(0):
-            first[_lowest_bit(newly), g2] = step
-            newly &= newly - np.uint64(1)
     for g2 in range(g):
         decided[g2] |= apart
 
@@ -1694,7 +1691,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
             o_x_lo, o_y_lo, o_x_hi, o_y_hi = ob_bbox[o, 0], ob_bbox[o, 1], ob_bbox[o, 2], ob_bbox[o, 3]
             so = ob_scale[o]
             sno = ob_nscale[o]
-            first[:, :] = -1
+            if not masked:
+                first[:, :] = -1
             for iv in range(n_iv):
                 swept_done[iv] = False
             for g in range(groups):
@@ -1866,7 +1864,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             wanted = every_point if is_at[step] else (ask[g] if step < n_within else np.uint64(0))
                         if not near[step, o, g]:
                             if nested:                 # apart from the union box: apart
-                                _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step)
+                                _nested_record(g, groups, wanted, hit_mask, unmet, decided)
                             wanted = np.uint64(0)
                         if wanted != np.uint64(0):
                             # 0. the lookup grid: grid points that meet, grid points that may touch
@@ -1876,11 +1874,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             apart = wanted & ~meets_mask & ~touch_mask
                             still = wanted & ~meets_mask & touch_mask
                             hit_mask[g] |= met
-                            newly = met & unmet[g]
-                            unmet[g] &= ~met
-                            while newly != np.uint64(0):
-                                first[_lowest_bit(newly), g] = step
-                                newly &= newly - np.uint64(1)
+                            unmet[g] &= ~met                # (first meetings: first_mask, from unmet)
                             if grid_counts:
                                 counters[5] += _bit_count(met)
                                 counters[6] += _bit_count(apart)
@@ -2013,7 +2007,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                         if known:
                             m = start                 # its other sets are not needed: the grid point meets
                             hit[k, g] = True
-                            if first[k, g] < 0:
+                            if not masked and first[k, g] < 0:
                                 first[k, g] = step
                     counters[2] += m
                     if m > 0:                          # (a call with many array arguments is not free)
@@ -2028,7 +2022,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                             j2 += 1
                         if meets:
                             hit[k, g] = True
-                            if first[k, g] < 0:
+                            if not masked and first[k, g] < 0:
                                 first[k, g] = step
                     if masked and still != np.uint64(0):
                         rest = still
@@ -2040,7 +2034,7 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
                                 unmet[g] &= ~bit
                             rest &= rest - np.uint64(1)
                     if nested and masked:
-                        _nested_record(g, groups, wanted, hit_mask, unmet, first, decided, step)
+                        _nested_record(g, groups, wanted, hit_mask, unmet, decided)
                     elif nested:
                         for k in range(k_lo, k_hi + 1):
                             if asked[k]:
