@@ -6,8 +6,8 @@ The tick of :mod:`bench_kernel_grid` (its capture: the fleet's exact within step
 checkout's :func:`premonitor.table.kernels.lookup_bounds` twice, alternating, CPU time on one core: with the
 captured threshold and with none (NaN: no time to violation, so no interval is scanned again).  Prints the best
 time of each, the median ratio (threshold / none) and per vehicle the exact tests, the intervals scanned again
-(``counters[7]``) and, where a kernel counts them, second passes over such an interval (``counters[8]``; 0
-otherwise).  docs/fleet.md, "Lazy within steps".
+(``counters[7]``) and, where a kernel counts them (``counters[8]``; 0 otherwise), those of them decided by the
+lookup grids alone (no tests per set; the others scanned with every test).  docs/fleet.md, "Lazy within steps".
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def main() -> None:
     for name, a in calls:
         c = a[-1] / (v * runs)
         print(f"{name:>14}: {min(times[name]) * 1e3:7.1f} ms  exact tests/veh {c[2]:5.1f}  rescanned/veh {c[7]:5.3f}  "
-              f"second passes/veh {c[8]:5.3f}")
+              f"by the grids alone/veh {c[8]:5.3f}")
     ratio = float(np.median(np.array(times[calls[0][0]]) / np.array(times[calls[1][0]])))
     print(f"ratio threshold / none (median of pairs): {ratio:.3f}")
 

@@ -45,8 +45,8 @@ SOURCE = Path(kernels.__file__).read_text()
 STILL = "                            if still != np.uint64(0):\n"
 WANTED = "wanted = every_point if is_at[step] else (ask[g] if step < n_within else np.uint64(0))"
 SUMS = ("                    _within_sums(first_mask, n_within, groups, per_step, k_count, piece_weights, v, o, before, "
-        "within)\n")
-FIRST = "            first[:, :] = -1\n"
+        "within,\n                                 exact_step, lazy_within)\n")
+FIRST = "            for iv in range(n_iv):\n                swept_done[iv] = False\n"
 COUNT = "                            if grid_counts:\n"
 
 VARIANTS = {

@@ -1436,7 +1436,8 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
         (:func:`meets_rows`), pairs answered "meets" by a witness, pairs
         answered "apart" by a support value; and, if there, (grid point, step,
         obstacle) answers "meets" and "apart" given by the grid (step 0 below); and, if there (8), the
-        (vehicle, obstacle) pairs whose time-to-violation interval was scanned again (lazy within steps).
+        (vehicle, obstacle) pairs whose time-to-violation interval was scanned again (lazy within steps);
+        and, if there (9), those of them decided by the lookup grids alone (:func:`_crossing_by_grid`).
 
     Notes
     -----
@@ -1476,9 +1477,17 @@ def lookup_bounds(verts, normals, offsets, bbox, scale, nscale, edges, ubox, usc
     point (group) that first meets at the exact step is not tested at those
     steps between: the within bound at an exact step depends only on which grid
     points have met by then, and it counts that one either way.  The steps
-    between are then scanned in order for the others, as above.  For the time
-    to violation the steps of its interval are scanned again for the grid
-    points skipped there, in order, until the bound reaches theta.  Pruning skips only pairs the box certificate rejects anyway
+    between are then scanned in order for the others, as above, after a
+    swept pre-check (not with nested pieces): per run of steps between two
+    exact steps, a grid point whose sets' boxes over the run (their union,
+    with the largest tolerance) are apart from the obstacle is not asked about
+    there, and a run with none asked, or whose steps' union boxes are all
+    apart from the obstacle (:func:`_run_near`), is skipped whole.  For the
+    time to violation the steps of its interval are scanned again for the grid
+    points skipped there (less those the swept boxes put apart), first with the
+    lookup grids alone (:func:`_crossing_by_grid`: bounds below and above each
+    step's eager bound decide it, the step's output then the upper one), else
+    in order with every test, until the bound reaches theta.  Pruning skips only pairs the box certificate rejects anyway
     (an obstacle apart from a union box, with the largest tolerance of its sets,
     is apart from each set's box with its own tolerance: ``fl(a + t)`` and
     ``fl(c a b)`` are monotone); nothing is pruned by weight.  Sums run over grid
