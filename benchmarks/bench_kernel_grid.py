@@ -20,7 +20,9 @@ first on ``PYTHONPATH``, alternating with this one.
 ``--baseline PATH``: also time another checkout's ``kernels.py`` (copied to a temporary folder and
 imported from there, so that numba's cache is written there) on the same captured tick, alternating
 with this checkout's, with the lookup grids: best times, the median of the per-pair ratios
-(baseline / this) and whether the bounds are bit for bit the same.  This checkout's kernel runs twice:
+(baseline / this) and whether the bounds are bit for bit the same (a baseline that has lazy within steps itself is
+timed both ways too: ``baseline ms`` lazy, ``base eager ms`` every step exact, each compared with this checkout's
+same mode).  This checkout's kernel runs twice:
 ``eager`` (every within step exact: the bounds must equal the baseline's at every step) and ``lazy`` (the
 captured call's exact within steps and threshold, as the fleet asks: the at bounds and the within bounds
 at the exact steps must equal the baseline's, every other step's be ``>=`` it, and the time to violation
@@ -121,13 +123,15 @@ def compare_baseline(base: list, path: str, repeat: int) -> None:
     print(f"baseline {path} vs this checkout, with grids, alternating, CPU time, best of {repeat} "
           f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}); exact within steps "
           f"{[int(n) + 1 for n in np.flatnonzero(exact)]} (and the at-steps), threshold {threshold}")
-    print(f"{'questions':>9} {'baseline ms':>11} {'eager ms':>8} {'lazy ms':>8} {'x eager':>8} {'x lazy':>7} "
+    print(f"{'questions':>9} {'baseline ms':>11} {'base eager ms':>13} {'eager ms':>8} {'lazy ms':>8} {'x eager':>8} {'x lazy':>7} "
           f"{'identical':>9} {'exact/veh':>9} {'lazy exact/veh':>14} {'rescanned/veh':>13}")
     for questions, n_within in (("at", 0), ("at+within", base[N_WITHIN])):
         calls = []
-        for f, variant in ((other.lookup_bounds, "baseline"), (kernels.lookup_bounds, "eager"),
-                           (kernels.lookup_bounds, "lazy")):
-            a = _eager(base) if variant == "eager" else list(base)
+        variants = [(other.lookup_bounds, "baseline"), (kernels.lookup_bounds, "eager"), (kernels.lookup_bounds, "lazy")]
+        if not old_signature:                   # a baseline with lazy within steps: also its eager mode
+            variants.append((other.lookup_bounds, "baseline eager"))
+        for f, variant in variants:
+            a = _eager(base) if variant.endswith("eager") else list(base)
             a[N_WITHIN] = n_within
             a[-3] = np.zeros_like(base[-3])
             a[-2] = np.zeros((base[-2].shape[0], n_within, base[-2].shape[2]))
@@ -136,26 +140,28 @@ def compare_baseline(base: list, path: str, repeat: int) -> None:
                 del a[EXACT:EXACT + 2]
             f(*a)
             calls.append((f, a))
-        times = ([], [], [])
+        times = tuple([] for _ in calls)
         for _ in range(repeat):
             for i, (f, a) in enumerate(calls):
                 a[-1][:] = 0
                 start = time.thread_time()
                 f(*a)
                 times[i].append(time.thread_time() - start)
-        (_, a0), (_, a1), (_, a2) = calls
-        at_same = np.array_equal(a0[-3], a1[-3]) and np.array_equal(a0[-3], a2[-3])
-        eager_same = np.array_equal(a0[-2], a1[-2])
+        (_, a0), (_, a1), (_, a2) = calls[:3]
+        e0 = calls[3][1] if len(calls) > 3 else a0              # the baseline's every-step-exact bounds
+        at_same = np.array_equal(a0[-3], a1[-3]) and np.array_equal(a0[-3], a2[-3]) and np.array_equal(e0[-3], a1[-3])
+        eager_same = np.array_equal(e0[-2], a1[-2])
         rows = np.flatnonzero(exact[:n_within])
         lazy_same = np.array_equal(a0[-2][:, rows], a2[-2][:, rows]) and bool(np.all(a2[-2] >= a0[-2]))
         if n_within:
             lazy_same = lazy_same and np.array_equal(_ttv(a0[-2], threshold), _ttv(a2[-2], threshold),
                                                      equal_nan=True)
         same = at_same and eager_same and lazy_same
-        r1 = float(np.median(np.array(times[0]) / np.array(times[1])))
+        r1 = float(np.median(np.array(times[3 if len(calls) > 3 else 0]) / np.array(times[1])))
         r2 = float(np.median(np.array(times[0]) / np.array(times[2])))
         v = base[-2].shape[0]
-        print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {min(times[1]) * 1e3:>8.1f} {min(times[2]) * 1e3:>8.1f} "
+        base_eager = f"{min(times[3]) * 1e3:.1f}" if len(calls) > 3 else "-"
+        print(f"{questions:>9} {min(times[0]) * 1e3:>11.1f} {base_eager:>13} {min(times[1]) * 1e3:>8.1f} {min(times[2]) * 1e3:>8.1f} "
               f"{r1:>8.2f} {r2:>7.2f} {str(same):>9} {a1[-1][2] / v:>9.1f} {a2[-1][2] / v:>14.1f} "
               f"{a2[-1][7] / v:>13.2f}")
 

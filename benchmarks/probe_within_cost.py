@@ -56,7 +56,7 @@ VARIANTS = {
     "no grid between": [(WANTED, "wanted = every_point if is_at[step] else np.uint64(0)")],
     "no within sums": [(SUMS, "                    pass\n")],
 }
-# counts: counters[8 + 5 b + i] (counters[7]: the kernel's time-to-violation rescans), b = 0 at the at-horizon steps, 1 between; i: lookups, asked, left to the tests,
+# counts: counters[9 + 5 b + i] (counters[7], [8]: the kernel's time-to-violation rescans, those by the grids alone), b = 0 at the at-horizon steps, 1 between; i: lookups, asked, left to the tests,
 # lookups leaving some, lookups a swept pre-check could skip at best
 COUNTS = [(FIRST, FIRST + """            swept = np.zeros(last, dtype=np.uint64)
             for s2 in range(last):
@@ -72,7 +72,7 @@ COUNTS = [(FIRST, FIRST + """            swept = np.zeros(last, dtype=np.uint64)
                     b += 1
                 for s3 in range(a, b + 1):
                     swept[s3] |= mm | tt
-"""), (COUNT, """                            b5 = 8 if is_at[step] else 13
+"""), (COUNT, """                            b5 = 9 if is_at[step] else 14
                             counters[b5] += 1
                             counters[b5 + 1] += _bit_count(wanted)
                             counters[b5 + 2] += _bit_count(still)
@@ -114,17 +114,17 @@ def main() -> None:
           f"({'lazy within steps' if lazy else 'every step exact'}), one core, CPU time, "
           f"best of {args.repeat} (load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     counted = variant("counts", COUNTS, folder)
-    a = call_args(base, 18, lazy)
+    a = call_args(base, 19, lazy)
     counted.lookup_bounds(*a)
     c = a[-1] / v
     for b, where in ((0, "at the at-horizon steps"), (1, "between them")):
-        i = 8 + 5 * b
+        i = 9 + 5 * b
         print(f"per vehicle {where}: {c[i]:.1f} grid lookups, {c[i + 1]:.1f} grid points asked, {c[i + 2]:.1f} left "
               f"to the tests per set (by {c[i + 3]:.1f} lookups)")
-    print(f"a swept pre-check (union of the steps between two at-horizon steps) could skip at best {c[17]:.1f} of "
-          f"the {c[13]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all; time-to-violation "
+    print(f"a swept pre-check (union of the steps between two at-horizon steps) could skip at best {c[18]:.1f} of "
+          f"the {c[14]:.1f} lookups between; exact tests {c[2]:.1f} per vehicle in all; time-to-violation "
           f"intervals scanned again {c[7]:.2f} per vehicle")
-    calls = [(name, variant(name, edits, folder).lookup_bounds, call_args(base, 8, lazy))
+    calls = [(name, variant(name, edits, folder).lookup_bounds, call_args(base, 9, lazy))
              for name, edits in VARIANTS.items()]
     for _, f, a in calls:
         f(*a)

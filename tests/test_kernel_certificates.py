@@ -390,7 +390,7 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
     zero = np.zeros(1)
     at = np.zeros((1, len(at_steps), n_o))
     within = np.zeros((1, n_within, n_o))
-    counters = np.zeros(7, dtype=np.int64)
+    counters = np.zeros(9, dtype=np.int64)
     rest = (k, pieces, additive, nested, read_only(world), np.zeros(1, dtype=np.int64),
             np.array([c0]), np.array([c1]), zero, zero, np.ones(1), zero, zero, zero, np.ascontiguousarray(weights),
             at_steps, n_within, np.ones(n_within, dtype=bool) if exact is None else np.asarray(exact, dtype=bool),
@@ -530,7 +530,9 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
     eager ones bit for bit, every other step's the next exact step's eager bound without a threshold and at least
     the eager one with it, and the time to violation of the output (:func:`alerts.time_to_violation`) the eager
     one for thresholds at the eager bounds (ties), one ulp either side of them, between them and above them; with
-    per-step weights (the bound not monotone in the step) every step exact.  Times to violation between two exact steps must occur.
+    per-step weights (the bound not monotone in the step) every step exact.  Times to violation between two exact steps must occur,
+    and (without nested pieces, which have no swept pre-check) intervals decided by the lookup grids alone
+    (``counters[8]``) and intervals scanned with every test (the rest of ``counters[7]``).
     """
     from premonitor.monitor.alerts import time_to_violation
     rng = np.random.default_rng(31 + additive + 2 * nested + 4 * per_step)
@@ -540,6 +542,7 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
     exact = np.arange(1, steps + 1) == 5                 # an alert step that is no at-step
     ends = np.array([3, 3, 3, 5, 5, 7, 7, 9, 9]) - 1     # the exact step ending each step's interval
     between = 0
+    scans = np.zeros(9, dtype=np.int64)
     for trial in range(3):
         sets = random_sets(rng, steps * k * pieces, 0.0, size=20.0).reshape(1, steps * k * pieces, -1, 2)
         if nested:
@@ -559,7 +562,8 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
         thetas = np.concatenate([values[values > 0], (values[1:] + values[:-1]) / 2, [values[-1] * 2 + 1]])
         ulps = np.concatenate([np.nextafter(values[values > 0], 0.0), np.nextafter(values[values > 0], np.inf)])
         for theta in np.concatenate([rng.permutation(thetas)[:30], rng.permutation(ulps)[:10]]):
-            at_t, within_t, _ = grid_kernel(sets, world, exact=exact, threshold=theta, **args)
+            at_t, within_t, c = grid_kernel(sets, world, exact=exact, threshold=theta, **args)
+            scans += c
             assert np.array_equal(at_t, at), (trial, theta)
             assert np.array_equal(within_t[:, np.unique(ends)], within[:, np.unique(ends)]), (trial, theta)
             assert np.all(within_t >= within) or per_step, (trial, theta)
@@ -568,6 +572,12 @@ def test_lazy_within_steps_give_the_eager_bounds_where_read(additive, nested, pe
             found = ttv[np.isfinite(ttv)].astype(int) - 1
             between += int(np.count_nonzero(ends[found] != found))
     assert between > 20
+    if per_step:
+        assert scans[7] == 0
+    elif nested:
+        assert scans[7] > 0 and scans[8] == 0
+    else:
+        assert scans[8] > 0 and scans[7] > scans[8], scans[7:]
 
 
 def test_tampered_grids_are_caught():
