@@ -404,7 +404,7 @@ def grid_kernel(verts, world, cells=1, steps=1, pieces=1, additive=False, nested
 
 def test_kernel_with_grids_equals_the_exact_test_and_the_kernel_without():
     rng = np.random.default_rng(7)
-    counters = np.zeros(7, dtype=np.int64)
+    counters = np.zeros(9, dtype=np.int64)
     for trial in range(6):
         verts = random_sets(rng, 12, 0.0)
         world = obstacles_around(rng, verts, 10, 0.0)

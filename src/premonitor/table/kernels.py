@@ -977,8 +977,9 @@ def _grid_masks(grid_frame, grid, lo, hi_cell, step, p_lo, p_hi, ob, o, n_w, cx,
 def _swept_box(lanes, uscale, unscale, cell, s_lo, s_hi, p_lo, p_hi, k_count, box, scales):
     """The swept box of the lazy within steps: per grid point ``k``, ``box[:, k]`` the union (``x_lo, y_lo, x_hi,
     y_hi``) of the boxes of its sets at steps ``s_lo..s_hi`` of speed cell ``cell``, pieces ``p_lo..p_hi - 1``;
-    ``scales`` the largest tolerance scales of those steps' sets (:func:`step_unions`).  A NaN box field is not
-    taken (the box certificate calls such a set apart)."""
+    ``scales`` the largest tolerance scales of those steps' sets (:func:`step_unions`).  A NaN box field leaves
+    that side of the swept box unbounded, a NaN scale makes the scales NaN (no grid point is then put apart:
+    :func:`_swept_mask`; the steps are scanned one by one)."""
     for k in range(k_count):
         box[0, k] = np.inf
         box[1, k] = np.inf
@@ -990,16 +991,18 @@ def _swept_box(lanes, uscale, unscale, cell, s_lo, s_hi, p_lo, p_hi, k_count, bo
         for piece in range(p_lo, p_hi):
             lane = lanes[cell, step, piece]
             for k in range(k_count):
-                if lane[0, k] < box[0, k]:
-                    box[0, k] = lane[0, k]
-                if lane[1, k] < box[1, k]:
-                    box[1, k] = lane[1, k]
-                if lane[2, k] > box[2, k]:
-                    box[2, k] = lane[2, k]
-                if lane[3, k] > box[3, k]:
-                    box[3, k] = lane[3, k]
-            us = max(us, uscale[cell, step, piece])
-            un = max(un, unscale[cell, step, piece])
+                if not lane[0, k] >= box[0, k]:
+                    box[0, k] = lane[0, k] if lane[0, k] == lane[0, k] else -np.inf
+                if not lane[1, k] >= box[1, k]:
+                    box[1, k] = lane[1, k] if lane[1, k] == lane[1, k] else -np.inf
+                if not lane[2, k] <= box[2, k]:
+                    box[2, k] = lane[2, k] if lane[2, k] == lane[2, k] else np.inf
+                if not lane[3, k] <= box[3, k]:
+                    box[3, k] = lane[3, k] if lane[3, k] == lane[3, k] else np.inf
+            a = uscale[cell, step, piece]
+            b = unscale[cell, step, piece]
+            us = max(us, a) if a == a and us == us else np.nan      # (a NaN stays)
+            un = max(un, b) if b == b and un == un else np.nan
     scales[0] = us
     scales[1] = un
 
@@ -1011,6 +1014,8 @@ def _swept_mask(box, scales, k_count, o_x_lo, o_y_lo, o_x_hi, o_y_hi, so, sno):
     obstacle by the box certificate (each set's box lies inside the swept box and its tolerance is at most this
     one; ``fl(a + t)`` and ``fl(c a b)`` are monotone), so no test at those steps can find it meeting."""
     tol = TIE4 * max(scales[0], so) * max(scales[1], sno)
+    if not (tol == tol and scales[0] == scales[0] and scales[1] == scales[1]):
+        return ~np.uint64(0)
     x_hi = o_x_hi + tol
     y_hi = o_y_hi + tol
     mask = np.uint64(0)
@@ -1067,8 +1072,10 @@ def _vehicle_swept(lanes, uscale, unscale, lo, hi_cell, c_min, n_iv, iv_lo, iv_h
                             vehicle_box[iv, g, 2, k] = b[2, k]
                         if b[3, k] > vehicle_box[iv, g, 3, k]:
                             vehicle_box[iv, g, 3, k] = b[3, k]
-                    vehicle_scales[iv, g, 0] = max(vehicle_scales[iv, g, 0], swept_scales[cell - c_min, iv, g, 0])
-                    vehicle_scales[iv, g, 1] = max(vehicle_scales[iv, g, 1], swept_scales[cell - c_min, iv, g, 1])
+                    for f in range(2):
+                        cs_ = swept_scales[cell - c_min, iv, g, f]
+                        vs_ = vehicle_scales[iv, g, f]
+                        vehicle_scales[iv, g, f] = max(cs_, vs_) if cs_ == cs_ and vs_ == vs_ else np.nan
 
 
 @njit(cache=True, nogil=True)
@@ -1147,7 +1154,7 @@ def _run_near(step_union, iv_lo, iv_hi, n_iv, groups, n_o, ob_bbox, ob_scale, ob
             bad = False
             for step in range(iv_lo[iv], iv_hi[iv] + 1):
                 u = step_union[step, g]
-                bad = bad or u[0] != u[0] or u[1] != u[1] or u[2] != u[2] or u[3] != u[3]
+                bad = bad or u[0] != u[0] or u[1] != u[1] or u[2] != u[2] or u[3] != u[3] or u[4] != u[4] or u[5] != u[5]
                 r_x_lo = min(r_x_lo, u[0])
                 r_y_lo = min(r_y_lo, u[1])
                 r_x_hi = max(r_x_hi, u[2])
