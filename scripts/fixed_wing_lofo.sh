@@ -19,13 +19,7 @@ for c in "$@"; do
     dir="$out/coverage-$c/fold-$fold"; mkdir -p "$dir"
     premonitor calibrate --data $train --coverage "$c" --folds 5 ${CALIBRATE_ARGS:-} --out "$dir/spec.toml" > "$dir/calibrate.txt"
     if [ -n "${SPEC_FORWARD:-}" ]; then
-      python -c "import dataclasses, sys; from premonitor.table.spec import TableSpec, write_spec_toml
-kv = dict((k, float(v)) for k, v in (a.split('=') for a in sys.argv[2].split(',')))
-s = TableSpec.from_toml(sys.argv[1]); head = ''.join(l[2:] for l in open(sys.argv[1]) if l.startswith('# '))
-upd = lambda f: tuple(sorted({**dict(f), **kv}.items()))
-write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward),
-                                    horizon_forward=tuple(upd(f) for f in s.horizon_forward)),
-                sys.argv[1], head.rstrip())" "$dir/spec.toml" "$SPEC_FORWARD"
+      python scripts/set_spec_forward.py "$dir/spec.toml" "$SPEC_FORWARD"
     fi
     # a table already built from an equal spec by the same engine source is reused (its precompute.txt is
     # kept): the digest beside it is table.cache.table_digest (spec and engine, models and builder sources)

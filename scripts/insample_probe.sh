@@ -13,13 +13,7 @@ B="$D/carbonZ_2018-07-30-16-39-00_3_no_failure.csv $D/carbonZ_2018-09-11-14-41-3
 if [ "$fold" = A ]; then train=$B; elif [ "$fold" = B ]; then train=$A; else echo "FOLD must be A or B" >&2; exit 2; fi
 mkdir -p "$dir"
 premonitor calibrate --data $train --coverage 0.7 --folds 5 "$@" --out "$dir/spec.toml" > "$dir/calibrate.txt"
-python -c "import dataclasses, sys; from premonitor.table.spec import TableSpec, write_spec_toml
-kv = dict((k, float(v)) for k, v in (a.split('=') for a in sys.argv[2].split(',')))
-s = TableSpec.from_toml(sys.argv[1]); head = ''.join(l[2:] for l in open(sys.argv[1]) if l.startswith('# '))
-upd = lambda f: tuple(sorted({**dict(f), **kv}.items()))
-write_spec_toml(dataclasses.replace(s, forward=upd(s.forward), level_forward=tuple(upd(f) for f in s.level_forward),
-                                    horizon_forward=tuple(upd(f) for f in s.horizon_forward)),
-                sys.argv[1], head.rstrip())" "$dir/spec.toml" "${SPEC_FORWARD:-tight_sets=2}"
+python scripts/set_spec_forward.py "$dir/spec.toml" "${SPEC_FORWARD:-tight_sets=2}"
 premonitor precompute --spec "$dir/spec.toml" --out "$dir/table.npz" --workers 2 > "$dir/precompute.txt" 2>&1
 python scripts/insample_diagnosis.py run --table "$dir/table.npz" --out "$dir/rows.npz" --data $train
 python scripts/insample_diagnosis.py cells "$dir/rows.npz" | tee "$dir/cells.md"
