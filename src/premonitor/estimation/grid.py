@@ -320,49 +320,6 @@ def _anchor(rows, t, state, event, anchor_t, anchor_state):
 
 
 @njit(cache=True, nogil=True)
-def _has_zero(a):
-    for x in a.ravel():
-        if x == 0.0:
-            return True
-    return False
-
-
-@njit(cache=True, nogil=True)
-def _log_posterior(log_prior, chi2, log_post, shifted, a_max, count):
-    """``log_post = log_prior - chi2 / 2``, and the terms of scipy's logsumexp of each row."""
-    for i in range(chi2.shape[0]):
-        top = -np.inf
-        for k in range(chi2.shape[1]):
-            value = log_prior[i, k] - 0.5 * chi2[i, k]
-            log_post[i, k] = value
-            if value > top:
-                top = value
-        n = 0.0
-        for k in range(chi2.shape[1]):
-            if log_post[i, k] == top:
-                n += 1.0
-                shifted[i, k] = -np.inf - top
-            else:
-                shifted[i, k] = log_post[i, k] - top
-        a_max[i] = top
-        count[i] = n
-
-
-@njit(cache=True, nogil=True)
-def _normalise(log_post, log1p_s, log_m, a_max):
-    """``log_post -= log1p(s) + log(m) + a_max`` per row (scipy's logsumexp); False where that is not finite."""
-    ok = np.ones(log_post.shape[0], dtype=np.bool_)
-    for i in range(log_post.shape[0]):
-        total = log1p_s[i] + log_m[i] + a_max[i]
-        if not np.isfinite(total):
-            ok[i] = False
-            continue
-        for k in range(log_post.shape[1]):
-            log_post[i, k] = log_post[i, k] - total
-    return ok
-
-
-@njit(cache=True, nogil=True)
 def _store(rows, post, total, eps, base, posterior, prior, t, state, event, anchor_t, anchor_state):
     """``posterior[rows] = post / total``; ``prior[rows] = (1 - eps) posterior + eps base``; the measurements
     of ``rows`` become their anchors (:func:`_anchor`)."""
@@ -373,6 +330,139 @@ def _store(rows, post, total, eps, base, posterior, prior, t, state, event, anch
             posterior[r, k] = p
             prior[r, k] = (1.0 - eps) * p + eps * base[k]
     _anchor(rows, t, state, event, anchor_t, anchor_state)
+
+
+@njit(cache=True, nogil=True)
+def _block_sum(a, lo, n):
+    """numpy's pairwise summation of ``a[lo:lo + n]`` for ``n <= 128`` (one block: 8 accumulators)."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - n % 8
+    while i < m:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _pairwise_sum(a, lo, n):
+    """``numpy.add.reduce`` of ``a[lo:lo + n]`` (contiguous float64): numpy's pairwise summation, the same
+    additions in the same order (blocks of at most 128 by :func:`_block_sum`; above, the sum of the two halves
+    split at a multiple of 8), so the same bits.  The halves are walked with an explicit stack (numba's cache
+    of a recursive function is not safe to load)."""
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    los = np.empty(64, dtype=np.int64)
+    ns = np.empty(64, dtype=np.int64)
+    stage = np.zeros(64, dtype=np.int64)
+    left = np.empty(64)
+    d = 0
+    los[0], ns[0] = lo, n
+    value = 0.0                        # the value handed up by the last finished frame
+    while True:
+        if ns[d] <= 128 or stage[d] == 2:
+            value = _block_sum(a, los[d], ns[d]) if ns[d] <= 128 else left[d] + value
+            d -= 1
+            if d < 0:
+                return value
+            continue
+        n2 = ns[d] // 2
+        n2 -= n2 % 8
+        if stage[d] == 0:              # the left half first
+            stage[d] = 1
+            los[d + 1], ns[d + 1], stage[d + 1] = los[d], n2, 0
+        else:                          # left done (value): then the right half
+            left[d] = value
+            stage[d] = 2
+            los[d + 1], ns[d + 1], stage[d + 1] = los[d] + n2, ns[d] - n2, 0
+        d += 1
+
+
+@njit(cache=True, nogil=True)
+def _c_log(x):
+    """:func:`premonitor.libm.log` of one value (the same guards, the C library's ``log``)."""
+    if x == 0.0:
+        return -math.inf
+    if x < 0.0 or x != x:
+        return math.nan
+    return math.log(x)
+
+
+@njit(cache=True, nogil=True)
+def _c_log1p(x):
+    """:func:`premonitor.libm.log1p` of one value."""
+    if x == -1.0:
+        return -math.inf
+    if x < -1.0 or x != x:
+        return math.nan
+    return math.log1p(x)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")     # s / m as numpy divides (m = 0 for a NaN row)
+def _bayes_rows(rows, chi2, eps, base, posterior, prior, t, state, event, anchor_t, anchor_state, bad):
+    """Bayes rule, scipy's logsumexp normaliser and the epsilon mix of ``rows``, one row at a time.
+
+    Row ``j`` of ``chi2`` belongs to ``rows[j]``.  Per row, the same operations on the same values in the
+    same order as the numpy passes of scipy's logsumexp they replace (``libm.log`` of the prior,
+    ``log_post = log_prior - chi2 / 2``, its maximum ``a``, ``libm.exp`` of ``log_post - a`` (``-inf - a``
+    at the maxima, whose count is ``m``), ``add.reduce`` (:func:`_pairwise_sum`), ``log1p(s / m) + log(m) +
+    a``, ``libm.exp`` of the normalised row, ``add.reduce``, :func:`_store`), so the same bits, without the
+    ``(n, K)`` temporaries.  A row whose
+    normaliser is not finite is left untouched and its index ``j`` written to ``bad``; returns their count.
+    """
+    k = chi2.shape[1]
+    log_post = np.empty(k)
+    work = np.empty(k)
+    nbad = 0
+    for j in range(rows.shape[0]):
+        r = rows[j]
+        top = -np.inf
+        for c in range(k):
+            value = _c_log(prior[r, c]) - 0.5 * chi2[j, c]
+            log_post[c] = value
+            if value > top:
+                top = value
+        count = 0.0
+        for c in range(k):
+            if log_post[c] == top:
+                count += 1.0
+                work[c] = math.exp(-np.inf - top)
+            else:
+                work[c] = math.exp(log_post[c] - top)
+        total = _c_log1p(_pairwise_sum(work, 0, k) / count) + _c_log(count) + top
+        if not np.isfinite(total):
+            bad[nbad] = j
+            nbad += 1
+            continue
+        for c in range(k):
+            work[c] = math.exp(log_post[c] - total)
+        norm = _pairwise_sum(work, 0, k)
+        for c in range(k):
+            p = work[c] / norm
+            posterior[r, c] = p
+            prior[r, c] = (1.0 - eps) * p + eps * base[c]
+        event[r] = EV_UPDATED
+        anchor_t[r] = t[r]
+        for c in range(state.shape[1]):
+            anchor_state[r, c] = state[r, c]
+    return nbad
 
 
 _NO_COEF = np.zeros((1, 4, 1))
@@ -600,36 +690,27 @@ class BatchGridFilter:
                 mc[j] = float(np.min(chi2[j]))
         return chi2, mc, ok
 
-    def _bayes(self, rows, chi2, t, state, event, buffers: "_OneBuffers | None" = None) -> np.ndarray:
-        """Bayes rule and the epsilon mix for ``rows``; returns the rows updated (all, unless the normaliser
-        was not finite, which cannot happen for a prior with a positive entry and finite chi-squares).
+    def _bayes(self, rows, chi2, t, state, event) -> np.ndarray:
+        """Bayes rule and the epsilon mix for ``rows`` (ascending; row ``j`` of ``chi2`` is ``rows[j]``'s);
+        returns the rows updated (all).
 
-        ``buffers``: the work arrays of a batch of one (:meth:`update_one`), written in place of fresh ones
-        (the same ufuncs and kernels on the same values: the same results)."""
-        n, k = chi2.shape
-        prior = self.prior if n == self.prior.shape[0] else self.prior[rows]      # rows ascending: all of them
-        b = buffers
-        if _has_zero(prior):
+        One compiled pass per row (:func:`_bayes_rows`); a row whose normaliser is not finite (which cannot
+        happen for a prior with a positive entry and finite chi-squares) gets scipy's own answer (its C99 edge
+        cases), as before."""
+        rows = rows.astype(np.int64, copy=False)
+        bad = np.empty(rows.shape[0], dtype=np.int64)
+        eps = float(self.config.epsilon)
+        nbad = _bayes_rows(rows, chi2, eps, self.grid.base, self.posterior, self.prior, t, state, event,
+                           self.anchor_t, self.anchor_state, bad)
+        if nbad:
+            bad = bad[:nbad]
             with np.errstate(divide="ignore"):
-                log_prior = libm.log(prior) if b is None else libm.log(prior, out=b.log_prior)
-        else:
-            log_prior = libm.log(prior) if b is None else libm.log(prior, out=b.log_prior)
-        if b is None:
-            log_post, shifted, a_max, count = np.empty((n, k)), np.empty((n, k)), np.empty(n), np.empty(n)
-        else:
-            log_post, shifted, a_max, count = b.log_post, b.shifted, b.a_max, b.count
-        _log_posterior(log_prior, chi2, log_post, shifted, a_max, count)
-        # scipy: s = sum(exp(shifted)); s = where(s == 0, s, s / m) (the same: m >= 1, s >= 0)
-        terms = libm.exp(shifted) if b is None else libm.exp(shifted, out=b.terms)
-        ok = _normalise(log_post, libm.log1p(_sum(terms, axis=-1) / count), libm.log(count), a_max)
-        # scipy's own answer (its C99 edge cases) for rows whose normaliser is not finite
-        if not (_all(ok) if b is None else ok[0]):
-            bad = np.flatnonzero(~ok)
-            log_post[bad] = log_prior[bad] - 0.5 * chi2[bad]
-            log_post[bad] -= logsumexp(log_post[bad], axis=-1, keepdims=True)
-        post = libm.exp(log_post) if b is None else libm.exp(log_post, out=b.post)
-        _store(rows.astype(np.int64, copy=False), post, _sum(post, axis=-1), float(self.config.epsilon),
-               self.grid.base, self.posterior, self.prior, t, state, event, self.anchor_t, self.anchor_state)
+                log_prior = libm.log(self.prior[rows[bad]])
+            log_post = log_prior - 0.5 * chi2[bad]
+            log_post -= logsumexp(log_post, axis=-1, keepdims=True)
+            post = libm.exp(log_post)
+            _store(rows[bad], post, _sum(post, axis=-1), eps, self.grid.base, self.posterior, self.prior, t,
+                   state, event, self.anchor_t, self.anchor_state)
         return rows
 
     # ------------------------------------------------------------------ a batch of one
@@ -653,7 +734,7 @@ class BatchGridFilter:
                          self.grid.base, coef, which, b.event, b.dt, b.min_chi2, self.posterior, self.prior,
                          self.anchor_t, self.anchor_state, self.has_anchor, b.chi2)
         if rows.size:
-            self._bayes(rows, b.chi2, b.t, state, b.event, b)
+            self._bayes(rows, b.chi2, b.t, state, b.event)
         return int(b.event[0]), float(b.dt[0]), float(b.min_chi2[0])
 
 
@@ -667,13 +748,6 @@ class _OneBuffers:
         self.dt = np.empty(1)
         self.min_chi2 = np.empty(1)
         self.chi2 = np.empty((1, k))
-        self.log_prior = np.empty((1, k))
-        self.log_post = np.empty((1, k))
-        self.shifted = np.empty((1, k))
-        self.terms = np.empty((1, k))
-        self.post = np.empty((1, k))
-        self.a_max = np.empty(1)
-        self.count = np.empty(1)
 
 
 class GridBayesFilter:
