@@ -280,15 +280,19 @@ def _ct_front(t, state, sigma, live, max_gap, mismatch_chi2, base, coef, which, 
                 raise ValueError("no step coefficients for a row to update")
             x, vx, y, vy = anchor_state[i, 0], anchor_state[i, 1], anchor_state[i, 2], anchor_state[i, 3]
             sn, cs, hs, hv = coef[w, 0], coef[w, 1], coef[w, 2], coef[w, 3]
+            z0, z1, z2, z3 = state[i, 0], state[i, 1], state[i, 2], state[i, 3]
+            s0, s1, s2, s3 = sigma[i, 0], sigma[i, 1], sigma[i, 2], sigma[i, 3]
+            out = chi2[n]
+            for k in range(chi2.shape[1]):   # no branch: a loop the compiler vectorises (the same divisions)
+                q0 = (z0 - (x + hs[k] * vx - hv[k] * vy)) / s0
+                q1 = (z1 - (cs[k] * vx - sn[k] * vy)) / s1
+                q2 = (z2 - (y + hv[k] * vx + hs[k] * vy)) / s2
+                q3 = (z3 - (sn[k] * vx + cs[k] * vy)) / s3
+                out[k] = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
             low = np.inf
             finite = True
             for k in range(chi2.shape[1]):
-                q0 = (state[i, 0] - (x + hs[k] * vx - hv[k] * vy)) / sigma[i, 0]
-                q1 = (state[i, 1] - (cs[k] * vx - sn[k] * vy)) / sigma[i, 1]
-                q2 = (state[i, 2] - (y + hv[k] * vx + hs[k] * vy)) / sigma[i, 2]
-                q3 = (state[i, 3] - (sn[k] * vx + cs[k] * vy)) / sigma[i, 3]
-                value = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
-                chi2[n, k] = value
+                value = out[k]
                 if not np.isfinite(value):
                     finite = False
                 elif value < low:

@@ -206,13 +206,14 @@ def time_to_violation(within_steps: np.ndarray, h: float, threshold: float) -> n
 
 @njit(cache=True, nogil=True)
 def _time_to_violation(within_steps, h, threshold, out):
+    # the steps last to first, obstacles inner (the array's order): the last write is the first step reaching theta
     for v in range(within_steps.shape[0]):
         for o in range(within_steps.shape[2]):
             out[v, o] = np.nan
-            for n in range(within_steps.shape[1]):
+        for n in range(within_steps.shape[1] - 1, -1, -1):
+            for o in range(within_steps.shape[2]):
                 if within_steps[v, n, o] >= threshold:
                     out[v, o] = (n + 1) * h
-                    break
 
 
 class AlertTracker:
@@ -323,12 +324,16 @@ def _advance(history, slot, last, level, t, raw, predicted, raise_m, hold, escal
         for o in range(level.shape[1]):
             shown = level[v, o]
             out = 0
+            c1 = c2 = c3 = 0                       # ticks of the window at level >= 1, 2, 3 (one pass)
+            if predicted[v]:
+                for k in range(n_window):
+                    past = history[k, v, o]
+                    c1 += past >= 1
+                    c2 += past >= 2
+                    c3 += past >= 3
             for lv in range(1, 4):
                 if predicted[v]:
-                    count = 0
-                    for k in range(n_window):
-                        if history[k, v, o] >= lv:
-                            count += 1
+                    count = c1 if lv == 1 else (c2 if lv == 2 else c3)
                     # confirmed by M of N, or an escalation of a standing alert
                     support = count >= raise_m or (escalate and shown > 0 and raw[v, o] >= lv)
                 else:
