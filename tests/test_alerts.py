@@ -286,3 +286,19 @@ def test_cli_alert_options_take_effect(tmp_path, capsys):
     assert shown[:first_raw + 1] == ["none"] * (first_raw + 1)       # 2 of 3: one tick later
     assert shown[first_raw + 1] != "none"
     assert "preventive" not in {r["alert_raw"][0] for r in out["two"]}   # 4 s corrective, 2 s warning only
+
+
+def test_time_to_violation_is_the_first_step_when_bounds_are_not_monotone():
+    """Bounds that cross theta, fall back and cross again: the earliest crossing, as a per-obstacle scan."""
+    rng = np.random.default_rng(3)
+    within = rng.uniform(size=(40, 15, 7))
+    within[rng.uniform(size=within.shape) < 0.05] = np.nan
+    ttv = time_to_violation(within, 0.4, 0.9)
+    for v in range(40):
+        for o in range(7):
+            hits = [n for n in range(15) if within[v, n, o] >= 0.9]
+            if hits:
+                assert ttv[v, o] == (hits[0] + 1) * 0.4
+            else:
+                assert np.isnan(ttv[v, o])
+    assert np.isfinite(ttv).any() and np.isnan(ttv).any()

@@ -112,3 +112,45 @@ def test_config_validation():
         FilterConfig(measurement_noise=(1.0, 0.0, 1.0, 1.0))
     with pytest.raises(ValueError, match="components"):
         GridBayesFilter(CoordinatedTurn(), InputGrid.linspace(-1, 1, 5), FilterConfig(measurement_noise=(1.0, 1.0)))
+
+
+@pytest.mark.parametrize("k", [1, 5, 8, 41, 128, 129, 300, 1000])
+def test_pairwise_sum_is_numpys_add_reduce_bit_for_bit(k):
+    """The compiled Bayes step sums as numpy does (its pairwise order), so the posteriors keep their bits."""
+    from premonitor.estimation.grid import _pairwise_sum
+    rng = np.random.default_rng(k)
+    rows = np.exp(rng.normal(size=(50, k)) * 6.0) * rng.choice([-1.0, 1.0], size=(50, k))
+    got = np.array([_pairwise_sum(r, 0, k) for r in rows])
+    np.testing.assert_array_equal(got.view(np.int64), np.add.reduce(rows, axis=-1).view(np.int64))
+
+
+def test_rows_with_a_non_finite_normaliser_get_scipys_answer_and_leave_the_others():
+    """A prior with no positive entry (only reachable by writing it) takes scipy's logsumexp path; the other rows
+    are those of a batch without it, bit for bit."""
+    from scipy.special import logsumexp
+    from premonitor import libm
+    from premonitor.estimation.grid import EV_UPDATED, BatchGridFilter
+    grid = InputGrid.linspace(-0.5, 0.5, 41)
+    config = FilterConfig(epsilon=0.1, measurement_noise=(0.5, 0.2, 0.5, 0.2))
+    a, b = (BatchGridFilter(CoordinatedTurn(), grid, config, vehicles=4) for _ in range(2))
+    state = np.array([[0.0, 15.0, 0.0, 0.0], [5.0, 0.0, 3.0, 12.0], [1.0, 10.0, -2.0, 8.0], [0.0, -14.0, 4.0, 1.0]])
+    for f in (a, b):
+        f.update(np.zeros(4), state, np.tile([0.5, 0.2, 0.5, 0.2], (4, 1)))
+    a.prior[1] = 0.0
+    prior1 = a.prior[1].copy()
+    nxt = CoordinatedTurn().step(state, np.full((4, 1), 0.1), 0.4)
+    out = a.update(np.full(4, 0.4), nxt, np.tile([0.5, 0.2, 0.5, 0.2], (4, 1)))
+    b.update(np.full(4, 0.4), nxt, np.tile([0.5, 0.2, 0.5, 0.2], (4, 1)))
+    assert (out.event == EV_UPDATED).all()
+    for r in (0, 2, 3):
+        np.testing.assert_array_equal(a.posterior[r], b.posterior[r])
+        np.testing.assert_array_equal(a.prior[r], b.prior[r])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        chi2 = np.sum(((nxt[1] - CoordinatedTurn().step(state[1][None, :], grid.points, 0.4)) /
+                       np.array([0.5, 0.2, 0.5, 0.2])) ** 2, axis=-1)
+        log_post = libm.log(prior1) - 0.5 * chi2
+        log_post -= logsumexp(log_post)
+        post = libm.exp(log_post)
+        expected = post / post.sum()
+    np.testing.assert_array_equal(a.posterior[1], expected)      # NaN where scipy gives NaN
+    assert np.isnan(a.posterior[1]).all()

@@ -542,7 +542,7 @@ class FleetMonitor(FixedAfterConstruction):
         mean = np.full(v, np.nan)
         speed = np.full(v, np.nan)
         if rows.size:
-            w = weights[rows]
+            w = weights if rows.size == v else weights[rows]     # all rows (ascending): no (V, K) copy
             mode[rows] = self.points[np.argmax(w, axis=1), 0]
             mean[rows] = w @ self.points[:, 0]
             speed[rows] = np.hypot(state[rows, 1], state[rows, 3])
