@@ -708,11 +708,11 @@ class BatchGridFilter:
                            self.anchor_t, self.anchor_state, bad)
         if nbad:
             bad = bad[:nbad]
-            with np.errstate(divide="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore"):       # the values of the C99 edge cases
                 log_prior = libm.log(self.prior[rows[bad]])
-            log_post = log_prior - 0.5 * chi2[bad]
-            log_post -= logsumexp(log_post, axis=-1, keepdims=True)
-            post = libm.exp(log_post)
+                log_post = log_prior - 0.5 * chi2[bad]
+                log_post -= logsumexp(log_post, axis=-1, keepdims=True)
+                post = libm.exp(log_post)
             _store(rows[bad], post, _sum(post, axis=-1), eps, self.grid.base, self.posterior, self.prior, t,
                    state, event, self.anchor_t, self.anchor_state)
         return rows
